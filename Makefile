@@ -1,0 +1,50 @@
+# molding: the only two commands a user needs are `make reproduce` and `make test`.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]-*.ipynb))
+export MPLBACKEND := Agg
+export PYDEVD_DISABLE_FILE_VALIDATION := 1
+
+.PHONY: setup reproduce test unit notebooks-test nbval lint lab bench clean
+
+setup: $(STAMP)
+
+$(STAMP): requirements.txt pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -r requirements.txt
+	$(BIN)/python -m pip install --quiet --no-deps -e .
+	touch $@
+
+## Run every notebook headlessly (papermill), writing results/ and figures/.
+reproduce: $(STAMP)
+	$(BIN)/python -m molding.run_notebooks $(NOTEBOOKS)
+
+## The test suite: lint, unit tests + doctests, quick papermill runs, nbval.
+test: lint unit notebooks-test nbval
+
+unit: $(STAMP)
+	$(BIN)/python -m pytest -q tests molding
+
+notebooks-test: $(STAMP)
+	$(BIN)/python -m molding.run_notebooks --quick --output-dir $(VENV)/nbtest $(NOTEBOOKS)
+
+nbval: $(STAMP)
+	@if [ -n "$(NOTEBOOKS)" ]; then \
+	  $(BIN)/python -m pytest -q -p no:cacheprovider --nbval-lax --nbval-current-env $(NOTEBOOKS); \
+	else echo "nbval: no notebooks yet"; fi
+
+lint: $(STAMP)
+	$(BIN)/ruff check molding tests notebooks
+	$(BIN)/ruff format --check molding tests notebooks
+
+lab: $(STAMP)
+	$(BIN)/jupyter lab notebooks
+
+bench: $(STAMP)
+	$(BIN)/python -m molding.bench
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info molding/__pycache__ tests/__pycache__

@@ -1,0 +1,81 @@
+"""Run numbered notebooks headlessly with papermill and strip volatile metadata.
+
+Usage::
+
+    python -m molding.run_notebooks [--quick] [--output-dir DIR] notebooks/01-*.ipynb ...
+
+Without ``--output-dir`` the executed notebooks are written back in place (as
+``make reproduce`` does); ``--quick`` passes ``quick=True`` to each notebook's
+``parameters`` cell (``make test``). Timestamps, durations and execution
+timing that papermill and nbclient stamp into a notebook are removed so that
+a rerun is bit-identical.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+VOLATILE_CELL_KEYS = ("execution", "papermill")
+VOLATILE_NB_PAPERMILL = (
+    "start_time",
+    "end_time",
+    "duration",
+    "input_path",
+    "output_path",
+    "environment_variables",
+    "version",
+)
+
+
+def strip_volatile(path: Path) -> None:
+    """Remove run-dependent metadata from an executed notebook in place."""
+    nb = json.loads(path.read_text(encoding="utf-8"))
+    pm = nb.get("metadata", {}).get("papermill", {})
+    for key in VOLATILE_NB_PAPERMILL:
+        pm.pop(key, None)
+    for cell in nb.get("cells", []):
+        for key in VOLATILE_CELL_KEYS:
+            cell.get("metadata", {}).pop(key, None)
+    path.write_text(
+        json.dumps(nb, indent=1, ensure_ascii=False, sort_keys=True) + "\n", encoding="utf-8"
+    )
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("notebooks", nargs="*", type=Path)
+    parser.add_argument(
+        "--quick", action="store_true", help="pass quick=True (small run for tests)"
+    )
+    parser.add_argument("--output-dir", type=Path, default=None)
+    args = parser.parse_args(argv)
+    if not args.notebooks:
+        print("run_notebooks: no notebooks to run")
+        return 0
+    import papermill as pm
+
+    params = {"quick": True} if args.quick else {}
+    for nb in args.notebooks:
+        out = nb if args.output_dir is None else args.output_dir / nb.name
+        out.parent.mkdir(parents=True, exist_ok=True)
+        t0 = time.perf_counter()
+        print(f"[papermill] {nb} -> {out}", flush=True)
+        pm.execute_notebook(
+            str(nb),
+            str(out),
+            parameters=params,
+            kernel_name="python3",
+            cwd=str(nb.parent),
+            progress_bar=False,
+        )
+        strip_volatile(out)
+        print(f"[papermill] {nb.name} done in {time.perf_counter() - t0:.1f} s", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,57 @@
+import numpy as np
+import pytest
+
+from molding import paper, setpoint
+
+
+def test_filling_and_packing_setpoints():
+    t = np.array([0.0, 1.0, 2.0])
+    np.testing.assert_allclose(setpoint.filling_setpoint(t, 1.0, 3.1), [1.0, 4.1, 7.2])
+    p = setpoint.packing_setpoint(np.array([0.0, 0.16, 10.0]), 5.0, 20.0, 0.16)
+    np.testing.assert_allclose(p, [5.0, 5.0 + 15.0 * (1 - np.exp(-1)), 20.0])
+
+
+def test_eq34_round_trip_and_table3_slopes():
+    slopes = paper.table3_experiments()["slope_MPa_per_s"]
+    peaks = setpoint.peak_for_slope(slopes)
+    np.testing.assert_allclose(setpoint.slope_for_peak(peaks), slopes)
+    assert setpoint.peak_for_slope(3.1) == pytest.approx(20.81)
+
+
+def test_cavity_setpoint_is_continuous_at_switch_over():
+    t_f = 1.5
+    eps = 1e-9
+    before, after = setpoint.cavity_setpoint([t_f - eps, t_f + eps], 0.5, 3.1, t_f, 21.0, 0.16)
+    assert after == pytest.approx(before, abs=1e-6)
+    assert setpoint.cavity_setpoint(100.0, 0.5, 3.1, t_f, 21.0, 0.16) == pytest.approx(21.0)
+
+
+def test_paper_tables_as_printed():
+    t4 = paper.table4()
+    assert len(t4["vn_MPa2"]) == 8
+    assert t4["fpe_MPa2"][6] == 2.4002  # printed, inconsistent with eq 35 (see errata)
+    assert paper.constant("eq34_intercept") == 18.95
+    assert paper.constant("eq34_coefficient") == 0.6
+    assert paper.constant("t1") == 0.7
+    assert paper.table1()["sampling_interval"] == (0.02, "s")
+    assert list(paper.table2_staircase()["u_percent"]) == [10, 20, 40, 60]
+    cp = paper.table3_experiments()
+    assert list(cp["experiment"]) == ["CP-1", "CP-2", "CP-3", "CP-4"]
+    assert paper.table3()["observer_time_constant"] == (0.04, "s")
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: setpoint.packing_setpoint(0.1, 1.0, 2.0, 0.0),
+        lambda: setpoint.filling_setpoint(np.nan, 1.0, 2.0),
+        lambda: setpoint.filling_setpoint(0.0, 1.0, np.inf),
+        lambda: setpoint.slope_for_peak(20.0, coefficient=0.0),
+        lambda: setpoint.slope_for_peak(np.nan),
+        lambda: setpoint.cavity_setpoint(0.0, 0.0, 1.0, -1.0, 20.0, 0.1),
+        lambda: paper.constant("no-such-constant"),
+    ],
+)
+def test_bad_input_raises_value_error(call):
+    with pytest.raises(ValueError):
+        call()
