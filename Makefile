@@ -4,7 +4,6 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]-*.ipynb))
-export MPLBACKEND := Agg
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
 .PHONY: setup reproduce test unit notebooks-test nbval lint lab bench clean
@@ -26,14 +25,14 @@ reproduce: $(STAMP)
 test: lint unit notebooks-test nbval
 
 unit: $(STAMP)
-	$(BIN)/python -m pytest -q tests molding
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q tests molding
 
 notebooks-test: $(STAMP)
-	$(BIN)/python -m molding.run_notebooks --quick --output-dir $(VENV)/nbtest $(NOTEBOOKS)
+	MPLBACKEND=Agg $(BIN)/python -m molding.run_notebooks --quick --output-dir $(VENV)/nbtest $(NOTEBOOKS)
 
 nbval: $(STAMP)
 	@if [ -n "$(NOTEBOOKS)" ]; then \
-	  $(BIN)/python -m pytest -q -p no:cacheprovider --nbval-lax --nbval-current-env $(NOTEBOOKS); \
+	  MPLBACKEND=Agg $(BIN)/python -m pytest -q -p no:cacheprovider --nbval-lax --nbval-current-env $(NOTEBOOKS); \
 	else echo "nbval: no notebooks yet"; fi
 
 lint: $(STAMP)

@@ -20,6 +20,7 @@ __all__ = [
     "loss_vn",
     "fpe",
     "simulation_errors",
+    "n_over_N_from_ratio",
 ]
 
 
@@ -394,7 +395,24 @@ def simulation_errors(y, u, a, b):
     b = v.polynomial("b", b)
     na, nb = len(a) - 1, len(b)
     n0 = max(na, nb)
+    if na and np.max(np.abs(np.roots(a))) >= 1.0:
+        raise ValueError("a must be stable (roots inside the unit circle) to simulate the model")
     ye = y.astype(float).copy()
     for k in range(n0, len(y)):
         ye[k] = -a[1:] @ ye[k - na : k][::-1] + b @ u[k - nb : k][::-1]
     return y[n0:] - ye[n0:]
+
+
+def n_over_N_from_ratio(fpe_value, vn):
+    """The ratio n/N that eq (35) implies for a printed pair (V_N, FPE).
+
+    ``FPE / V_N = (1 + x) / (1 - x)`` gives ``x = n/N = (rho - 1) / (rho + 1)``.
+
+    Examples
+    --------
+    >>> round(n_over_N_from_ratio(0.1530, 0.147), 4)  # Table 4, first order, lambda 0.75
+    0.02
+    """
+    vn = v.positive("vn", vn)
+    rho = v.positive("fpe_value", fpe_value) / vn
+    return float((rho - 1.0) / (rho + 1.0))

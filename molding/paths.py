@@ -13,17 +13,32 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "data"
 PAPER = DATA / "paper"
-RESULTS = Path(os.environ.get("MOLDING_RESULTS", ROOT / "results"))
-FIGURES = Path(os.environ.get("MOLDING_FIGURES", ROOT / "figures"))
+_OUT = {
+    "results": Path(os.environ.get("MOLDING_RESULTS", ROOT / "results")),
+    "figures": Path(os.environ.get("MOLDING_FIGURES", ROOT / "figures")),
+}
+
+
+def set_output(output_dir=None):
+    """Redirect ``results/`` and ``figures/`` below ``output_dir`` (None: the repository's).
+
+    Quick test runs of the notebooks use this so they never overwrite the
+    committed outputs.
+    """
+    if output_dir is None:
+        _OUT["results"], _OUT["figures"] = ROOT / "results", ROOT / "figures"
+    else:
+        base = Path(output_dir)
+        _OUT["results"], _OUT["figures"] = base / "results", base / "figures"
 
 
 def results(name: str = "") -> Path:
     """Path inside ``results/`` (created on demand)."""
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    return RESULTS / name
+    _OUT["results"].mkdir(parents=True, exist_ok=True)
+    return _OUT["results"] / name
 
 
 def figures(name: str = "") -> Path:
     """Path inside ``figures/`` (created on demand)."""
-    FIGURES.mkdir(parents=True, exist_ok=True)
-    return FIGURES / name
+    _OUT["figures"].mkdir(parents=True, exist_ok=True)
+    return _OUT["figures"] / name

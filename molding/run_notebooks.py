@@ -59,6 +59,9 @@ def main(argv=None) -> int:
     import papermill as pm
 
     params = {"quick": True} if args.quick else {}
+    if args.output_dir is not None:
+        # quick runs write their results and figures below output_dir, never over the committed ones
+        params["output_dir"] = str(args.output_dir.resolve())
     for nb in args.notebooks:
         out = nb if args.output_dir is None else args.output_dir / nb.name
         out.parent.mkdir(parents=True, exist_ok=True)

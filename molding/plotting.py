@@ -1,0 +1,221 @@
+"""Plotting and result-writing helpers for the notebooks (deterministic output).
+
+Figures are saved as PNG and SVG with a fixed SVG hash salt and no date
+metadata, and tables as CSV/JSON written atomically with rounded numbers,
+so that a rerun of ``make reproduce`` is bit-identical.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import matplotlib
+
+if not os.environ.get("DISPLAY") and "MPLBACKEND" not in os.environ:
+    matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from . import paths  # noqa: E402
+
+matplotlib.rcParams.update(
+    {
+        "svg.hashsalt": "molding",
+        "figure.dpi": 100,
+        "savefig.dpi": 100,
+        "figure.figsize": (7.0, 4.2),
+        "axes.grid": True,
+        "grid.alpha": 0.3,
+    }
+)
+
+
+def _atomic_write(path: Path, text: str) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)
+    return path
+
+
+def save_figure(fig, name):
+    """Save ``figures/<name>.png`` and ``.svg`` deterministically; return the PNG path."""
+    png = paths.figures(f"{name}.png")
+    fig.savefig(png, metadata={"Software": None})
+    fig.savefig(paths.figures(f"{name}.svg"), metadata={"Date": None, "Creator": None})
+    return png
+
+
+def _clean(x, digits):
+    if isinstance(x, dict):
+        return {str(k): _clean(v, digits) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v, digits) for v in x]
+    if isinstance(x, np.ndarray):
+        return _clean(x.tolist(), digits)
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        x = float(x)
+        return None if not math.isfinite(x) else float(f"{x:.{digits}g}")
+    return x
+
+
+def write_json(name, obj, digits=6):
+    """Write ``results/<name>`` as sorted JSON, floats to ``digits`` significant digits."""
+    text = json.dumps(_clean(obj, digits), indent=1, sort_keys=True) + "\n"
+    return _atomic_write(paths.results(name), text)
+
+
+def write_csv(name, columns, digits=6):
+    """Write ``results/<name>`` from ``{header: sequence}``; put units in the headers."""
+    keys = list(columns)
+    n = len(columns[keys[0]])
+    lines = [",".join(keys)]
+    for i in range(n):
+        cells = []
+        for k in keys:
+            x = columns[k][i]
+            if isinstance(x, (float, np.floating)):
+                cells.append("" if not math.isfinite(x) else f"{float(x):.{digits}g}")
+            else:
+                s = str(x)
+                cells.append(f'"{s}"' if ("," in s or '"' in s) else s)
+        lines.append(",".join(cells))
+    return _atomic_write(paths.results(name), "\n".join(lines) + "\n")
+
+
+def write_text(name, text):
+    """Write ``results/<name>`` (Markdown etc.)."""
+    return _atomic_write(paths.results(name), text)
+
+
+# -- figures --------------------------------------------------------------------------------------
+
+
+def plot_open_loop(record, window=None, title=None):
+    """Fig 3 style: cavity pressure (and nozzle) with the valve opening below."""
+    sel = slice(None) if window is None else window
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+    ax1.plot(record.t[sel], record.p[sel], label="cavity p (measured)")
+    ax1.plot(record.t[sel], record.p_n[sel], lw=0.8, alpha=0.7, label="nozzle p_n")
+    ax1.set_ylabel("pressure (MPa)")
+    ax1.legend(loc="upper left")
+    ax2.step(record.t[sel], record.u[sel], where="pre", color="k", lw=0.8)
+    ax2.set_ylabel("valve opening u (%)")
+    ax2.set_xlabel("time since injection start (s)")
+    if title:
+        ax1.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_theta_history(t, fits, labels, names=None, title=None):
+    """Parameter trajectories of several :class:`~molding.estimation.ArxFit`."""
+    n = fits[0].n_params
+    names = names or [f"theta[{i}]" for i in range(n)]
+    fig, axes = plt.subplots(n, 1, sharex=True, figsize=(7, 1.6 * n + 1))
+    axes = np.atleast_1d(axes)
+    for fit, lab in zip(fits, labels, strict=True):
+        for i, ax in enumerate(axes):
+            ax.plot(t[-fit.n_samples :], fit.theta_history[:, i], label=lab)
+            ax.set_ylabel(names[i])
+    axes[0].legend(ncol=len(fits), fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    if title:
+        axes[0].set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_static(result, openings=None):
+    """Fig 4 style: nozzle and cavity pressure traces, first cycle of each opening."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    shown = set()
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for rec, u in zip(result.records, result.opening, strict=True):
+        if u in shown or (openings is not None and u not in openings):
+            continue
+        c = colors[len(shown) % len(colors)]
+        shown.add(u)
+        ax.plot(rec.t, rec.p_n, color=c, lw=0.8, ls="--")
+        ax.plot(rec.t, rec.p, color=c, lw=1.2, label=f"u = {u:g} %")
+    ax.set_xlim(0, 4)
+    ax.set_xlabel("time since injection start (s)")
+    ax.set_ylabel("pressure (MPa)")
+    ax.set_title("nozzle (dashed) and cavity (solid) pressure")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_peak_slope(slope, peak, fit, paper=(18.95, 0.6)):
+    """Eq 34: peak pressure against filling slope, our fit and the paper's line."""
+    fig, ax = plt.subplots()
+    ax.plot(slope, peak, "o", ms=4, label="virtual press, one cycle each")
+    s = np.linspace(0, np.nanmax(slope) * 1.05, 50)
+    ax.plot(
+        s,
+        fit.intercept + fit.coefficient * s,
+        label=(f"fit: {fit.intercept:.2f} + {fit.coefficient:.3f} slope (R² {fit.r2:.2f})"),
+    )
+    ax.plot(s, paper[0] + paper[1] * s, "k--", label=f"paper eq 34: {paper[0]} + {paper[1]} slope")
+    ax.set_xlabel("filling slope (MPa/s)")
+    ax.set_ylabel("peak cavity pressure (MPa)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_closed_loop(result, title=None, packing=True):
+    """Figs 5-8 style: (a) cavity pressure and set-point, (b) valve opening."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
+    sel = np.isin(result.phase, ("filling", "packing", "holding") if packing else ("filling",))
+    t = result.t[sel]
+    ax1.plot(t, result.y[sel], label="cavity pressure (measured)")
+    act = sel & result.active
+    ax1.plot(result.t[act], result.r[act], "k--", label="set-point")
+    ax1.set_ylabel("pressure (MPa)")
+    ax1.legend(loc="upper left", fontsize=8)
+    ax1.set_title("(a)" if title is None else f"{title} (a)", loc="left", fontsize=10)
+    ax2.step(t, result.u[sel], where="post", color="C2")
+    s = result.settings
+    for b in (s["u_min"], s["u_max"]):
+        ax2.axhline(b, color="r", lw=0.7, ls=":")
+    ax2.set_ylabel("valve opening u (%)")
+    ax2.set_xlabel("time since injection start (s)")
+    ax2.set_title("(b)", loc="left", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_step_and_pz(systems, labels, t_end=1.0):
+    """Step responses and pole-zero maps of discrete systems (python-control)."""
+    import control
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.8))
+    for sys, lab in zip(systems, labels, strict=True):
+        n = int(round(t_end / sys.dt)) + 1
+        resp = control.step_response(sys, T=np.arange(n) * sys.dt)
+        ax1.step(resp.time, np.squeeze(resp.outputs), where="post", label=lab)
+        ax2.plot(np.real(sys.poles()), np.imag(sys.poles()), "x", ms=8, label=f"{lab} poles")
+        z = sys.zeros()
+        if len(z):
+            ax2.plot(np.real(z), np.imag(z), "o", mfc="none", ms=8, label=f"{lab} zeros")
+    th = np.linspace(0, 2 * np.pi, 200)
+    ax2.plot(np.cos(th), np.sin(th), "k:", lw=0.7)
+    ax2.set_aspect("equal")
+    ax2.set_xlabel("Re z")
+    ax2.set_ylabel("Im z")
+    ax1.set_xlabel("time (s)")
+    ax1.set_ylabel("p (MPa) per % step")
+    ax1.legend(fontsize=8)
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,157 @@
+import json
+import math
+
+import numpy as np
+import pytest
+
+from molding import experiments as ex
+from molding.machine import (
+    CycleRecord,
+    InjectionMoldingMachine,
+    MachineParams,
+    load_machine_params,
+    run_cycle,
+)
+
+
+@pytest.fixture(scope="module")
+def params():
+    return load_machine_params()
+
+
+@pytest.fixture(scope="module")
+def cycle40(params):
+    m = InjectionMoldingMachine(params, dt=0.02, seed=3)
+    m.reset(2)
+    m0 = m.melt_mass
+    rec = run_cycle(m, 40.0)
+    return m, rec, m0
+
+
+def test_mass_conserved(cycle40):
+    m, rec, m0 = cycle40
+    assert abs(m.melt_mass - m0) / m0 < 1e-9
+    assert set(rec.phase) >= {"filling", "packing", "holding"}
+
+
+def test_pressures_non_negative_and_bounded(cycle40, params):
+    _, rec, _ = cycle40
+    bound = params.supply_pressure * params.area_ratio
+    for name in ("p", "p_true", "p_n", "p_h"):
+        arr = getattr(rec, name)
+        assert np.all(np.isfinite(arr)) and arr.min() >= 0.0, name
+    assert rec.p_h.max() <= params.supply_pressure + 1e-12
+    assert rec.p_true.max() <= bound + 1e-9
+    assert rec.p_n.max() <= bound + 6 * params.nozzle_noise
+
+
+def test_fill_is_monotone_and_completes(cycle40):
+    _, rec, _ = cycle40
+    assert np.all(np.diff(rec.fill) >= 0)
+    assert rec.fill[-1] == 1.0
+
+
+def test_deterministic_per_seed_and_cycle(params):
+    def run(seed, cycle, warmup=None):
+        m = InjectionMoldingMachine(params, dt=0.02, seed=seed)
+        if warmup is not None:
+            m.reset(warmup)
+            run_cycle(m, 30.0, duration=1.0)
+        m.reset(cycle)
+        return run_cycle(m, 30.0, duration=3.0)
+
+    a, b = run(1, 4), run(1, 4, warmup=7)
+    for name in ("p", "p_true", "p_n", "p_h", "fill"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+    c = run(1, 5)
+    assert not np.array_equal(a.p_true, c.p_true)
+    m = InjectionMoldingMachine(params, seed=1)
+    assert m.cycle_variation(4) != m.cycle_variation(5)
+    assert m.cycle_variation(4) == InjectionMoldingMachine(params, seed=1).cycle_variation(4)
+    assert m.cycle_variation(4) != InjectionMoldingMachine(params, seed=2).cycle_variation(4)
+
+
+def test_zero_order_hold_and_valve_lag(params):
+    m = InjectionMoldingMachine(params, dt=0.02, seed=0)
+    m.reset(0)
+    m.step(50.0)
+    expected = 50.0 * (1 - math.exp(-0.02 / params.valve_time_constant))
+    assert m.state.valve == pytest.approx(expected, rel=1e-12)
+    rec = run_cycle(m, np.r_[np.full(5, 20.0), np.full(5, 60.0)], duration=0.2)
+    np.testing.assert_array_equal(rec.u, np.r_[np.full(5, 20.0), np.full(5, 60.0)])
+
+
+def test_policies_number_array_callable_agree(params):
+    def run(policy):
+        m = InjectionMoldingMachine(params, dt=0.04, seed=0)
+        m.reset(0)
+        return run_cycle(m, policy, duration=2.0)
+
+    a = run(25.0)
+    b = run(np.full(50, 25.0))
+    c = run(lambda k, t, y: 25.0)
+    np.testing.assert_array_equal(a.p, b.p)
+    np.testing.assert_array_equal(a.p, c.p)
+    np.testing.assert_allclose(a.t, 0.04 * np.arange(1, 51))
+
+
+def test_substep_convergence(params):
+    """Results at the chosen substep h and at h/4 agree (tau_p 5 %, peak 0.05 MPa)."""
+    quiet = params.replace(pressure_noise=0.0, nozzle_noise=0.0, quantisation=0.0)
+    fine = quiet.replace(substep=quiet.substep / 4)
+    for u in (10.0, 40.0, 80.0):
+        a = ex.static_open_loop([u], 1, dt=0.04, params=quiet)
+        b = ex.static_open_loop([u], 1, dt=0.04, params=fine)
+        assert a.tau_p[0] == pytest.approx(b.tau_p[0], rel=0.05), u
+        assert abs(a.peak[0] - b.peak[0]) <= 0.05, u
+
+
+def test_json_round_trip_and_units(tmp_path, params):
+    path = tmp_path / "p.json"
+    params.to_json(path)
+    back = MachineParams.from_json(path)
+    assert back == params
+    data = json.loads(path.read_text())
+    data["parameters"]["oil_volume"]["unit"] = "m^3"
+    with pytest.raises(ValueError, match="oil_volume"):
+        MachineParams.from_json(json.dumps(data))
+    data["parameters"]["oil_volume"]["unit"] = "cm^3"
+    data["parameters"]["bogus"] = {"value": 1, "unit": "s"}
+    with pytest.raises(ValueError, match="bogus"):
+        MachineParams.from_json(json.dumps(data))
+    with pytest.raises(ValueError, match="JSON"):
+        MachineParams.from_json("{not json")
+
+
+def test_record_to_csv(tmp_path, cycle40):
+    _, rec, _ = cycle40
+    path = tmp_path / "r.csv"
+    rec.to_csv(path)
+    lines = path.read_text().splitlines()
+    assert lines[0] == "t_s,u_percent,p_MPa,p_true_MPa,p_n_MPa,p_h_MPa,fill_fraction,phase"
+    assert len(lines) == len(rec) + 1
+    assert isinstance(rec, CycleRecord)
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: MachineParams(oil_volume=-1.0),
+        lambda: MachineParams(cavity_length=0.0),
+        lambda: MachineParams(supply_pressure=float("nan")),
+        lambda: MachineParams(power_law_index=1.5),
+        lambda: InjectionMoldingMachine(MachineParams(), dt=0.0),
+        lambda: InjectionMoldingMachine(MachineParams(), dt=-0.02),
+        lambda: InjectionMoldingMachine(MachineParams()).step(101.0),
+        lambda: InjectionMoldingMachine(MachineParams()).step(-1.0),
+        lambda: InjectionMoldingMachine(MachineParams()).step(float("nan")),
+        lambda: run_cycle(InjectionMoldingMachine(MachineParams()), 120.0),
+        lambda: run_cycle(InjectionMoldingMachine(MachineParams()), np.ones(3)),
+        lambda: run_cycle(InjectionMoldingMachine(MachineParams()), 10.0, duration=0.0),
+        lambda: ex.static_open_loop([0.0]),
+        lambda: ex.table3_settings("CP-9"),
+    ],
+)
+def test_bad_input_raises_value_error(call):
+    with pytest.raises(ValueError):
+        call()
