@@ -36,14 +36,14 @@ nbval: $(STAMP)
 	else echo "nbval: no notebooks yet"; fi
 
 lint: $(STAMP)
-	$(BIN)/ruff check molding tests notebooks
-	$(BIN)/ruff format --check molding tests notebooks
+	$(BIN)/ruff check molding tests notebooks benchmarks
+	$(BIN)/ruff format --check molding tests notebooks benchmarks
 
 lab: $(STAMP)
 	$(BIN)/jupyter lab notebooks
 
 bench: $(STAMP)
-	$(BIN)/python -m molding.bench
+	$(BIN)/python benchmarks/bench_machine.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info molding/__pycache__ tests/__pycache__

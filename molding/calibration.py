@@ -132,8 +132,8 @@ def _static_residuals(x, base, cycles_per_opening):
             max(t["slope_min"] - TARGETS["slope_low"], 0.0) / 0.3,
             max(1.2 * TARGETS["slope_high"] - t["by_opening"][80.0]["slope"], 0.0) / 1.0,
             max(t["by_opening"][10.0]["fill_time"] - TARGETS["fill_time_max_10pct"], 0.0),
-            tau_miss.max() / 0.02,
-            tau_miss.mean() / 0.02,
+            0.3 * tau_miss.max() / 0.02,
+            0.3 * tau_miss.mean() / 0.02,
             0.0,
         ]
     )
@@ -161,7 +161,7 @@ def calibrate_noise(params, target=TARGETS["vn_first_order_075"]):
     return float(optimize.brentq(f, 0.0, 2.0, xtol=1e-4))
 
 
-def calibrate(seed=0, maxiter=20, popsize=6, cycles_search=3, base=None, workers=1, log=print):
+def calibrate(seed=0, maxiter=15, popsize=6, cycles_search=5, base=None, workers=1, log=print):
     """Run the whole calibration and return the calibrated :class:`MachineParams`."""
     base = MachineParams() if base is None else base
     bounds = list(CALIBRATED.values())
@@ -204,7 +204,7 @@ def calibrate(seed=0, maxiter=20, popsize=6, cycles_search=3, base=None, workers
     at_bounds = [
         name
         for name, (a, b) in CALIBRATED.items()
-        if min(getattr(params, name) - a, b - getattr(params, name)) <= 1e-3 * (b - a)
+        if min(getattr(params, name) - a, b - getattr(params, name)) <= 0.02 * (b - a)
     ]
     params.provenance = {
         "command": "python -m molding.calibration",
@@ -214,9 +214,29 @@ def calibrate(seed=0, maxiter=20, popsize=6, cycles_search=3, base=None, workers
         "targets": TARGETS,
         "residuals": report,
         "parameters_at_bounds": at_bounds,
+        "parameters_at_bounds_rule": "within 2 % of the search range of a bound",
+        "requirements_met": requirements_met(report),
         "seconds": round(time.perf_counter() - t0, 1),
     }
     return params
+
+
+def requirements_met(report):
+    """Which of the required targets 1-3 (and the aimed-for 4-6) a report meets."""
+    c0, cs = TARGETS["eq34_coefficient"]
+    i0, is_ = TARGETS["eq34_intercept"]
+    return {
+        "1_eq34_coefficient": abs(report["eq34_coefficient"] - c0) <= cs,
+        "1_eq34_intercept": abs(report["eq34_intercept"] - i0) <= is_,
+        "1_eq34_r2": report["eq34_r2"] >= TARGETS["r2_min"],
+        "2_slopes_cover_cp": report["slope_min_MPa_per_s"] <= TARGETS["slope_low"]
+        and report["slope_max_MPa_per_s"] >= TARGETS["slope_high"],
+        "3_fills_within_8s": report["short_shots"] == 0
+        and report["fill_time_at_10pct_s"] <= TARGETS["fill_time_max_10pct"],
+        "4_tau_p_in_range": report["tau_p_in_range"],
+        "5_slope_80pct_above_5p19": report["slope_at_80pct_MPa_per_s"] > TARGETS["slope_high"],
+        "6_vn_within_30pct": abs(report["vn_relative_error"]) <= 0.30,
+    }
 
 
 def report_targets(params):
@@ -244,7 +264,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description="Calibrate the virtual press (static facts only).")
     ap.add_argument("--output", default=str(DATA / "machine_params.json"))
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--maxiter", type=int, default=20)
+    ap.add_argument("--maxiter", type=int, default=15)
     ap.add_argument("--popsize", type=int, default=6)
     ap.add_argument("--workers", type=int, default=1, help="processes for the global search")
     args = ap.parse_args(argv)

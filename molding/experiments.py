@@ -63,8 +63,8 @@ def square_wave(n, dt, low=0.5, high=70.0, period=0.16):
     lo, hi = v.valve_bounds(low, high)
     k = np.arange(v.nonneg_int("n", n))
     half = int(round(period / 2 / dt))
-    if half < 1:
-        raise ValueError(f"period must be >= 2 dt = {2 * dt} s, got {period}")
+    if half < 1 or abs(2 * half * dt - period) > 1e-9 * period:
+        raise ValueError(f"period must be an even multiple of dt = {dt} s, got {period}")
     return np.where((k // half) % 2 == 0, hi, lo)
 
 

@@ -264,7 +264,9 @@ class MachineState:
     Attributes: ``p`` gate cavity pressure (MPa), ``p_n`` nozzle pressure (MPa),
     ``p_h`` hydraulic pressure (MPa), ``fill`` cavity fill fraction (0-1),
     ``phase``, ``t`` time since injection start (s), ``valve`` spool
-    position (%), ``melt_mass`` total melt mass (g), ``cycle``.
+    position (%), ``melt_mass`` total melt mass (g), ``cycle``, and ``clock``
+    the machine time (s) since the start of cycle 0 (cycles of
+    :data:`CYCLE_TIMES`, 35 s each).
     """
 
     p: float
@@ -276,6 +278,7 @@ class MachineState:
     valve: float
     melt_mass: float
     cycle: int
+    clock: float
 
 
 class InjectionMoldingMachine:
@@ -386,6 +389,7 @@ class InjectionMoldingMachine:
             valve=100.0 * self._xv,
             melt_mass=self.melt_mass,
             cycle=self.cycle,
+            clock=self.cycle * sum(CYCLE_TIMES.values()) + self._t,
         )
 
     # -- flow laws ------------------------------------------------------------

@@ -1,0 +1,85 @@
+import copy
+
+import pytest
+
+from molding import claims
+
+
+def _results():
+    order = {
+        "first_below_second_all_lambda": True,
+        "first_grows_with_lambda": True,
+        "second_falls_with_lambda": True,
+    }
+    arm = {"realized_slope": [3.1, 0.05, 20], "saturated": [0.1, 0.01, 20]}
+    return {
+        "identification": {
+            "apriori": dict(order),
+            "apriori_fpe": dict(order),
+            "simulation": dict(order, first_grows_with_lambda=False),
+            "vn_first_order_075": 0.15,
+            "vn_ratio_second_to_first_075": 16.0,
+            "paper_vn_ratio_second_to_first_075": 16.7,
+            "n_cycles": 10,
+        },
+        "static": {
+            "eq34": {"coefficient": 0.6, "intercept": 18.9, "r2": 0.9},
+            "fraction_tau_in_paper_range": 1.0,
+            "t1_07_inside_our_range": True,
+            "tau_p_min": 0.05,
+            "tau_p_max": 0.15,
+            "t1_range": [0.67, 0.88],
+        },
+        "cp_runs": {
+            k: {"saturated": 0.1, "rms_error": 0.2, "realized_slope": s, "settings": {"slope": s}}
+            for k, s in [("CP-1", 3.1), ("CP-2", 3.1), ("CP-3", 1.74), ("CP-4", 5.19)]
+        },
+        "closed_loop": {
+            "comparisons": {"A": {"lambda=0.95": arm}},
+            "paired": {
+                "A_lag_095_minus_075": [0.05, 0.01, 20],
+                "A_rms_095_minus_075": [0.1, 0.02, 20],
+                "D_rms_095_minus_075": [0.1, 0.02, 20],
+                "D_tv_095_minus_075": [-5.0, 1.0, 20],
+                "B_tv_90_minus_80": [3.0, 1.0, 20],
+                "B_sat_90_minus_80": [0.0, 0.0, 20],
+                "C_sat_plain_minus_observer": [0.1, 0.02, 20],
+                "C_rms_plain_minus_observer": [0.0, 0.1, 20],
+            },
+        },
+    }
+
+
+def verdicts(res):
+    return {r["id"]: r["verdict"] for r in claims.evaluate_claims(res)}
+
+
+def test_all_reproduced_when_results_agree():
+    v = verdicts(_results())
+    assert v.pop("C3") == "partially"  # simulation reading fails in the fixture
+    assert set(v.values()) == {"reproduced"}
+
+
+@pytest.mark.parametrize(
+    "path,value,cid,expected",
+    [
+        (("closed_loop", "paired", "C_sat_plain_minus_observer"), [0.001, 0.1, 20], "C9", "not reproduced"),
+        (("closed_loop", "paired", "B_tv_90_minus_80"), [-3.0, 1.0, 20], "C8", "partially"),
+        (("static", "eq34"), {"coefficient": 0.9, "intercept": 17.0, "r2": 0.5}, "C4", "not reproduced"),
+        (("closed_loop", "paired", "D_tv_095_minus_075"), [5.0, 1.0, 20], "C7", "partially"),
+    ],
+)
+def test_verdicts_follow_the_numbers(path, value, cid, expected):
+    res = copy.deepcopy(_results())
+    node = res
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value
+    assert verdicts(res)[cid] == expected
+
+
+def test_markdown_outputs():
+    md = claims.claims_markdown(claims.evaluate_claims(_results()))
+    assert md.count("\n") == 12 and "| C10 |" in md
+    err = claims.errata_markdown()
+    assert "eq 30" in err and "eq 11" in err and err.count("\n|") >= len(claims.ERRATA)

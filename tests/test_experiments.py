@@ -1,0 +1,99 @@
+import numpy as np
+import pytest
+
+from molding import experiments as ex
+from molding import plotting
+from molding.machine import load_machine_params
+
+
+@pytest.fixture(scope="module")
+def params():
+    return load_machine_params()
+
+
+def test_square_wave_table1():
+    u = ex.square_wave(16, 0.02)
+    assert set(u) == {0.5, 70.0}
+    assert np.all(u[:4] == 70.0) and np.all(u[4:8] == 0.5) and np.all(u[8:12] == 70.0)
+    with pytest.raises(ValueError):
+        ex.square_wave(10, 0.1, period=0.16)
+
+
+def test_packing_fit_recovers_eq33():
+    t = np.linspace(0.0, 0.6, 40)
+    p = 6.0 + 14.0 * (1 - np.exp(-t / 0.08))
+    p_ef, p_pp, tau = ex.packing_fit(t, p)
+    assert (p_ef, p_pp, tau) == pytest.approx((6.0, 20.0, 0.08), rel=1e-6)
+
+
+def test_fit_peak_slope_standard_errors_and_ci():
+    rng = np.random.default_rng(0)
+    s = rng.uniform(1, 8, 200)
+    p = 18.95 + 0.6 * s + rng.normal(0, 0.2, 200)
+    fit = ex.fit_peak_slope(s, p)
+    (ilo, ihi), (clo, chi) = fit.confidence_interval()
+    assert ilo < 18.95 < ihi and clo < 0.6 < chi
+    assert 0 < fit.coefficient_se < 0.02 and fit.r2 > 0.9
+    with pytest.raises(ValueError):
+        ex.fit_peak_slope([1.0, np.nan], [2.0, 3.0])
+
+
+def test_filling_slope_of_a_synthetic_record(params):
+    rec = ex.dynamic_open_loop(seed=0, params=params)
+    n = len(rec)
+    rec.phase[:] = "holding"
+    rec.phase[10:60] = "filling"
+    rec.phase[60:] = "packing"
+    rec.p = 0.5 + 3.0 * rec.t
+    assert ex.filling_slope(rec) == pytest.approx(3.0)
+    assert n == 650
+
+
+def test_static_open_loop_shapes_and_fills(params):
+    res = ex.static_open_loop([10.0, 80.0], 2, dt=0.04, params=params)
+    assert res.opening.tolist() == [10.0, 10.0, 80.0, 80.0]
+    assert res.cycle.tolist() == [0, 1, 2, 3]
+    assert np.all(np.isfinite(res.slope)) and np.all(res.slope[2:] > res.slope[:2])
+    assert np.all(res.fill_time < 13.0)
+
+
+def test_closed_loop_cycle_respects_bounds_and_is_deterministic(params):
+    kw = dict(forgetting=0.75, u_min=0.5, u_max=80.0, slope=5.19, observer_pole=0.6065, params=params)
+    a = ex.closed_loop_cycle(**kw, duration=3.0)
+    b = ex.closed_loop_cycle(**kw, duration=3.0)
+    np.testing.assert_array_equal(a.u, b.u)
+    act = a.active
+    assert act.any() and not act[0]
+    assert np.all((a.u[act] >= 0.5) & (a.u[act] <= 80.0))
+    assert np.all(a.u[~act] == 10.0)
+    assert np.all(np.isfinite(a.theta))
+    m = a.metrics
+    assert m["n_samples"] > 3 and 0.0 <= m["saturated"] <= 1.0 and m["lag"] >= 0.0
+
+
+def test_campaign_matches_single_cycles(params):
+    theta0 = ex.default_theta0(0, params)
+    kw = dict(forgetting=0.75, u_min=0.5, u_max=90.0, slope=3.1, theta0=theta0, duration=2.5)
+    camp = ex.closed_loop_campaign(2, seed=0, params=params, **kw)
+    single = ex.closed_loop_cycle(**kw, seed=0, cycle=1, params=params)
+    np.testing.assert_array_equal(camp["results"][1].u, single.u)
+    assert camp["rms_error"].shape == (2,)
+
+
+def test_identification_campaign_rows(params):
+    camp = ex.identification_campaign(1, lambdas=(0.75, 0.99), params=params)
+    assert camp["mean"].shape == (4, 4)
+    assert [r["model_order"] for r in camp["rows"]] == [1, 1, 2, 2]
+    assert np.all(np.isfinite(camp["mean"][:, :2]))
+
+
+def test_write_json_is_deterministic(tmp_path):
+    from molding import paths
+
+    paths.set_output(tmp_path)
+    try:
+        a = plotting.write_json("x.json", {"b": np.float64(1 / 3), "a": [np.nan, 2]}).read_bytes()
+        b = plotting.write_json("x.json", {"a": [np.nan, 2], "b": 1 / 3}).read_bytes()
+        assert a == b and b"0.333333" in a and b"null" in a
+    finally:
+        paths.set_output(None)
