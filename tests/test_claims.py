@@ -63,9 +63,19 @@ def test_all_reproduced_when_results_agree():
 @pytest.mark.parametrize(
     "path,value,cid,expected",
     [
-        (("closed_loop", "paired", "C_sat_plain_minus_observer"), [0.001, 0.1, 20], "C9", "not reproduced"),
+        (
+            ("closed_loop", "paired", "C_sat_plain_minus_observer"),
+            [0.001, 0.1, 20],
+            "C9",
+            "not reproduced",
+        ),
         (("closed_loop", "paired", "B_tv_90_minus_80"), [-3.0, 1.0, 20], "C8", "partially"),
-        (("static", "eq34"), {"coefficient": 0.9, "intercept": 17.0, "r2": 0.5}, "C4", "not reproduced"),
+        (
+            ("static", "eq34"),
+            {"coefficient": 0.9, "intercept": 17.0, "r2": 0.5},
+            "C4",
+            "not reproduced",
+        ),
         (("closed_loop", "paired", "D_tv_095_minus_075"), [5.0, 1.0, 20], "C7", "partially"),
     ],
 )

@@ -58,7 +58,9 @@ def test_static_open_loop_shapes_and_fills(params):
 
 
 def test_closed_loop_cycle_respects_bounds_and_is_deterministic(params):
-    kw = dict(forgetting=0.75, u_min=0.5, u_max=80.0, slope=5.19, observer_pole=0.6065, params=params)
+    kw = dict(
+        forgetting=0.75, u_min=0.5, u_max=80.0, slope=5.19, observer_pole=0.6065, params=params
+    )
     a = ex.closed_loop_cycle(**kw, duration=3.0)
     b = ex.closed_loop_cycle(**kw, duration=3.0)
     np.testing.assert_array_equal(a.u, b.u)
