@@ -43,7 +43,8 @@ Physics (internal units: volume cm^3, pressure MPa, time s, mass g, °C)
   ``(seed, cycle)``.
 
 Integration: fixed substeps ``h = dt / substeps`` with a zero-order hold on
-``u`` over each sampling interval. The stiff pressure pair ``(p_h, p)`` is
+``u`` over each sampling interval (after gate freeze-off, when the cavity is
+sealed and its pressure analytic, one exponential step per interval). The stiff pressure pair ``(p_h, p)`` is
 advanced by a linearly implicit (Rosenbrock-Euler) step, L-stable for the
 stiff compressibility; the valve and the skins use exact exponential
 updates for frozen coefficients. Melt masses are states updated by the
@@ -418,6 +419,11 @@ class InjectionMoldingMachine:
     def step(self, u):
         """Hold the opening ``u`` (%) for one interval; return the measured p (MPa)."""
         u = v.in_range("u", u, 0.0, 100.0)
+        if self._phase == "holding":
+            # sealed cavity: the cavity pressure is analytic and the hydraulic node is
+            # advanced by one exponential step of the whole interval
+            self._substep(u, self.dt)
+            return self.measure()
         h = self.dt / self.n_sub
         for _ in range(self.n_sub):
             self._substep(u, h)
