@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]-*.ipynb))
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: setup reproduce test unit notebooks-test nbval lint lab bench clean
+.PHONY: setup reproduce check-reproducible test unit notebooks-test nbval lint lab bench clean
 
 setup: $(STAMP)
 
@@ -20,6 +20,14 @@ $(STAMP): requirements.txt pyproject.toml
 ## Run every notebook headlessly (papermill), writing results/ and figures/.
 reproduce: $(STAMP)
 	$(BIN)/python -m molding.run_notebooks $(NOTEBOOKS)
+
+## Run reproduce twice and fail (listing the hashes) if any output differs.
+check-reproducible: $(STAMP)
+	$(MAKE) --no-print-directory reproduce
+	find results figures notebooks -type f | sort | xargs sha256sum > $(VENV)/hash1
+	$(MAKE) --no-print-directory reproduce
+	find results figures notebooks -type f | sort | xargs sha256sum > $(VENV)/hash2
+	diff $(VENV)/hash1 $(VENV)/hash2 && echo "check-reproducible: bit-identical"
 
 ## The test suite: lint, unit tests + doctests, quick papermill runs, nbval.
 test: lint unit notebooks-test nbval

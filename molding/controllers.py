@@ -195,6 +195,10 @@ class SelfTuningRegulator:
       Eq (30) as printed flips the sign of every ``alpha_o`` term, writes the
       gain as ``(1 - t1)/h1`` and the u(k-1) coefficient as ``alpha_o - h``;
       none of these follows from eqs (28)-(29) (see ``results/errata.md``).
+      The minimal-degree solution has ``f1 = t1 alpha_o / a1``: as the
+      estimate ``a1`` approaches 0, A and ``z^-1 B`` share the root 0 and the
+      design degenerates; a singular design keeps the previous polynomials
+      (and raises ``ValueError`` if ``theta0`` itself is singular).
 
     Parameters
     ----------

@@ -466,7 +466,7 @@ def closed_loop_cycle(
         if state["t_start"] is None and st.fill >= start_fill:
             state["t_start"], state["p_of"] = t, y
         if state["t_f"] is None and st.phase in ("packing", "holding") and state["t_start"]:
-            state["t_f"] = t - state["t_start"]
+            state["t_f"] = max(t - state["t_start"], machine.dt)
         if state["t_start"] is None:
             r[k] = y
             u = ctl.step(y, y, u_manual=u_start)

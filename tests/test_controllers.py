@@ -217,3 +217,14 @@ def test_str_on_simulated_plant_recovers_parameters_in_closed_loop():
 def test_bad_input_raises_value_error(call):
     with pytest.raises(ValueError):
         call()
+
+
+def test_observer_design_singular_theta0_raises_and_later_singularity_keeps_design():
+    with pytest.raises(ValueError, match="share a root"):
+        ctl.SelfTuningRegulator(0.75, 0.7, 0.5, 90.0, theta0=[0.0, 0.05], observer_pole=0.6)
+    str_ = ctl.SelfTuningRegulator(0.75, 0.7, 0.5, 90.0, theta0=[-0.9, 0.05], observer_pole=0.6)
+    before = str_.polynomials
+    str_.rls.reset(theta0=[0.0, 0.05])  # force a singular estimate, as RLS could reach
+    str_._design()
+    for p, q in zip(str_.polynomials, before, strict=True):
+        np.testing.assert_array_equal(p, q)
