@@ -44,14 +44,14 @@ from .paths import DATA
 
 #: name -> (lower, upper) physical bounds of the calibrated parameters.
 CALIBRATED = {
-    "supply_pressure": (4.0, 14.0),
-    "valve_flow_coefficient": (40.0, 300.0),
-    "leakage_conductance": (0.0, 20.0),
+    "supply_pressure": (4.0, 21.0),
+    "valve_flow_coefficient": (40.0, 1000.0),
+    "leakage_conductance": (0.0, 60.0),
     "delivery_resistance": (0.02, 5.0),
-    "cavity_front_resistance": (1.0, 500.0),
+    "cavity_front_resistance": (1.0, 2000.0),
     "gate_skin_rate": (2e-4, 0.02),
-    "gate_skin_erosion": (0.01, 3.0),
-    "gate_thickness": (0.05, 0.2),
+    "gate_skin_erosion": (0.01, 10.0),
+    "gate_thickness": (0.05, 0.3),
     "cavity_skin_rate": (5e-5, 2e-3),
 }
 
@@ -198,8 +198,23 @@ def calibrate(seed=0, maxiter=15, popsize=6, cycles_search=5, base=None, workers
     log(f"least squares: cost {2 * ls.cost:.4g} ({time.perf_counter() - t0:.0f} s)")
     params = _with(base, x)
     sd = calibrate_noise(params)
-    params = params.replace(pressure_noise=sd)
     log(f"noise: {sd:.4f} MPa ({time.perf_counter() - t0:.0f} s)")
+    if sd != base.pressure_noise:
+        # the static targets were searched with another noise: polish again with this one
+        base = base.replace(pressure_noise=sd)
+        ls2 = optimize.least_squares(
+            _static_residuals,
+            x,
+            bounds=(lo, hi),
+            args=(base, 5),
+            diff_step=1e-2,
+            x_scale="jac",
+            max_nfev=20,
+        )
+        r_x = _static_residuals(x, base, 5)
+        x = ls2.x if 2 * ls2.cost <= r_x @ r_x else x
+        params = _with(base, x)
+        log(f"re-polished with the calibrated noise: cost {2 * ls2.cost:.4g}")
     report = report_targets(params)
     at_bounds = [
         name

@@ -132,7 +132,9 @@ class MachineParams:
     cavity_front_resistance: float = _p(
         4.0, "MPa s/cm^3", "zero-shear front resistance of the full cavity at 220 °C (calibrated)"
     )
-    front_stress: float = _p(0.3, "MPa", "Ellis transition pressure drop of the front flow")
+    front_stress: float = _p(
+        1.0, "MPa", "Ellis transition pressure drop of the front flow (wall stress ~15 kPa)"
+    )
     power_law_index: float = _p(0.3, "1", "power-law index n of PS", high=1.0)
     melt_temperature: float = _p(220.0, "degC", "nominal melt temperature at the nozzle")
     glass_transition: float = _p(100.0, "degC", "T_g of PS (WLF reference)")
@@ -145,7 +147,7 @@ class MachineParams:
     cavity_skin_rate: float = _p(2e-4, "cm^2/s", "cavity wall skin growth kappa_c")
     cooling_time_constant: float = _p(4.0, "s", "pressure decay of the sealed part")
     pressure_noise: float = _p(
-        0.3, "MPa", "std of cavity transducer noise (calibrated on dynamic data)", low_open=False
+        0.05, "MPa", "std of cavity transducer noise (calibrated on dynamic data)", low_open=False
     )
     nozzle_noise: float = _p(0.1, "MPa", "std of nozzle transducer noise", low_open=False)
     quantisation: float = _p(0.01, "MPa", "ADC step of both transducers", low_open=False)
@@ -154,7 +156,7 @@ class MachineParams:
     drift_period: float = _p(40.0, "cycles", "period of the slow drift")
     check_ring_sd: float = _p(0.3, "1", "log-normal std of check-ring leakage", low_open=False)
     shot_size_sd: float = _p(0.01, "1", "relative std of the shot size", low_open=False)
-    substep: float = _p(0.001, "s", "integration substep (chosen by a convergence test)")
+    substep: float = _p(0.0005, "s", "integration substep (chosen by a convergence test)")
     provenance: dict = field(default_factory=dict, metadata={"unit": "", "doc": "calibration log"})
 
     def __post_init__(self):

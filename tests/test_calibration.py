@@ -1,9 +1,4 @@
-"""The calibration targets of the machine issue, recomputed from data/machine_params.json.
-
-Targets the calibrated press does not reach are strict xfails: they document a known,
-reported shortfall (see the README and data/machine_params.json "requirements_met") and
-turn into failures the day a recalibration meets them, so the marks must then be removed.
-"""
+"""The calibration targets of the machine issue, recomputed from data/machine_params.json."""
 
 import numpy as np
 import pytest
@@ -12,12 +7,6 @@ from molding import calibration as cal
 from molding.experiments import fit_peak_slope, static_open_loop
 from molding.machine import load_machine_params
 from molding.paths import DATA
-
-NOT_MET = pytest.mark.xfail(
-    strict=True,
-    reason="the lumped press gives a concave peak-vs-slope relation (hydraulic pressure "
-    "saturates with opening); eq 34 is not reached within tolerance",
-)
 
 
 @pytest.fixture(scope="module")
@@ -31,22 +20,18 @@ def fit(static):
     return fit_peak_slope(static.slope, static.peak)
 
 
-@NOT_MET
 def test_eq34_coefficient(fit):
     assert abs(fit.coefficient - 0.6) <= 0.06
 
 
-@NOT_MET
 def test_eq34_intercept(fit):
     assert abs(fit.intercept - 18.95) <= 0.6
 
 
-@NOT_MET
 def test_eq34_r2(fit):
     assert fit.r2 >= 0.85
 
 
-@NOT_MET
 def test_slopes_reach_down_to_cp3(static):
     assert np.nanmin(static.slope) <= 1.74
 
@@ -79,3 +64,11 @@ def test_noise_is_realistic_when_physics_exceeds_vn_target():
         assert params.pressure_noise == cal.REALISTIC_NOISE
     else:
         assert abs(saved["vn_relative_error"]) <= 0.30
+
+
+def test_no_calibrated_parameter_at_its_bound():
+    params = load_machine_params()
+    for name, (lo, hi) in cal.CALIBRATED.items():
+        x = getattr(params, name)
+        assert lo + 0.02 * (hi - lo) < x < hi - 0.02 * (hi - lo), name
+    assert params.provenance["parameters_at_bounds"] == []
