@@ -352,7 +352,6 @@ class InjectionMoldingMachine:
         self._mc = rho * vf0  # melt in runner/cavity (g)
         self._mb = rho * self._v_b0  # melt in front of the screw (g)
         self._mring = 0.0  # melt leaked back past the check ring (g)
-        self._m_total = self._mb + self._mc
         self._p = 0.0
         self._sg = 1e-8  # gate skin squared (cm^2)
         self._t_cav = 0.0  # time the melt has been in the cavity (s)
@@ -470,7 +469,7 @@ class InjectionMoldingMachine:
             lam = j11 / c_h
             self._ph = ph + f1 / c_h * (math.expm1(lam * h) / lam if lam != 0 else h)
             self._ph = min(max(self._ph, 0.0), pr.supply_pressure)
-            self._mb, self._mring = self._ring(self._mb, self._mring, h)
+            self._ring(h, self._ph)
             self._t += h
             self._p = self._p_freeze * math.exp(
                 -(self._t - self._t_freeze) / pr.cooling_time_constant
@@ -527,7 +526,7 @@ class InjectionMoldingMachine:
         if filling:
             qf_new = max(qf + dqf * d2, 0.0)
             self._vf = min(self._vf + qf_new * h, full_volume, self._mc / rho)
-        self._mb, self._mring = self._ring(self._mb, self._mring, h, ph_new)
+        self._ring(h, ph_new)
         self._ph = ph_new
         # pressure from the equation of state of the node (mass-consistent)
         self._p = max(beta * (self._mc / (rho * self._vf) - 1.0), 0.0)
@@ -544,12 +543,12 @@ class InjectionMoldingMachine:
         self._t += h
         self._update_phase()
 
-    def _ring(self, mb, mring, h, ph=None):
-        """Check-ring back-leakage moves melt from the screw chamber back (g)."""
+    def _ring(self, h, ph):
+        """Check-ring back-leakage: move melt from the screw chamber back (g)."""
         pr = self.params
-        pn = pr.area_ratio * (self._ph if ph is None else ph)
-        dm = min(pr.melt_density * self._c_ring * pn * h, mb)
-        return mb - dm, mring + dm
+        dm = min(pr.melt_density * self._c_ring * pr.area_ratio * ph * h, self._mb)
+        self._mb -= dm
+        self._mring += dm
 
     def _update_phase(self):
         pr = self.params
