@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import _validation as v
+from . import _validation as chk
 from .estimation import RecursiveLeastSquares
 
 __all__ = [
@@ -41,8 +41,8 @@ def pole_from_time_constant(time_constant, dt):
     >>> round(pole_from_time_constant(0.04, 0.02), 4)  # eq 29; the paper prints 0.39
     0.6065
     """
-    tau = v.positive("time_constant", time_constant)
-    dt = v.positive("dt", dt)
+    tau = chk.positive("time_constant", time_constant)
+    dt = chk.positive("dt", dt)
     return float(np.exp(-dt / tau))
 
 
@@ -75,9 +75,9 @@ def pole_placement_first_order(a1, b1, t1):
     >>> round(g0, 6), round(h, 6)
     (4.0, 6.0)
     """
-    a1 = v.finite_scalar("a1", a1)
-    b1 = v.finite_scalar("b1", b1)
-    t1 = v.pole("t1", t1)
+    a1 = chk.finite_scalar("a1", a1)
+    b1 = chk.finite_scalar("b1", b1)
+    t1 = chk.pole("t1", t1)
     if b1 == 0.0:
         raise ValueError("b1 must be non-zero (the model has no input gain)")
     return float(-(t1 + a1) / b1), float((1.0 - t1) / b1)
@@ -118,10 +118,10 @@ def solve_diophantine(a, b, t, delay=1):
     >>> f.tolist(), g.round(6).tolist()  # eq 26: g0 = -(t1 + a1) / b1
     ([1.0], [4.0])
     """
-    a = v.polynomial("a", a, monic=True)
-    b = v.polynomial("b", b)
-    t = v.polynomial("t", t, monic=True)
-    d = v.nonneg_int("delay", delay, minimum=1)
+    a = chk.polynomial("a", a, monic=True)
+    b = chk.polynomial("b", b)
+    t = chk.polynomial("t", t, monic=True)
+    d = chk.nonneg_int("delay", delay, minimum=1)
     na = len(a) - 1
     if na < 1:
         raise ValueError("a must have degree >= 1 (len(a) >= 2)")
@@ -147,12 +147,12 @@ def solve_diophantine(a, b, t, delay=1):
     return np.concatenate([[1.0], x[:nf]]), x[nf:]
 
 
-def saturate(v_, u_min, u_max):
+def saturate(v, u_min, u_max):
     """Saturation function of eq (31): clip ``v`` to ``[u_min, u_max]`` (%).
 
     Parameters
     ----------
-    v_ : float or array_like
+    v : float or array_like
         Preliminary controller output (%), finite.
     u_min, u_max : float
         Bounds in %, ``0 <= u_min < u_max <= 100``.
@@ -166,8 +166,8 @@ def saturate(v_, u_min, u_max):
     >>> saturate(120.0, 0.5, 90.0), saturate(-3.0, 0.5, 90.0)
     (90.0, 0.5)
     """
-    lo, hi = v.valve_bounds(u_min, u_max)
-    arr = np.asarray(v_, dtype=float)
+    lo, hi = chk.valve_bounds(u_min, u_max)
+    arr = np.asarray(v, dtype=float)
     if not np.all(np.isfinite(arr)):
         raise ValueError("v must be finite")
     out = np.clip(arr, lo, hi)
@@ -252,12 +252,12 @@ class SelfTuningRegulator:
         b1_min=1e-4,
         trace_max=None,
     ):
-        self.t1 = v.pole("t1", t1)
-        self.u_min, self.u_max = v.valve_bounds(u_min, u_max)
+        self.t1 = chk.pole("t1", t1)
+        self.u_min, self.u_max = chk.valve_bounds(u_min, u_max)
         self.observer_pole = (
-            None if observer_pole is None else v.pole("observer_pole", observer_pole)
+            None if observer_pole is None else chk.pole("observer_pole", observer_pole)
         )
-        self.b1_min = v.positive("b1_min", b1_min)
+        self.b1_min = chk.positive("b1_min", b1_min)
         self.rls = RecursiveLeastSquares(
             2, forgetting=forgetting, p0=p0, theta0=theta0, trace_max=trace_max
         )
@@ -330,9 +330,9 @@ class SelfTuningRegulator:
         float
             ``u(k)`` in %; within ``[u_min, u_max]`` unless ``u_manual`` is given.
         """
-        r = v.finite_scalar("r", r)
+        r = chk.finite_scalar("r", r)
         if u_manual is not None:
-            u_manual = v.in_range("u_manual", u_manual, 0.0, 100.0)
+            u_manual = chk.in_range("u_manual", u_manual, 0.0, 100.0)
         y = float(y)
         if not np.isfinite(y):
             self.n_skipped += 1
