@@ -79,7 +79,10 @@ def evaluate_claims(res=None):
             f"2nd/1st = {ident['vn_ratio_second_to_first_075']:.2g} "
             f"(paper {ident['paper_vn_ratio_second_to_first_075']:.2g})",
             v,
-            why + f" (mean of {ident['n_cycles']} cycles)",
+            why
+            + f" (mean of {ident['n_cycles']} cycles; "
+            + f"{100 * ident.get('simulation_unstable_fraction', 0.0):.0f} % of the final models "
+            + "could not be simulated: unstable)",
         )
     )
     v = REPRODUCED if pf["first_below_second_all_lambda"] else NOT

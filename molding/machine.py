@@ -156,7 +156,7 @@ class MachineParams:
     drift_period: float = _p(40.0, "cycles", "period of the slow drift")
     check_ring_sd: float = _p(0.3, "1", "log-normal std of check-ring leakage", low_open=False)
     shot_size_sd: float = _p(0.01, "1", "relative std of the shot size", low_open=False)
-    substep: float = _p(0.0005, "s", "integration substep (chosen by a convergence test)")
+    substep: float = _p(0.00025, "s", "integration substep (chosen by a convergence test)")
     provenance: dict = field(default_factory=dict, metadata={"unit": "", "doc": "calibration log"})
 
     def __post_init__(self):

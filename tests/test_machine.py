@@ -95,34 +95,19 @@ def test_policies_number_array_callable_agree(params):
     np.testing.assert_allclose(a.t, 0.04 * np.arange(1, 51))
 
 
-@pytest.mark.parametrize(
-    "u",
-    [
-        10.0,
-        20.0,
-        40.0,
-        60.0,
-        pytest.param(
-            80.0,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="tau_p ~ 6 ms at 80 %: switch-over crosses a sample boundary between h "
-                "and h/4, so the eq 33 fit over a few samples moves by ~25 % (peak converges)",
-            ),
-        ),
-    ],
-)
+@pytest.mark.parametrize("u", [10.0, 20.0, 40.0, 60.0, 80.0])
 def test_substep_convergence(params, u):
     """Results at the chosen substep h and at h/4 agree: peak within 0.05 MPa at the
-    Table 2 sampling (0.04 s), tau_p within 5 % at a fine sampling (2 ms) that resolves
-    the packing rise (at 0.04 s most rises are shorter than one sample)."""
+    Table 2 sampling (0.04 s); tau_p within 5 % at a sampling of 0.25 ms that resolves the
+    packing rise (at 0.04 s most rises are shorter than one sample, and the eq 33 fit over a
+    few samples then depends on where switch-over falls between samples)."""
     quiet = params.replace(pressure_noise=0.0, nozzle_noise=0.0, quantisation=0.0)
     fine = quiet.replace(substep=quiet.substep / 4)
     a = ex.static_open_loop([u], 1, dt=0.04, params=quiet)
     b = ex.static_open_loop([u], 1, dt=0.04, params=fine)
     assert abs(a.peak[0] - b.peak[0]) <= 0.05
-    a = ex.static_open_loop([u], 1, dt=0.002, params=quiet)
-    b = ex.static_open_loop([u], 1, dt=0.002, params=fine)
+    a = ex.static_open_loop([u], 1, dt=0.00025, duration=5.0, params=quiet)
+    b = ex.static_open_loop([u], 1, dt=0.00025, duration=5.0, params=fine)
     assert abs(a.peak[0] - b.peak[0]) <= 0.05
     assert a.tau_p[0] == pytest.approx(b.tau_p[0], rel=0.05)
 
