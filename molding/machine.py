@@ -94,8 +94,9 @@ class MachineParams:
     properties are typical handbook values (oil bulk modulus ~1.4 GPa; PS
     melt density ~0.95 g/cm^3, bulk modulus ~1 GPa at 220 °C, power-law
     index 0.25-0.35, T_g 100 °C with the universal WLF constants 17.44 and
-    51.6 K); the fields marked *calibrated* are fitted by
-    :mod:`molding.calibration` on the static experiment only.
+    51.6 K); the fields listed in :data:`molding.calibration.CALIBRATED`
+    are fitted on the static experiment only (see ``data/machine_params.json``
+    for their values, bounds and provenance).
     """
 
     supply_pressure: float = _p(7.0, "MPa", "hydraulic supply pressure p_s")
