@@ -88,24 +88,19 @@ def static_targets(params, cycles_per_opening=5, seed=0):
     for u in TEXT_OPENINGS:
         sel = res.opening == u
         by_u[u] = {
-            "slope": float(np.nanmean(res.slope[sel]))
-            if np.any(np.isfinite(res.slope[sel]))
-            else np.nan,
-            "tau_p": float(np.nanmean(res.tau_p[sel]))
-            if np.any(np.isfinite(res.tau_p[sel]))
-            else np.nan,
-            "fill_time": float(np.nanmax(res.fill_time[sel]))
-            if np.any(np.isfinite(res.fill_time[sel]))
-            else np.nan,
+            "slope": _finite(np.nanmean, res.slope[sel]),
+            "tau_p": _finite(np.nanmean, res.tau_p[sel]),
+            "fill_time": _finite(np.nanmax, res.fill_time[sel]),
         }
     out["by_opening"] = by_u
-    out["slope_min"] = (
-        float(np.nanmin(res.slope)) if out["short_shots"] < len(res.slope) else np.nan
-    )
-    out["slope_max"] = (
-        float(np.nanmax(res.slope)) if out["short_shots"] < len(res.slope) else np.nan
-    )
+    out["slope_min"] = _finite(np.nanmin, res.slope)
+    out["slope_max"] = _finite(np.nanmax, res.slope)
     return out
+
+
+def _finite(reduce, x):
+    """``reduce`` (a NaN-ignoring numpy reduction) of ``x``, NaN when nothing is finite."""
+    return float(reduce(x)) if np.any(np.isfinite(x)) else np.nan
 
 
 def _cost(x, base, cycles_per_opening):

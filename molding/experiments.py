@@ -13,8 +13,11 @@ import numpy as np
 from scipy import optimize, stats
 
 from . import _validation as v
+from . import paper
+from .controllers import SelfTuningRegulator
+from .estimation import fpe, identify_arx, loss_vn, simulation_errors
 from .machine import CycleRecord, InjectionMoldingMachine, load_machine_params, run_cycle
-from .setpoint import packing_setpoint
+from .setpoint import cavity_setpoint, packing_setpoint, peak_for_slope
 
 __all__ = [
     "square_wave",
@@ -29,7 +32,6 @@ __all__ = [
     "PeakSlopeFit",
     "TABLE2_OPENINGS",
     "TEXT_OPENINGS",
-    "TABLE3",
     "table3_settings",
     "ClosedLoopResult",
     "default_theta0",
@@ -336,20 +338,22 @@ def fit_peak_slope(slope, peak):
 
 # -- closed loop (Table 3) ----------------------------------------------------------------------
 
-#: Table 3 as printed: forgetting factor, valve bounds (%), slope set-point (MPa/s).
-TABLE3 = {
-    "CP-1": {"forgetting": 0.95, "u_min": 0.5, "u_max": 90.0, "slope": 3.1},
-    "CP-2": {"forgetting": 0.75, "u_min": 0.5, "u_max": 90.0, "slope": 3.1},
-    "CP-3": {"forgetting": 0.75, "u_min": 0.5, "u_max": 90.0, "slope": 1.74},
-    "CP-4": {"forgetting": 0.75, "u_min": 0.5, "u_max": 80.0, "slope": 5.19},
-}
-
 
 def table3_settings(experiment):
-    """Settings of a Table 3 experiment ('CP-1' .. 'CP-4') as keyword arguments."""
-    if experiment not in TABLE3:
-        raise ValueError(f"experiment must be one of {sorted(TABLE3)}, got {experiment!r}")
-    return dict(TABLE3[experiment])
+    """Settings of a Table 3 experiment ('CP-1' .. 'CP-4') as keyword arguments
+    (``forgetting``, ``u_min`` and ``u_max`` in %, ``slope`` in MPa/s), read from
+    ``data/paper/table3_experiments.csv`` as printed."""
+    t3 = paper.table3_experiments()
+    names = list(t3["experiment"])
+    if experiment not in names:
+        raise ValueError(f"experiment must be one of {names}, got {experiment!r}")
+    i = names.index(experiment)
+    return {
+        "forgetting": float(t3["forgetting"][i]),
+        "u_min": float(t3["u_min_percent"][i]),
+        "u_max": float(t3["u_max_percent"][i]),
+        "slope": float(t3["slope_MPa_per_s"][i]),
+    }
 
 
 @dataclass
@@ -382,8 +386,6 @@ def default_theta0(seed=0, params=None):
     """Initial ``[a1, b1]`` for the STR: the lambda = 1 first-order RLS fit of
     the filling phase of the dynamic open-loop experiment (the paper does not
     say how it initialised the estimator)."""
-    from .estimation import identify_arx
-
     rec = dynamic_open_loop(seed=seed, cycle=0, params=params)
     sel = rec.mask("filling")
     return identify_arx(rec.p[sel], rec.u[sel], 1, 1, forgetting=1.0).theta
@@ -435,9 +437,6 @@ def closed_loop_cycle(
     -------
     ClosedLoopResult
     """
-    from .controllers import SelfTuningRegulator
-    from .setpoint import cavity_setpoint, peak_for_slope
-
     slope = v.positive("slope", slope)
     start_fill = v.in_range("start_fill", start_fill, 0.0, 1.0, high_open=True)
     u_start = v.in_range("u_start", u_start, 0.0, 100.0)
@@ -571,8 +570,6 @@ def identification_rows(record, lambdas=(0.75, 0.90, 0.95, 0.99), phases=("filli
     fits : dict
         ``{(order, lambda): ArxFit}``.
     """
-    from .estimation import fpe, identify_arx, loss_vn, simulation_errors
-
     sel = record.mask(*phases)
     y, u = record.p[sel], record.u[sel]
     rows, fits = [], {}
