@@ -219,6 +219,11 @@ class SelfTuningRegulator:
         estimate counts as positive), so that the gains stay finite.
     trace_max : float, optional
         Ceiling on trace(P) passed to :class:`RecursiveLeastSquares`.
+    rls_options : dict, optional
+        Further keyword options of :class:`RecursiveLeastSquares` (the
+        estimator safeguards: ``constant_trace``, ``eig_max``, ``eig_min``,
+        ``reset_interval``, ``directional``, ``dead_zone``,
+        ``outlier_threshold``). Default: none, as in the replication.
 
     Attributes
     ----------
@@ -251,6 +256,7 @@ class SelfTuningRegulator:
         observer_pole=None,
         b1_min=1e-4,
         trace_max=None,
+        rls_options=None,
     ):
         self.t1 = chk.pole("t1", t1)
         self.u_min, self.u_max = chk.valve_bounds(u_min, u_max)
@@ -258,8 +264,15 @@ class SelfTuningRegulator:
             None if observer_pole is None else chk.pole("observer_pole", observer_pole)
         )
         self.b1_min = chk.positive("b1_min", b1_min)
+        if rls_options is not None and not isinstance(rls_options, dict):
+            raise TypeError(f"rls_options must be a dict, got {type(rls_options).__name__}")
         self.rls = RecursiveLeastSquares(
-            2, forgetting=forgetting, p0=p0, theta0=theta0, trace_max=trace_max
+            2,
+            forgetting=forgetting,
+            p0=p0,
+            theta0=theta0,
+            trace_max=trace_max,
+            **(rls_options or {}),
         )
         self.reset()
 

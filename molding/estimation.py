@@ -6,6 +6,7 @@ Hand-written because python-control has no recursive estimator.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,7 +38,7 @@ def _initial_covariance(p0, n):
 
 
 class RecursiveLeastSquares:
-    """Recursive least squares with exponential forgetting (eq 19).
+    """Recursive least squares with exponential forgetting (eq 19) and optional safeguards.
 
     Minimises ``J = 1/2 sum_i lambda^(k-i) [y(i) - phi(i)^T theta]^2`` (eq 18,
     with the summation index written correctly) recursively::
@@ -46,6 +47,14 @@ class RecursiveLeastSquares:
         K(k)     = P(k-1) phi(k) / (lambda + phi(k)^T P(k-1) phi(k))
         theta(k) = theta(k-1) + K(k) e(k)
         P(k)     = (I - K(k) phi(k)^T) P(k-1) / lambda
+
+    Without excitation and ``lambda < 1``, P grows like ``lambda^-k``
+    ("estimator windup") and the estimate becomes hypersensitive. The
+    replication uses only a ceiling on trace(P) (the default); the other
+    safeguards below are opt-in and compose in this order: dead zone and
+    outlier guard (which skip an update), the update (exponential or
+    directional forgetting), covariance resetting, then constant trace or the
+    eigenvalue ceiling/floor and the trace ceiling.
 
     Parameters
     ----------
@@ -59,11 +68,40 @@ class RecursiveLeastSquares:
     theta0 : array_like, optional
         Initial estimate (default zeros).
     trace_max : float, optional
-        Ceiling on trace(P). Without excitation and lambda < 1 the covariance
-        grows like ``lambda^-k``; whenever trace(P) exceeds the ceiling, P is
-        scaled down to it. Default: ``trace(P0)``, so that P never exceeds the
-        initial uncertainty. This is the only guard (beyond symmetrisation and
+        Ceiling on trace(P): whenever trace(P) exceeds it, P is scaled down
+        to it. Default: ``trace(P0)``, so that P never exceeds the initial
+        uncertainty. This is the only guard (beyond symmetrisation and
         skipping non-finite data) used for the replication.
+    constant_trace : float, optional
+        Constant-trace scaling: after every update P is scaled so that
+        ``trace(P) = constant_trace`` (Goodwin and Sin 1984, sec. 3.7). Then
+        ``trace_max`` is not applied.
+    eig_max, eig_min : float, optional
+        Ceiling and floor on the eigenvalues of P (``0 < eig_min < eig_max``):
+        eigenvalues outside are clipped (Astrom and Wittenmark 1995,
+        sec. 11.2). The ceiling bounds P in every direction, the floor keeps
+        the estimator alert.
+    reset_interval : int, optional
+        Covariance resetting: every ``reset_interval`` updates P is set back
+        to P0 (Goodwin and Sin 1984, sec. 3.7).
+    directional : bool, optional
+        Directional forgetting (Kulhavy 1987): information is forgotten only
+        in the direction of the current regressor, with
+        ``K = P phi / (1 + phi^T P phi)`` and
+        ``P <- P - P phi phi^T P / (1/eps + phi^T P phi)``,
+        ``eps = lambda - (1 - lambda) / (phi^T P phi)``. Unexcited directions
+        keep their covariance, so P stays bounded without excitation.
+    dead_zone : float, optional
+        Skip the update when ``|e(k)| <= dead_zone`` (units of y, e.g. MPa;
+        Egardt 1979): noise alone then cannot make the estimate drift.
+    outlier_threshold : float, optional
+        Outlier guard: skip the update when ``|e(k)| > outlier_threshold * s``
+        with ``s`` a running RMS of the accepted a-priori errors
+        (exponentially weighted with factor 0.95, updated with the error
+        clipped at the threshold). The first 10 updates are always accepted,
+        and after 3 consecutive rejections the next sample is accepted and
+        restarts the scale from its error (a persistent change is real, not
+        an outlier).
 
     Attributes
     ----------
@@ -71,12 +109,18 @@ class RecursiveLeastSquares:
         Number of updates skipped because ``y`` or ``phi`` was not finite.
     n_updates : int
         Number of updates performed.
+    n_dead : int
+        Updates skipped by the dead zone.
+    n_outliers : int
+        Updates skipped by the outlier guard.
+    n_resets : int
+        Covariance resets performed.
 
     Raises
     ------
     ValueError
-        For ``forgetting`` outside (0, 1], a non-positive ``p0``, or a
-        ``theta0`` of the wrong length.
+        For ``forgetting`` outside (0, 1], a non-positive ``p0``, a ``theta0``
+        of the wrong length, or a safeguard parameter outside its range.
 
     Examples
     --------
@@ -87,13 +131,43 @@ class RecursiveLeastSquares:
     >>> rls.theta.round(4).tolist()
     [2.0, 0.5]
 
+    Constant trace keeps trace(P) fixed whatever the data:
+
+    >>> rls = RecursiveLeastSquares(2, forgetting=0.75, p0=10.0, constant_trace=5.0)
+    >>> _ = rls.update([1.0, 0.0], 1.0)
+    >>> round(float(np.trace(rls.P)), 12)
+    5.0
+
     References
     ----------
     Paper, eqs (15)-(19); K. J. Astrom and B. Wittenmark, *Adaptive Control*,
-    2nd ed., Addison-Wesley, 1995, sec. 2.2.
+    2nd ed., Addison-Wesley, 1995, secs. 2.2 and 11.2; G. C. Goodwin and
+    K. S. Sin, *Adaptive Filtering, Prediction and Control*, Prentice-Hall,
+    1984; R. Kulhavy, "Restricted exponential forgetting in real-time
+    identification", *Automatica* 23 (1987) 589-600; B. Egardt, *Stability
+    of Adaptive Controllers*, Springer, 1979.
     """
 
-    def __init__(self, n_params, forgetting=1.0, p0=1e4, theta0=None, trace_max=None):
+    _SCALE_FORGETTING = 0.95
+    _WARMUP = 10
+    _MAX_REJECTED = 3
+
+    def __init__(
+        self,
+        n_params,
+        forgetting=1.0,
+        p0=1e4,
+        theta0=None,
+        trace_max=None,
+        *,
+        constant_trace=None,
+        eig_max=None,
+        eig_min=None,
+        reset_interval=None,
+        directional=False,
+        dead_zone=None,
+        outlier_threshold=None,
+    ):
         self.n_params = v.nonneg_int("n_params", n_params, minimum=1)
         self.forgetting = v.forgetting_factor(forgetting)
         self._p0 = _initial_covariance(p0, self.n_params)
@@ -101,6 +175,24 @@ class RecursiveLeastSquares:
         self.trace_max = (
             float(np.trace(self._p0)) if trace_max is None else v.positive("trace_max", trace_max)
         )
+
+        def opt(check, name, value, *args):
+            return None if value is None else check(name, value, *args)
+
+        self.constant_trace = opt(v.positive, "constant_trace", constant_trace)
+        self.eig_max = opt(v.positive, "eig_max", eig_max)
+        self.eig_min = opt(v.positive, "eig_min", eig_min)
+        if self.eig_max is not None and self.eig_min is not None and self.eig_min >= self.eig_max:
+            raise ValueError(
+                f"eig_min must be < eig_max (both > 0), got eig_min={self.eig_min}, "
+                f"eig_max={self.eig_max}"
+            )
+        self.reset_interval = opt(v.nonneg_int, "reset_interval", reset_interval, 1)
+        if not isinstance(directional, (bool, np.bool_)):
+            raise TypeError(f"directional must be True or False, got {directional!r}")
+        self.directional = bool(directional)
+        self.dead_zone = opt(v.in_range, "dead_zone", dead_zone, 0.0, np.inf)
+        self.outlier_threshold = opt(v.positive, "outlier_threshold", outlier_threshold)
         self.reset()
 
     def _check_theta(self, theta0):
@@ -121,6 +213,11 @@ class RecursiveLeastSquares:
         self._P = self._p0.copy()
         self.n_skipped = 0
         self.n_updates = 0
+        self.n_dead = 0
+        self.n_outliers = 0
+        self.n_resets = 0
+        self._scale2 = 0.0
+        self._n_rejected_run = 0
 
     @property
     def theta(self):
@@ -142,30 +239,78 @@ class RecursiveLeastSquares:
         """One-step prediction ``phi^T theta`` (eq 15 without e)."""
         return float(self._phi(phi) @ self._theta)
 
+    def _is_outlier(self, err):
+        if self.outlier_threshold is None:
+            return False
+        limit2 = self.outlier_threshold**2 * self._scale2
+        outlier = (
+            self.n_updates >= self._WARMUP
+            and err * err > limit2
+            and self._n_rejected_run < self._MAX_REJECTED
+        )
+        forced = not outlier and self._n_rejected_run >= self._MAX_REJECTED
+        if forced:  # a persistent change, not an outlier: restart the scale from it
+            self._scale2 = err * err
+        else:
+            e2 = min(err * err, limit2) if self.n_updates >= self._WARMUP else err * err
+            a = self._SCALE_FORGETTING
+            self._scale2 = a * self._scale2 + (1.0 - a) * e2
+        self._n_rejected_run = self._n_rejected_run + 1 if outlier else 0
+        return outlier
+
     def update(self, phi, y):
         """Process one sample and return the a-priori error ``y - phi^T theta(k-1)``.
 
         If ``y`` or any element of ``phi`` is not finite, the update is skipped,
-        counted in :attr:`n_skipped` and NaN is returned.
+        counted in :attr:`n_skipped` and NaN is returned. Samples skipped by
+        the dead zone or the outlier guard return their error.
         """
         phi = self._phi(phi)
         y = float(y)
-        if not (np.isfinite(y) and np.all(np.isfinite(phi))):
+        if not (math.isfinite(y) and np.isfinite(phi).all()):
             self.n_skipped += 1
             return float("nan")
+        err = float(y - phi @ self._theta)
+        if self.dead_zone is not None and abs(err) <= self.dead_zone:
+            self.n_dead += 1
+            return err
+        if self._is_outlier(err):
+            self.n_outliers += 1
+            return err
         P, lam = self._P, self.forgetting
         p_phi = P @ phi
-        gain = p_phi / (lam + phi @ p_phi)
-        err = y - phi @ self._theta
-        self._theta = self._theta + gain * err
-        P = (P - np.outer(gain, p_phi)) / lam
+        r = float(phi @ p_phi)
+        if self.directional:
+            self._theta = self._theta + p_phi * (err / (1.0 + r))
+            if r > 0.0:
+                eps = lam - (1.0 - lam) / r
+                P = P - p_phi[:, None] * p_phi * (eps / (1.0 + eps * r))
+        else:
+            gain = p_phi / (lam + r)
+            self._theta = self._theta + gain * err
+            P = (P - gain[:, None] * p_phi) / lam
         P = 0.5 * (P + P.T)
-        tr = np.trace(P)
+        self.n_updates += 1
+        if self.reset_interval is not None and self.n_updates % self.reset_interval == 0:
+            P = self._p0.copy()
+            self.n_resets += 1
+        self._P = self._bound(P)
+        return err
+
+    def _bound(self, P):
+        # trace(P) bounds the largest eigenvalue: skip the eigendecomposition when it can
+        ceiling_ok = self.eig_max is None or P.trace() <= self.eig_max
+        if not ceiling_ok or self.eig_min is not None:
+            w, q = np.linalg.eigh(P)
+            w = np.clip(w, self.eig_min, self.eig_max)
+            P = (q * w) @ q.T
+            P = 0.5 * (P + P.T)
+        if self.constant_trace is not None:
+            return P * (self.constant_trace / P.trace())
+        tr = P.trace()
         if tr > self.trace_max:
             P *= self.trace_max / tr
-        self._P = P
-        self.n_updates += 1
-        return float(err)
+        return P
 
 
 def arx_regressor(y, u, k, na, nb):

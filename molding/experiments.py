@@ -364,7 +364,8 @@ class ClosedLoopResult:
     the measurement the controller saw ``y`` (MPa), the set-point ``r``
     (MPa), the valve opening applied ``u`` (%), the preliminary output ``v``
     (%, NaN in open loop), the estimates ``theta`` (N x 2: a1, b1 after the
-    update at ``k``), ``active`` (closed loop) and ``phase``. Also the press
+    update at ``k``), the covariance ``P`` (N x 2 x 2), ``active`` (closed
+    loop) and ``phase``. Also the press
     ``record``, the ``settings`` and the :func:`tracking_metrics`.
     """
 
@@ -380,6 +381,7 @@ class ClosedLoopResult:
     settings: dict
     metrics: dict
     n_skipped: int = 0
+    P: np.ndarray | None = None
 
 
 def default_theta0(seed=0, params=None):
@@ -409,6 +411,7 @@ def closed_loop_cycle(
     p0=100.0,
     params=None,
     machine=None,
+    rls_options=None,
 ):
     """One closed-loop cycle of Table 3 on the press.
 
@@ -432,6 +435,15 @@ def closed_loop_cycle(
         Initial ``[a1, b1]``; default :func:`default_theta0`.
     p0 : float
         Initial RLS covariance (not given in the paper).
+    params : MachineParams, optional
+        Press parameters (default the calibrated ones).
+    machine : InjectionMoldingMachine, optional
+        A press to use instead of a new one, e.g. a
+        :class:`molding.faults.FaultyMachine`. If it has a ``setpoint(t, r)``
+        method, the set-point passes through it (set-point faults such as
+        lost excitation).
+    rls_options : dict, optional
+        Estimator safeguards, see :class:`molding.controllers.SelfTuningRegulator`.
 
     Returns
     -------
@@ -444,7 +456,14 @@ def closed_loop_cycle(
     if theta0 is None:
         theta0 = default_theta0(seed, params)
     ctl = SelfTuningRegulator(
-        forgetting, t1, u_min, u_max, theta0=theta0, p0=p0, observer_pole=observer_pole
+        forgetting,
+        t1,
+        u_min,
+        u_max,
+        theta0=theta0,
+        p0=p0,
+        observer_pole=observer_pole,
+        rls_options=rls_options,
     )
     if machine is None:
         machine = InjectionMoldingMachine(params, dt=dt, seed=seed)
@@ -454,6 +473,7 @@ def closed_loop_cycle(
     r = np.full(n, np.nan)
     vv = np.full(n, np.nan)
     theta = np.empty((n, 2))
+    cov = np.empty((n, 2, 2))
     active = np.zeros(n, bool)
     t_k, y_k, u_k = np.empty(n), np.empty(n), np.empty(n)
     phase = np.empty(n, dtype="<U8")
@@ -473,10 +493,13 @@ def closed_loop_cycle(
             tau = t - state["t_start"]
             t_f = state["t_f"] if state["t_f"] is not None else np.inf
             r[k] = cavity_setpoint(tau, state["p_of"], slope, min(t_f, 1e6), p_pp, tau_p)
+            if hasattr(machine, "setpoint"):
+                r[k] = machine.setpoint(t, r[k])
             u = ctl.step(r[k], y)
             vv[k] = ctl.v
             active[k] = True
         theta[k] = ctl.theta
+        cov[k] = ctl.rls._P
         u_k[k] = u
         return u
 
@@ -495,8 +518,10 @@ def closed_loop_cycle(
         "start_fill": start_fill,
         "p_pp_target": p_pp,
     }
+    if rls_options:
+        settings["rls_options"] = dict(rls_options)
     res = ClosedLoopResult(
-        rec, t_k, y_k, u_k, phase, r, vv, theta, active, settings, {}, ctl.n_skipped
+        rec, t_k, y_k, u_k, phase, r, vv, theta, active, settings, {}, ctl.n_skipped, cov
     )
     res.metrics = tracking_metrics(res)
     return res

@@ -61,7 +61,7 @@ from pathlib import Path
 import numpy as np
 
 from . import _validation as v
-from .paths import DATA
+from .paths import DATA, atomic_write_text
 
 __all__ = [
     "MachineParams",
@@ -196,10 +196,7 @@ class MachineParams:
         }
         text = json.dumps(data, indent=2, sort_keys=False) + "\n"
         if path is not None:
-            path = Path(path)
-            tmp = path.with_suffix(path.suffix + ".tmp")
-            tmp.write_text(text, encoding="utf-8")
-            tmp.replace(path)
+            atomic_write_text(path, text)
         return text
 
     @classmethod
@@ -607,14 +604,11 @@ class CycleRecord:
 
     def to_csv(self, path):
         """Write the arrays as CSV with unit-suffixed headers (atomic write)."""
-        path = Path(path)
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(",".join(h for _, h in self.COLUMNS) + "\n")
-            for i in range(len(self)):
-                row = [getattr(self, name)[i] for name, _ in self.COLUMNS]
-                fh.write(",".join(x if isinstance(x, str) else f"{x:.6g}" for x in row) + "\n")
-        tmp.replace(path)
+        lines = [",".join(h for _, h in self.COLUMNS)]
+        for i in range(len(self)):
+            row = [getattr(self, name)[i] for name, _ in self.COLUMNS]
+            lines.append(",".join(x if isinstance(x, str) else f"{x:.6g}" for x in row))
+        atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def _policy_fn(policy, n):

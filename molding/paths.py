@@ -42,3 +42,20 @@ def figures(name: str = "") -> Path:
     """Path inside ``figures/`` (created on demand)."""
     _OUT["figures"].mkdir(parents=True, exist_ok=True)
     return _OUT["figures"] / name
+
+
+def atomic_write_text(path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a temporary file and a rename.
+
+    A failure leaves neither a half-written ``path`` nor the temporary file.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    return path

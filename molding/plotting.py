@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import math
 import os
-from pathlib import Path
 
 import matplotlib
 
@@ -31,15 +30,6 @@ matplotlib.rcParams.update(
         "grid.alpha": 0.3,
     }
 )
-
-
-def _atomic_write(path: Path, text: str) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
-    return path
 
 
 def save_figure(fig, name):
@@ -70,7 +60,7 @@ def _clean(x, digits):
 def write_json(name, obj, digits=6):
     """Write ``results/<name>`` as sorted JSON, floats to ``digits`` significant digits."""
     text = json.dumps(_clean(obj, digits), indent=1, sort_keys=True) + "\n"
-    return _atomic_write(paths.results(name), text)
+    return paths.atomic_write_text(paths.results(name), text)
 
 
 def write_csv(name, columns, digits=6):
@@ -88,12 +78,12 @@ def write_csv(name, columns, digits=6):
                 s = str(x)
                 cells.append(f'"{s}"' if ("," in s or '"' in s) else s)
         lines.append(",".join(cells))
-    return _atomic_write(paths.results(name), "\n".join(lines) + "\n")
+    return paths.atomic_write_text(paths.results(name), "\n".join(lines) + "\n")
 
 
 def write_text(name, text):
     """Write ``results/<name>`` (Markdown etc.)."""
-    return _atomic_write(paths.results(name), text)
+    return paths.atomic_write_text(paths.results(name), text)
 
 
 # -- figures --------------------------------------------------------------------------------------
