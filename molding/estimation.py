@@ -559,5 +559,10 @@ def n_over_N_from_ratio(fpe_value, vn):
     0.02
     """
     vn = v.positive("vn", vn)
-    rho = v.positive("fpe_value", fpe_value) / vn
+    fpe_value = v.positive("fpe_value", fpe_value)
+    if fpe_value < vn:
+        raise ValueError(
+            f"fpe_value must be >= vn (eq 35 gives FPE >= V_N), got fpe_value={fpe_value}, vn={vn}"
+        )
+    rho = fpe_value / vn
     return float((rho - 1.0) / (rho + 1.0))

@@ -62,7 +62,10 @@ def square_wave(n, dt, low=0.5, high=70.0, period=0.16):
     """
     dt = v.positive("dt", dt)
     period = v.positive("period", period)
-    lo, hi = v.valve_bounds(low, high)
+    lo = v.in_range("low", low, 0.0, 100.0)
+    hi = v.in_range("high", high, 0.0, 100.0)
+    if lo >= hi:
+        raise ValueError(f"low must be < high (both in 0-100 %), got low={lo}, high={hi}")
     k = np.arange(v.nonneg_int("n", n))
     half = int(round(period / 2 / dt))
     if half < 1 or abs(2 * half * dt - period) > 1e-9 * period:
@@ -344,7 +347,7 @@ def table3_settings(experiment):
     (``forgetting``, ``u_min`` and ``u_max`` in %, ``slope`` in MPa/s), read from
     ``data/paper/table3_experiments.csv`` as printed."""
     t3 = paper.table3_experiments()
-    names = list(t3["experiment"])
+    names = [str(name) for name in t3["experiment"]]
     if experiment not in names:
         raise ValueError(f"experiment must be one of {names}, got {experiment!r}")
     i = names.index(experiment)

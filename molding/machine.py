@@ -206,7 +206,8 @@ class MachineParams:
         Raises
         ------
         ValueError
-            On unknown names, missing or wrong units, or bad values.
+            On unknown or missing names, missing or wrong units, or bad values
+            (the message names the parameter).
         """
         text = str(text_or_path)
         if not text.lstrip().startswith("{"):
@@ -215,10 +216,13 @@ class MachineParams:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise ValueError(f"machine parameters: not valid JSON ({exc})") from exc
-        params = data.get("parameters")
+        params = data.get("parameters") if isinstance(data, dict) else None
         if not isinstance(params, dict):
             raise ValueError("machine parameters: missing 'parameters' object")
         units = cls.units()
+        missing = [name for name in units if name not in params]
+        if missing:
+            raise ValueError(f"machine parameters: missing parameter(s) {missing}")
         kwargs = {}
         for name, entry in params.items():
             if name not in units:

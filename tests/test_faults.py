@@ -47,9 +47,7 @@ def test_stuck_sensor_and_drift():
     healthy = readings(faulty())[:, 1]
     t, y, _ = readings(faulty(F.SensorDrift(1.0, 2.0, 1.0, 1.5))).T
     span = (t > 1.0 + 1e-9) & (t < 1.5 - 1e-9)
-    np.testing.assert_allclose(
-        y[span] - healthy[span], 1.0 + 2.0 * (t[span] - 1.0), atol=1e-6
-    )
+    np.testing.assert_allclose(y[span] - healthy[span], 1.0 + 2.0 * (t[span] - 1.0), atol=1e-6)
     np.testing.assert_array_equal(y[t > 1.6], healthy[t > 1.6])
 
 
