@@ -21,13 +21,22 @@ $(STAMP): requirements.txt pyproject.toml
 reproduce: $(STAMP)
 	$(BIN)/python -m molding.run_notebooks $(NOTEBOOKS)
 
-## Run reproduce twice and fail (listing the hashes) if any output differs.
+## Run reproduce twice, each from a clean state (generated results/ and figures/ removed;
+## results/bench.json belongs to `make bench`), and fail listing the hashes that differ.
+OUTPUTS = find results figures notebooks -type f ! -name bench.json | sort | xargs sha256sum
+CLEAN_OUTPUTS = find results figures -type f ! -name bench.json -delete
+
 check-reproducible: $(STAMP)
+	$(CLEAN_OUTPUTS)
 	$(MAKE) --no-print-directory reproduce
-	find results figures notebooks -type f | sort | xargs sha256sum > $(VENV)/hash1
+	$(OUTPUTS) > $(VENV)/hash1
+	$(CLEAN_OUTPUTS)
 	$(MAKE) --no-print-directory reproduce
-	find results figures notebooks -type f | sort | xargs sha256sum > $(VENV)/hash2
-	diff $(VENV)/hash1 $(VENV)/hash2 && echo "check-reproducible: bit-identical"
+	$(OUTPUTS) > $(VENV)/hash2
+	@if diff $(VENV)/hash1 $(VENV)/hash2 > $(VENV)/hash.diff; then \
+	  echo "check-reproducible: bit-identical ($$(wc -l < $(VENV)/hash1) files)"; \
+	else echo "check-reproducible: files differ (first run <, second run >):"; \
+	  cat $(VENV)/hash.diff; exit 1; fi
 
 ## The test suite: lint, unit tests + doctests, quick papermill runs, nbval.
 test: lint unit notebooks-test nbval

@@ -209,3 +209,50 @@ def plot_step_and_pz(systems, labels, t_end=1.0):
     ax2.legend(fontsize=7)
     fig.tight_layout()
     return fig
+
+
+def plot_fault_runs(runs, reference=None, spans=None):
+    """True cavity pressure, set-point and valve opening of fault runs, one column each.
+
+    ``runs``: ``{name: fault_cycle result}``; ``reference``: the fault-free
+    run (drawn thin in every panel); ``spans``: ``{name: (start, stop)}``
+    shaded (s).
+    """
+    n = len(runs)
+    fig, axes = plt.subplots(2, n, sharex=True, sharey="row", figsize=(2.6 * n + 1, 4.8))
+    axes = np.asarray(axes).reshape(2, n)
+    for j, (name, run) in enumerate(runs.items()):
+        ax1, ax2 = axes[:, j]
+        act = run["active"]
+        if reference is not None:
+            ax1.plot(reference["t"], reference["true_p"], color="0.6", lw=0.8, label="fault-free p")
+            ax2.step(reference["t"], reference["u"], where="post", color="0.6", lw=0.8)
+        ax1.plot(run["t"], run["true_p"], color="C0", label="true cavity p")
+        ax1.plot(run["t"][act], run["r"][act], "k--", lw=0.8, label="set-point")
+        ax2.step(run["t"], run["u"], where="post", color="C2")
+        for ax in (ax1, ax2):
+            if spans and name in spans:
+                ax.axvspan(*spans[name], color="r", alpha=0.12)
+        ax1.set_title(name, fontsize=9)
+        ax2.set_xlabel("time (s)")
+    axes[0, 0].set_ylabel("pressure (MPa)")
+    axes[1, 0].set_ylabel("valve opening u (%)")
+    axes[0, 0].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    return fig
+
+
+def plot_safeguard_traces(traces, key, ylabel, log=False, title=None):
+    """One line per safeguard: ``traces = {name: {key: array}}`` against the sample index."""
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for name, tr in traces.items():
+        ax.plot(tr[key], lw=1.0, label=name)
+    if log:
+        ax.set_yscale("log")
+    ax.set_xlabel("sample k")
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig
