@@ -60,6 +60,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import _press as K
 from . import _validation as v
 from .paths import DATA, atomic_write_text
 
@@ -309,12 +310,22 @@ class InjectionMoldingMachine:
 
     def __init__(self, params=None, dt=0.02, seed=0):
         self.params = load_machine_params() if params is None else params
-        if not isinstance(self.params, MachineParams):
-            raise TypeError("params must be a MachineParams")
         self.dt = v.positive("dt", dt)
         self.seed = v.nonneg_int("seed", seed)
         self.n_sub = max(1, int(math.ceil(self.dt / self.params.substep - 1e-9)))
         self.reset(0)
+
+    @property
+    def params(self):
+        """The :class:`MachineParams` (assigning new ones takes effect at the next step)."""
+        return self._params
+
+    @params.setter
+    def params(self, params):
+        if not isinstance(params, MachineParams):
+            raise TypeError("params must be a MachineParams")
+        self._params = params
+        self._prm = params_vector(params)
 
     # -- cycle set-up ---------------------------------------------------------
     def cycle_variation(self, cycle):
@@ -336,232 +347,89 @@ class InjectionMoldingMachine:
     def reset(self, cycle=0):
         """Start injection of cycle ``cycle`` (valve closed, melt at the nozzle)."""
         self.cycle = v.nonneg_int("cycle", cycle)
-        pr = self.params
-        var = self.cycle_variation(self.cycle)
-        self.variation = var
+        self.variation = self.cycle_variation(self.cycle)
         self._noise = np.random.default_rng([self.seed, self.cycle, 1])
-        tm = var["melt_temperature"]
-        # WLF shift of the zero-shear resistances relative to 220 °C
-        self._a_t = self._wlf(tm) / self._wlf(220.0)
-        # skin growth scales with the undercooling drive (T_nf - T_wall) / (T_melt - T_nf)
-        self._skin = (220.0 - pr.no_flow_temperature) / max(tm - pr.no_flow_temperature, 1.0)
-        self._c_ring = var["check_ring"]
-        self._v_b0 = var["shot_size"]
-        rho, vf0 = pr.melt_density, 0.05 * pr.runner_volume
-        self._xv = 0.0
-        self._ph = 0.0
-        self._vf = vf0
-        self._mc = rho * vf0  # melt in runner/cavity (g)
-        self._mb = rho * self._v_b0  # melt in front of the screw (g)
-        self._mring = 0.0  # melt leaked back past the check ring (g)
-        self._p = 0.0
-        self._sg = 1e-8  # gate skin squared (cm^2)
-        self._t_cav = 0.0  # time the melt has been in the cavity (s)
-        self._t = 0.0
-        self._phase = "runner"
-        self._t_freeze = math.nan
-        self._p_freeze = math.nan
-
-    def _wlf(self, temp):
-        pr = self.params
-        d = temp - pr.glass_transition
-        return 10.0 ** (-pr.wlf_c1 * d / (pr.wlf_c2 + d))
+        self._s, self._c = initial_state(self.params, self.variation)
 
     # -- properties -----------------------------------------------------------
     @property
     def phase(self):
         """'runner' (melt not yet at the sensor), 'filling', 'packing' or 'holding'."""
-        return self._phase
+        return PHASES[int(self._s[K.PHASE])]
 
     @property
     def melt_mass(self):
         """Total melt mass in barrel, runner, cavity and leaked back (g)."""
-        return self._mb + self._mc + self._mring
+        s = self._s
+        return s[K.MB] + s[K.MC] + s[K.MRING]
 
     @property
     def state(self):
         """The true state as a :class:`MachineState`."""
-        pr = self.params
-        fill = min(max((self._vf - pr.runner_volume) / pr.cavity_volume, 0.0), 1.0)
+        pr, s = self.params, self._s
+        fill = min(max((s[K.VF] - pr.runner_volume) / pr.cavity_volume, 0.0), 1.0)
         return MachineState(
-            p=self._p,
-            p_n=pr.area_ratio * self._ph,
-            p_h=self._ph,
-            fill=fill,
-            phase=self._phase,
-            t=self._t,
-            valve=100.0 * self._xv,
-            melt_mass=self.melt_mass,
+            p=float(s[K.P]),
+            p_n=float(pr.area_ratio * s[K.PH]),
+            p_h=float(s[K.PH]),
+            fill=float(fill),
+            phase=self.phase,
+            t=float(s[K.T]),
+            valve=float(100.0 * s[K.XV]),
+            melt_mass=float(self.melt_mass),
             cycle=self.cycle,
-            clock=self.cycle * sum(CYCLE_TIMES.values()) + self._t,
+            clock=self.cycle * sum(CYCLE_TIMES.values()) + float(s[K.T]),
         )
-
-    # -- flow laws ------------------------------------------------------------
-    @staticmethod
-    def _ellis(dp, r0, pstar, m):
-        """Ellis law ``Q = dp/r0 (1 + (|dp|/P*)^m)`` and ``dQ/d(dp)`` (m = 1/n - 1)."""
-        a = abs(dp) / pstar
-        s = a**m
-        q = dp / r0 * (1.0 + s)
-        dq = (1.0 + (m + 1.0) * s) / r0
-        return q, dq
-
-    def _valve_flow(self, ph):
-        pr = self.params
-        d = pr.supply_pressure - ph
-        c = pr.valve_flow_coefficient * self._xv
-        d0 = pr.orifice_transition
-        if d > d0:
-            sq = math.sqrt(d)
-            return c * sq, -c / (2.0 * sq)
-        # laminar near zero drop (continuous value and slope at d0 up to a factor)
-        k = c / math.sqrt(d0)
-        return k * d, -k
 
     # -- stepping -------------------------------------------------------------
     def step(self, u):
         """Hold the opening ``u`` (%) for one interval; return the measured p (MPa)."""
         u = v.in_range("u", u, 0.0, 100.0)
-        if self._phase == "holding":
-            # sealed cavity: the cavity pressure is analytic and the hydraulic node is
-            # advanced by one exponential step of the whole interval
-            self._substep(u, self.dt)
-            return self.measure()
-        h = self.dt / self.n_sub
-        for _ in range(self.n_sub):
-            self._substep(u, h)
+        K.step(self._s, self._c, self._prm, u, self.dt, self.n_sub)
         return self.measure()
 
     def measure(self):
         """Measured gate cavity pressure (MPa): noise, quantisation, >= 0."""
         pr = self.params
-        p = self._p if self._phase != "runner" else 0.0
-        return self._sensor(p, pr.pressure_noise)
+        p = float(self._s[K.P]) if self._s[K.PHASE] != K.RUNNER else 0.0
+        return K.sensor(p, pr.pressure_noise, pr.quantisation, self._noise.normal())
 
     def measure_nozzle(self):
         """Measured nozzle pressure (MPa)."""
-        return self._sensor(self.params.area_ratio * self._ph, self.params.nozzle_noise)
-
-    def _sensor(self, p, sd):
-        q = self.params.quantisation
-        y = p + sd * self._noise.normal()
-        if q > 0:
-            y = q * round(y / q)
-        return max(y, 0.0)
-
-    def _substep(self, u, h):
         pr = self.params
-        r = pr.area_ratio
-        # valve spool: exact first-order lag toward u/100
-        self._xv = u / 100.0 + (self._xv - u / 100.0) * math.exp(-h / pr.valve_time_constant)
-        ph, p = self._ph, self._p
-        beta = pr.melt_bulk_modulus
-        m = 1.0 / pr.power_law_index - 1.0
-        rho = pr.melt_density
-        sealed = self._phase == "holding"
-        # lumped capacitance of the hydraulic node, in p_h units (cm^3/MPa)
-        v_b = self._mb / (rho * (1.0 + r * ph / beta))
-        c_h = pr.oil_volume / pr.oil_bulk_modulus + r * r * v_b / beta
-        qv, dqv = self._valve_flow(ph)
-        c_leak = pr.leakage_conductance + r * r * self._c_ring
-        f1 = qv - c_leak * ph
-        j11 = dqv - c_leak
-        if sealed:
-            # gate frozen: only the hydraulics move; exact step of the linearised node
-            lam = j11 / c_h
-            self._ph = ph + f1 / c_h * (math.expm1(lam * h) / lam if lam != 0 else h)
-            self._ph = min(max(self._ph, 0.0), pr.supply_pressure)
-            self._ring(h, self._ph)
-            self._t += h
-            self._p = self._p_freeze * math.exp(
-                -(self._t - self._t_freeze) / pr.cooling_time_constant
-            )
-            return
-        # delivery path nozzle -> gate with the gate skin
-        hg = pr.gate_thickness
-        delta_g = math.sqrt(self._sg)
-        open_frac = max(1.0 - 2.0 * delta_g / hg, 1e-3)
-        r_in = (
-            pr.delivery_resistance
-            * self._a_t
-            * (1.0 - pr.gate_share + pr.gate_share / open_frac**3)
-        )
-        qi, dqi = self._ellis(r * ph - p, r_in, pr.delivery_stress, m)
-        # advancing front
-        full_volume = pr.runner_volume + pr.cavity_volume
-        filling = self._vf < full_volume
-        if filling:
-            vr = pr.runner_volume
-            skin = math.sqrt(2.0 * pr.cavity_skin_rate * self._skin * self._t_cav)
-            gap = max(1.0 - 2.0 * skin / pr.cavity_thickness, 0.05)
-            r_front = self._a_t * (
-                pr.runner_front_resistance * min(self._vf, vr) / vr
-                + pr.cavity_front_resistance * max(self._vf - vr, 0.0) / pr.cavity_volume / gap**3
-            )
-            qf, dqf = self._ellis(p, max(r_front, 1e-6), pr.front_stress, m)
-            qf, dqf = max(qf, 0.0), dqf if qf > 0 else 0.0
-        else:
-            qf = dqf = 0.0
-        c_n = self._vf / beta
-        g = 1.0 + p / beta
-        # linearly implicit Euler on (p_h, p)
-        f1 -= r * qi
-        j11 -= r * r * dqi
-        j12 = r * dqi
-        f2 = qi - qf * g
-        j21 = r * dqi
-        j22 = -dqi - dqf * g - qf / beta
-        a11 = c_h - h * j11
-        a12 = -h * j12
-        a21 = -h * j21
-        a22 = c_n - h * j22
-        det = a11 * a22 - a12 * a21
-        d1 = h * (f1 * a22 - a12 * f2) / det
-        d2 = h * (a11 * f2 - a21 * f1) / det
-        ph_new = min(max(ph + d1, 0.0), pr.supply_pressure)
-        # the linearised fluxes of the same step move mass and volume
-        qi = qi + dqi * (r * d1 - d2)
-        dm = min(rho * qi * h, self._mb)  # cannot deliver more melt than the barrel holds
-        dm = max(dm, -self._mc)
-        self._mb -= dm
-        self._mc += dm
-        if filling:
-            qf_new = max(qf + dqf * d2, 0.0)
-            self._vf = min(self._vf + qf_new * h, full_volume, self._mc / rho)
-        self._ring(h, ph_new)
-        self._ph = ph_new
-        # pressure from the equation of state of the node (mass-consistent)
-        self._p = max(beta * (self._mc / (rho * self._vf) - 1.0), 0.0)
-        # skins
-        if self._vf > pr.runner_volume:
-            self._t_cav += h
-            kap = pr.gate_skin_rate * self._skin
-            rate = 2.0 * pr.gate_skin_erosion * abs(qi)
-            if rate > 1e-12:
-                s_eq = 2.0 * kap / rate
-                self._sg = s_eq + (self._sg - s_eq) * math.exp(-rate * h)
-            else:
-                self._sg += 2.0 * kap * h
-        self._t += h
-        self._update_phase()
+        p_n = pr.area_ratio * float(self._s[K.PH])
+        return K.sensor(p_n, pr.nozzle_noise, pr.quantisation, self._noise.normal())
 
-    def _ring(self, h, ph):
-        """Check-ring back-leakage: move melt from the screw chamber back (g)."""
-        pr = self.params
-        dm = min(pr.melt_density * self._c_ring * pr.area_ratio * ph * h, self._mb)
-        self._mb -= dm
-        self._mring += dm
 
-    def _update_phase(self):
-        pr = self.params
-        if self._phase == "runner" and self._vf >= pr.runner_volume:
-            self._phase = "filling"
-        if self._phase == "filling" and self._vf >= pr.runner_volume + pr.cavity_volume:
-            self._phase = "packing"
-        if self._phase == "packing" and 2.0 * math.sqrt(self._sg) >= 0.999 * pr.gate_thickness:
-            self._phase = "holding"
-            self._t_freeze = self._t
-            self._p_freeze = self._p
+def params_vector(params):
+    """The kernel's parameter vector (order of :data:`molding._press.FIELDS`)."""
+    return np.array([getattr(params, name) for name in K.FIELDS], dtype=float)
+
+
+def _wlf(params, temp):
+    d = temp - params.glass_transition
+    return 10.0 ** (-params.wlf_c1 * d / (params.wlf_c2 + d))
+
+
+def initial_state(params, variation):
+    """State and per-cycle constant vectors at injection start for one cycle's draws."""
+    pr = params
+    tm = variation["melt_temperature"]
+    c = np.empty(K.N_CONST)
+    # WLF shift of the zero-shear resistances relative to 220 °C
+    c[K.AT] = _wlf(pr, tm) / _wlf(pr, 220.0)
+    # skin growth scales with the undercooling drive (T_nf - T_wall) / (T_melt - T_nf)
+    c[K.SKIN] = (220.0 - pr.no_flow_temperature) / max(tm - pr.no_flow_temperature, 1.0)
+    c[K.CRING] = variation["check_ring"]
+    rho, vf0 = pr.melt_density, 0.05 * pr.runner_volume
+    s = np.zeros(K.N_STATE)
+    s[K.VF] = vf0
+    s[K.MC] = rho * vf0  # melt in runner/cavity (g)
+    s[K.MB] = rho * variation["shot_size"]  # melt in front of the screw (g)
+    s[K.SG] = 1e-8  # gate skin squared (cm^2)
+    s[K.PHASE] = K.RUNNER
+    s[K.TFREEZE] = s[K.PFREEZE] = math.nan
+    return s, c
 
 
 @dataclass

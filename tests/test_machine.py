@@ -161,3 +161,27 @@ def test_record_to_csv(tmp_path, cycle40):
 def test_bad_input_raises_value_error(call):
     with pytest.raises(ValueError):
         call()
+
+
+def test_compiled_press_matches_the_pure_python_path(tmp_path):
+    """The press kernel compiled by numba and run as plain Python (MOLDING_NUMBA=0)
+    give the same cycle (the pure-NumPy path of the issue)."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np; from molding import experiments as ex, _jit;"
+        "r = ex.closed_loop_cycle(**ex.table3_settings('CP-4'), theta0=[-0.9, 0.05], duration=3.0);"
+        "d = ex.dynamic_open_loop(cycle=2, duration=2.0);"
+        "np.savez(sys.argv[1], y=r.y, u=r.u, th=r.theta, p=d.p_true, numba=_jit.HAVE_NUMBA)"
+    )
+    out = {}
+    for flag in ("0", "1"):
+        path = tmp_path / f"run{flag}.npz"
+        env = dict(os.environ, MOLDING_NUMBA=flag)
+        subprocess.run([sys.executable, "-c", code, str(path)], check=True, env=env)
+        out[flag] = np.load(path)
+    assert not out["0"]["numba"] and out["1"]["numba"]
+    for key in ("y", "u", "th", "p"):
+        np.testing.assert_allclose(out["1"][key], out["0"][key], rtol=0, atol=1e-9)
