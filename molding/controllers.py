@@ -7,9 +7,12 @@ pressures in MPa, time in s.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import _validation as chk
+from ._str_kernel import str_design
 from .estimation import RecursiveLeastSquares
 
 __all__ = [
@@ -264,6 +267,7 @@ class SelfTuningRegulator:
             None if observer_pole is None else chk.pole("observer_pole", observer_pole)
         )
         self.b1_min = chk.positive("b1_min", b1_min)
+        self._design_vec = np.zeros(3)  # h, g0, f1
         if rls_options is not None and not isinstance(rls_options, dict):
             raise TypeError(f"rls_options must be a dict, got {type(rls_options).__name__}")
         self.rls = RecursiveLeastSquares(
@@ -304,23 +308,21 @@ class SelfTuningRegulator:
 
     def _design(self):
         a1, b1 = self.rls._theta
-        if abs(b1) < self.b1_min:
-            b1 = self.b1_min if b1 >= 0 else -self.b1_min
-        t = np.array([1.0, -self.t1])
-        h = (1.0 - self.t1) / b1
+        alpha = math.nan if self.observer_pole is None else self.observer_pole
+        # closed forms of eq (26) and of F A + z^-1 B G = T A_o (checked against
+        # solve_diophantine in the tests), shared with the batch engine
+        if not str_design(a1, b1, self.t1, alpha, self.b1_min, self._design_vec):
+            if hasattr(self, "_f"):
+                return  # a1 ~ 0 makes A and z^-1 B share a root: keep the last design
+            raise ValueError(
+                "theta0 gives a singular observer design (a1 ~ 0: A and z^-1 B share a root)"
+            )
+        h, g0, f1 = self._design_vec
         if self.observer_pole is None:
-            f, g = np.array([1.0]), np.array([-(self.t1 + a1) / b1])
-            hpoly = np.array([h])
+            self._f, self._g, self._h = np.array([1.0]), np.array([g0]), np.array([h])
         else:
-            a_o = np.array([1.0, -self.observer_pole])
-            try:
-                f, g = solve_diophantine([1.0, a1], [b1], np.convolve(t, a_o))
-            except ValueError:
-                if hasattr(self, "_f"):
-                    return  # a1 ~ 0 makes A and z^-1 B share a root: keep the last design
-                raise
-            hpoly = h * a_o
-        self._f, self._g, self._h = f, g, hpoly
+            self._f, self._g = np.array([1.0, f1]), np.array([g0])
+            self._h = h * np.array([1.0, -self.observer_pole])
 
     def step(self, r, y, u_manual=None):
         """Advance one sample and return the valve opening ``u(k)`` (%).

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validation as v
+from ._str_kernel import rls2_update
 
 __all__ = [
     "RecursiveLeastSquares",
@@ -193,6 +194,22 @@ class RecursiveLeastSquares:
         self.directional = bool(directional)
         self.dead_zone = opt(v.in_range, "dead_zone", dead_zone, 0.0, np.inf)
         self.outlier_threshold = opt(v.positive, "outlier_threshold", outlier_threshold)
+        # two parameters and no safeguard beyond the trace ceiling: scalar fast path
+        self._plain2 = (
+            self.n_params == 2
+            and not self.directional
+            and all(
+                x is None
+                for x in (
+                    self.constant_trace,
+                    self.eig_max,
+                    self.eig_min,
+                    self.reset_interval,
+                    self.dead_zone,
+                    self.outlier_threshold,
+                )
+            )
+        )
         self.reset()
 
     def _check_theta(self, theta0):
@@ -270,6 +287,11 @@ class RecursiveLeastSquares:
         if not (math.isfinite(y) and np.isfinite(phi).all()):
             self.n_skipped += 1
             return float("nan")
+        if self._plain2:  # the replication's case: the scalar kernel shared with molding.batch
+            self.n_updates += 1
+            return rls2_update(
+                self._theta, self._P, phi[0], phi[1], y, self.forgetting, self.trace_max
+            )
         err = float(y - phi @ self._theta)
         if self.dead_zone is not None and abs(err) <= self.dead_zone:
             self.n_dead += 1

@@ -1,0 +1,97 @@
+"""Scalar kernels of the first-order STR (algorithm layer, no press).
+
+The arithmetic of :class:`molding.estimation.RecursiveLeastSquares` (with its
+default trace ceiling, eq 19), of :class:`molding.controllers.
+SelfTuningRegulator` (eqs 26-31) and of :func:`molding.setpoint.
+cavity_setpoint` (eqs 32-33), written for two parameters on scalars so that
+numba can compile them for the batch engine (:mod:`molding.batch`). The
+classes stay the reference; ``tests/test_batch.py`` checks that both agree
+to 1e-9 over whole closed-loop cycles.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ._jit import njit
+
+#: Condition number above which the observer design is singular (as solve_diophantine).
+COND_MAX = 1e12
+
+
+@njit
+def rls2_update(th, P, phi0, phi1, y, lam, trace_max):
+    """One RLS update (eq 19) of ``th`` (2,) and ``P`` (2, 2) in place; returns e(k)."""
+    p0 = P[0, 0] * phi0 + P[0, 1] * phi1
+    p1 = P[1, 0] * phi0 + P[1, 1] * phi1
+    r = phi0 * p0 + phi1 * p1
+    g0 = p0 / (lam + r)
+    g1 = p1 / (lam + r)
+    err = y - (phi0 * th[0] + phi1 * th[1])
+    th[0] = th[0] + g0 * err
+    th[1] = th[1] + g1 * err
+    a = (P[0, 0] - g0 * p0) / lam
+    b = (P[0, 1] - g0 * p1) / lam
+    c = (P[1, 0] - g1 * p0) / lam
+    d = (P[1, 1] - g1 * p1) / lam
+    off = 0.5 * (b + c)  # symmetrised as 0.5 (P + P^T); the diagonal is unchanged by it
+    tr = a + d
+    if tr > trace_max:
+        k = trace_max / tr
+        a, off, d = a * k, off * k, d * k
+    P[0, 0], P[0, 1], P[1, 0], P[1, 1] = a, off, off, d
+    return err
+
+
+@njit
+def _cond2(m00, m01, m10, m11):
+    """2-norm condition number of a 2 x 2 matrix (inf if singular)."""
+    f2 = m00 * m00 + m01 * m01 + m10 * m10 + m11 * m11
+    det = abs(m00 * m11 - m01 * m10)
+    if det == 0.0:
+        return math.inf
+    disc = math.sqrt(max(f2 * f2 - 4.0 * det * det, 0.0))
+    smax2 = 0.5 * (f2 + disc)
+    smin2 = det * det / smax2
+    return math.sqrt(smax2 / smin2)
+
+
+@njit
+def str_design(a1, b1, t1, alpha, b1_min, design):
+    """Controller design from ``[a1, b1]`` into ``design = [h, g0, f1]`` (in place).
+
+    Plain STR (``alpha`` NaN): eq (26), ``h = (1 - t1)/b1``, ``g0 = -(t1 + a1)/b1``.
+    Observer form: ``F A + z^-1 B G = T A_o`` with ``F = 1 + f1 z^-1``, ``G = g0``;
+    a singular design (A and z^-1 B sharing a root) keeps the previous one.
+    Returns False when the design was kept.
+    """
+    if abs(b1) < b1_min:
+        b1 = b1_min if b1 >= 0 else -b1_min
+    h = (1.0 - t1) / b1
+    if math.isnan(alpha):
+        design[0], design[1], design[2] = h, -(t1 + a1) / b1, 0.0
+        return True
+    if _cond2(1.0, b1, a1, 0.0) > COND_MAX:
+        return False
+    rhs0 = (-alpha - t1) - a1
+    f1 = t1 * alpha / a1
+    design[0], design[1], design[2] = h, (rhs0 - f1) / b1, f1
+    return True
+
+
+@njit
+def str_output(design, alpha, r, y, v_prev, r_prev, u_prev):
+    """Preliminary output v(k) (%): eq (27) or the observer form of eqs (28)-(30)."""
+    h, g0, f1 = design[0], design[1], design[2]
+    if math.isnan(alpha):
+        return h * r - g0 * y
+    return alpha * v_prev + h * (r - alpha * r_prev) - g0 * y - (alpha + f1) * u_prev
+
+
+@njit
+def setpoint(tau, p_of, slope, t_f, p_pp, tau_p):
+    """Eqs (32)-(33): ramp ``p_of + slope tau`` up to ``t_f``, then the packing rise (MPa)."""
+    if tau <= t_f:
+        return p_of + slope * tau
+    p_ef = p_of + slope * t_f
+    return p_ef + (p_pp - p_ef) * (1.0 - math.exp(-max(tau - t_f, 0.0) / tau_p))
