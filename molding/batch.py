@@ -6,7 +6,7 @@ given per cycle, so that tuning maps and Monte Carlo studies take seconds.
 The cycles are independent; a numba kernel runs them in parallel over the
 cores (``prange``), on the same scalar press kernel as the one-at-a-time
 machine (:mod:`molding._press`) and on scalar forms of the RLS/STR
-arithmetic (:mod:`molding._str_kernel`). Without numba (or with
+arithmetic (:mod:`molding._kernels`). Without numba (or with
 ``MOLDING_NUMBA=0``) the same kernel runs as plain Python: the pure-NumPy
 path, identical in results and much slower.
 
@@ -21,8 +21,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _kernels as SK
 from . import _press as K
-from . import _str_kernel as SK
 from . import _validation as v
 from ._jit import njit, prange
 from .experiments import ClosedLoopResult, default_theta0, tracking_metrics
@@ -57,6 +57,7 @@ def _kernel(
         P = np.zeros((2, 2))
         P[0, 0] = P[1, 1] = p0
         design = np.zeros(3)
+        phi = np.zeros(2)
         SK.str_design(th[0], th[1], t1[i], alpha[i], b1_min, design)
         y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[i, 0])
         Y[i, 0] = y
@@ -85,7 +86,8 @@ def _kernel(
                 tf = t_f if not math.isnan(t_f) else 1e6
                 r = SK.setpoint(t - t_start, p_of, slope[i], min(tf, 1e6), p_pp[i], tau_p)
             if have_prev:
-                SK.rls2_update(th, P, -y_prev, u_prev, y, lam[i], trace_max)
+                phi[0], phi[1] = -y_prev, u_prev
+                SK.rls_update(th, P, phi, y, lam[i], trace_max)
                 SK.str_design(th[0], th[1], t1[i], alpha[i], b1_min, design)
             vk = SK.str_output(design, alpha[i], r, y, v_prev, r_prev, u_prev)
             if manual:

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from . import _validation as chk
-from ._str_kernel import str_design
+from ._kernels import str_design
 from .estimation import RecursiveLeastSquares
 
 __all__ = [

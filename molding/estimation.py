@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _validation as v
-from ._str_kernel import rls2_update
+from ._kernels import rls_run, rls_update
 
 __all__ = [
     "RecursiveLeastSquares",
@@ -194,11 +194,9 @@ class RecursiveLeastSquares:
         self.directional = bool(directional)
         self.dead_zone = opt(v.in_range, "dead_zone", dead_zone, 0.0, np.inf)
         self.outlier_threshold = opt(v.positive, "outlier_threshold", outlier_threshold)
-        # two parameters and no safeguard beyond the trace ceiling: scalar fast path
-        self._plain2 = (
-            self.n_params == 2
-            and not self.directional
-            and all(
+        # no safeguard beyond the trace ceiling: the compiled kernel (molding._kernels)
+        self._plain = not self.directional and (
+            all(
                 x is None
                 for x in (
                     self.constant_trace,
@@ -287,11 +285,9 @@ class RecursiveLeastSquares:
         if not (math.isfinite(y) and np.isfinite(phi).all()):
             self.n_skipped += 1
             return float("nan")
-        if self._plain2:  # the replication's case: the scalar kernel shared with molding.batch
+        if self._plain:  # no safeguard beyond the ceiling: the kernel shared with molding.batch
             self.n_updates += 1
-            return rls2_update(
-                self._theta, self._P, phi[0], phi[1], y, self.forgetting, self.trace_max
-            )
+            return rls_update(self._theta, self._P, phi, y, self.forgetting, self.trace_max)
         err = float(y - phi @ self._theta)
         if self.dead_zone is not None and abs(err) <= self.dead_zone:
             self.n_dead += 1
@@ -508,11 +504,12 @@ def identify_arx(y, u, na, nb, forgetting=1.0, p0=1e4, theta0=None):
         )
     rls = RecursiveLeastSquares(n, forgetting=forgetting, p0=p0, theta0=theta0)
     phis, targets = _regressor_matrix(y, u, na, nb)
+    phis = np.ascontiguousarray(phis)
     history = np.empty_like(phis)
     errors = np.empty(len(targets))
-    for i, (phi, yk) in enumerate(zip(phis, targets, strict=True)):
-        errors[i] = rls.update(phi, yk)
-        history[i] = rls._theta
+    # the data are finite (checked above): the whole recursion in one compiled call
+    rls_run(rls._theta, rls._P, phis, targets, rls.forgetting, rls.trace_max, history, errors)
+    rls.n_updates = len(targets)
     vn = loss_vn(errors)
     big_n = len(errors)
     return ArxFit(

@@ -1,9 +1,10 @@
-"""Scalar kernels of the first-order STR (algorithm layer, no press).
+"""Scalar kernels of the algorithms: RLS, first-order STR, set-point (no press).
 
 The arithmetic of :class:`molding.estimation.RecursiveLeastSquares` (with its
-default trace ceiling, eq 19), of :class:`molding.controllers.
+default trace ceiling, eq 19, used by the class itself when no other
+safeguard is chosen), of :class:`molding.controllers.
 SelfTuningRegulator` (eqs 26-31) and of :func:`molding.setpoint.
-cavity_setpoint` (eqs 32-33), written for two parameters on scalars so that
+cavity_setpoint` (eqs 32-33), written on scalars so that
 numba can compile them for the batch engine (:mod:`molding.batch`). The
 classes stay the reference; ``tests/test_batch.py`` checks that both agree
 to 1e-9 over whole closed-loop cycles.
@@ -13,6 +14,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from ._jit import njit
 
 #: Condition number above which the observer design is singular (as solve_diophantine).
@@ -20,27 +23,47 @@ COND_MAX = 1e12
 
 
 @njit
-def rls2_update(th, P, phi0, phi1, y, lam, trace_max):
-    """One RLS update (eq 19) of ``th`` (2,) and ``P`` (2, 2) in place; returns e(k)."""
-    p0 = P[0, 0] * phi0 + P[0, 1] * phi1
-    p1 = P[1, 0] * phi0 + P[1, 1] * phi1
-    r = phi0 * p0 + phi1 * p1
-    g0 = p0 / (lam + r)
-    g1 = p1 / (lam + r)
-    err = y - (phi0 * th[0] + phi1 * th[1])
-    th[0] = th[0] + g0 * err
-    th[1] = th[1] + g1 * err
-    a = (P[0, 0] - g0 * p0) / lam
-    b = (P[0, 1] - g0 * p1) / lam
-    c = (P[1, 0] - g1 * p0) / lam
-    d = (P[1, 1] - g1 * p1) / lam
-    off = 0.5 * (b + c)  # symmetrised as 0.5 (P + P^T); the diagonal is unchanged by it
-    tr = a + d
+def rls_update(th, P, phi, y, lam, trace_max):
+    """One RLS update (eq 19) of ``th`` (n,) and ``P`` (n, n) in place; returns e(k).
+
+    With the trace ceiling of :class:`molding.estimation.RecursiveLeastSquares`
+    (P scaled down to ``trace_max`` when its trace exceeds it).
+    """
+    n = th.shape[0]
+    pphi = np.zeros(n)
+    for i in range(n):
+        for j in range(n):
+            pphi[i] += P[i, j] * phi[j]
+    r = 0.0
+    pred = 0.0
+    for i in range(n):
+        r += phi[i] * pphi[i]
+        pred += phi[i] * th[i]
+    den = lam + r
+    err = y - pred
+    gain = pphi / den
+    for i in range(n):
+        th[i] = th[i] + gain[i] * err
+    Pn = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            Pn[i, j] = (P[i, j] - gain[i] * pphi[j]) / lam
+    tr = 0.0
+    for i in range(n):
+        tr += Pn[i, i]
+        for j in range(n):
+            P[i, j] = 0.5 * (Pn[i, j] + Pn[j, i])
     if tr > trace_max:
-        k = trace_max / tr
-        a, off, d = a * k, off * k, d * k
-    P[0, 0], P[0, 1], P[1, 0], P[1, 1] = a, off, off, d
+        P *= trace_max / tr
     return err
+
+
+@njit
+def rls_run(th, P, phis, targets, lam, trace_max, history, errors):
+    """:func:`rls_update` over the rows of ``phis``, recording estimates and a-priori errors."""
+    for k in range(phis.shape[0]):
+        errors[k] = rls_update(th, P, phis[k], targets[k], lam, trace_max)
+        history[k] = th
 
 
 @njit
