@@ -22,9 +22,9 @@ reproduce: $(STAMP)
 	$(BIN)/python -m molding.run_notebooks $(NOTEBOOKS)
 
 ## Run reproduce twice, each from a clean state (generated results/ and figures/ removed;
-## results/bench.json belongs to `make bench`), and fail listing the hashes that differ.
-OUTPUTS = find results figures notebooks -type f ! -name bench.json | sort | xargs sha256sum
-CLEAN_OUTPUTS = find results figures -type f ! -name bench.json -delete
+## results/bench.* belong to `make bench`), and fail listing the hashes that differ.
+OUTPUTS = find results figures notebooks -type f ! -name 'bench.*' | sort | xargs sha256sum
+CLEAN_OUTPUTS = find results figures -type f ! -name 'bench.*' -delete
 
 check-reproducible: $(STAMP)
 	$(CLEAN_OUTPUTS)
@@ -60,7 +60,7 @@ lab: $(STAMP)
 	$(BIN)/jupyter lab notebooks
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_machine.py
+	$(BIN)/python benchmarks/bench.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info molding/__pycache__ tests/__pycache__
