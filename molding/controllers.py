@@ -14,6 +14,7 @@ import numpy as np
 from . import _validation as chk
 from ._kernels import str_design
 from .estimation import RecursiveLeastSquares
+from .filters import DigitalFilter
 
 __all__ = [
     "pole_from_time_constant",
@@ -227,6 +228,16 @@ class SelfTuningRegulator:
         estimator safeguards: ``constant_trace``, ``eig_max``, ``eig_min``,
         ``reset_interval``, ``directional``, ``dead_zone``,
         ``outlier_threshold``). Default: none, as in the replication.
+    measurement_filter : tuple (b, a), optional
+        A digital filter (z^-1 polynomials, e.g. from
+        :func:`molding.filters.butterworth`) for the measured pressure
+        (beyond the paper, its future work). Default none.
+    filter_mode : {"loop", "estimator"}
+        ``"loop"``: the filtered pressure replaces the measurement for both
+        the estimator and the control law (adds lag to the loop).
+        ``"estimator"``: only the estimator sees filtered signals, with the
+        same filter on ``y`` and on ``u`` so that the ARX parameters are
+        unchanged; the control law uses the raw measurement.
 
     Attributes
     ----------
@@ -260,6 +271,8 @@ class SelfTuningRegulator:
         b1_min=1e-4,
         trace_max=None,
         rls_options=None,
+        measurement_filter=None,
+        filter_mode="loop",
     ):
         self.t1 = chk.pole("t1", t1)
         self.u_min, self.u_max = chk.valve_bounds(u_min, u_max)
@@ -268,6 +281,13 @@ class SelfTuningRegulator:
         )
         self.b1_min = chk.positive("b1_min", b1_min)
         self._design_vec = np.zeros(3)  # h, g0, f1
+        if filter_mode not in ("loop", "estimator"):
+            raise ValueError(f"filter_mode must be 'loop' or 'estimator', got {filter_mode!r}")
+        self.filter_mode = filter_mode
+        self._filters = None
+        if measurement_filter is not None:
+            b, a = measurement_filter
+            self._filters = (DigitalFilter(b, a), DigitalFilter(b, a))  # for y and for u
         if rls_options is not None and not isinstance(rls_options, dict):
             raise TypeError(f"rls_options must be a dict, got {type(rls_options).__name__}")
         self.rls = RecursiveLeastSquares(
@@ -304,6 +324,10 @@ class SelfTuningRegulator:
         self._r_prev = 0.0
         self.v = float("nan")
         self.n_skipped = 0
+        self._yf_prev = self._uf_prev = None
+        if self._filters is not None:
+            for f in self._filters:
+                f.reset()
         self._design()
 
     def _design(self):
@@ -354,8 +378,16 @@ class SelfTuningRegulator:
             if self._y_prev is None:  # nothing applied yet: start from the lower bound
                 self._u_prev = self.u_min
             return self._u_prev
+        y_est = y
+        if self._filters is not None:
+            y_est = self._filters[0].step(y)
+            if self.filter_mode == "loop":
+                y = y_est
         if self._y_prev is not None:
-            self.rls.update(np.array([-self._y_prev, self._u_prev]), y)
+            if self._filters is not None and self.filter_mode == "estimator":
+                self.rls.update(np.array([-self._yf_prev, self._uf_prev]), y_est)
+            else:
+                self.rls.update(np.array([-self._y_prev, self._u_prev]), y)
             self._design()
         if self.observer_pole is None:
             vk = self._h[0] * r - self._g[0] * y
@@ -371,4 +403,6 @@ class SelfTuningRegulator:
         uk = u_manual if u_manual is not None else saturate(vk, self.u_min, self.u_max)
         self._v_prev = uk if u_manual is not None else vk
         self._y_prev, self._u_prev, self._r_prev = y, uk, r
+        if self._filters is not None and self.filter_mode == "estimator":
+            self._yf_prev, self._uf_prev = y_est, self._filters[1].step(uk)
         return uk

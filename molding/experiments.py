@@ -415,6 +415,8 @@ def closed_loop_cycle(
     params=None,
     machine=None,
     rls_options=None,
+    str_options=None,
+    controller=None,
 ):
     """One closed-loop cycle of Table 3 on the press.
 
@@ -447,6 +449,13 @@ def closed_loop_cycle(
         lost excitation).
     rls_options : dict, optional
         Estimator safeguards, see :class:`molding.controllers.SelfTuningRegulator`.
+    str_options : dict, optional
+        Further keyword arguments of the STR (e.g. ``measurement_filter``).
+    controller : object, optional
+        Any controller with ``step(r, y, u_manual=None) -> u``, ``v`` and
+        ``theta`` (e.g. :class:`molding.rst.RSTController`) to run instead of
+        the STR; ``forgetting``, ``t1``, ``observer_pole``, ``theta0`` and
+        ``p0`` are then unused. It is reset first if it has ``reset()``.
 
     Returns
     -------
@@ -456,18 +465,24 @@ def closed_loop_cycle(
     start_fill = v.in_range("start_fill", start_fill, 0.0, 1.0, high_open=True)
     u_start = v.in_range("u_start", u_start, 0.0, 100.0)
     params = load_machine_params() if params is None else params
-    if theta0 is None:
-        theta0 = default_theta0(seed, params)
-    ctl = SelfTuningRegulator(
-        forgetting,
-        t1,
-        u_min,
-        u_max,
-        theta0=theta0,
-        p0=p0,
-        observer_pole=observer_pole,
-        rls_options=rls_options,
-    )
+    if controller is not None:
+        ctl = controller
+        if hasattr(ctl, "reset"):
+            ctl.reset()
+    else:
+        if theta0 is None:
+            theta0 = default_theta0(seed, params)
+        ctl = SelfTuningRegulator(
+            forgetting,
+            t1,
+            u_min,
+            u_max,
+            theta0=theta0,
+            p0=p0,
+            observer_pole=observer_pole,
+            rls_options=rls_options,
+            **(str_options or {}),
+        )
     if machine is None:
         machine = InjectionMoldingMachine(params, dt=dt, seed=seed)
     machine.reset(cycle)
@@ -502,7 +517,7 @@ def closed_loop_cycle(
             vv[k] = ctl.v
             active[k] = True
         theta[k] = ctl.theta
-        cov[k] = ctl.rls._P
+        cov[k] = ctl.rls._P if getattr(ctl, "rls", None) is not None else np.nan
         u_k[k] = u
         return u
 
@@ -524,7 +539,19 @@ def closed_loop_cycle(
     if rls_options:
         settings["rls_options"] = dict(rls_options)
     res = ClosedLoopResult(
-        rec, t_k, y_k, u_k, phase, r, vv, theta, active, settings, {}, ctl.n_skipped, cov
+        rec,
+        t_k,
+        y_k,
+        u_k,
+        phase,
+        r,
+        vv,
+        theta,
+        active,
+        settings,
+        {},
+        getattr(ctl, "n_skipped", 0),
+        cov,
     )
     res.metrics = tracking_metrics(res)
     return res

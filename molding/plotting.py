@@ -256,3 +256,76 @@ def plot_safeguard_traces(traces, key, ylabel, log=False, title=None):
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     return fig
+
+
+def plot_maps(x, y, maps, xlabel, ylabel, mark=None, region=None, title=None):
+    """Heat maps over a grid: ``maps = {label: 2-D array (len(y), len(x))}``.
+
+    ``mark = (x0, y0)`` draws a star (the paper's choice); ``region`` (bool
+    array of the same shape) outlines the recommended cells.
+    """
+    n = len(maps)
+    fig, axes = plt.subplots(1, n, figsize=(3.0 * n + 0.6, 3.4))
+    axes = np.atleast_1d(axes)
+    xi, yi = np.arange(len(x)), np.arange(len(y))
+    for ax, (label, z) in zip(axes, maps.items(), strict=True):
+        im = ax.imshow(np.asarray(z, float), origin="lower", aspect="auto", cmap="viridis")
+        fig.colorbar(im, ax=ax, shrink=0.85)
+        ax.set_xticks(xi, [f"{v:g}" for v in x], fontsize=7, rotation=90)
+        ax.set_yticks(yi, [f"{v:g}" for v in y], fontsize=7)
+        ax.set_xlabel(xlabel, fontsize=8)
+        ax.set_title(label, fontsize=8)
+        ax.grid(False)
+        if region is not None:
+            for j, i in zip(*np.nonzero(region), strict=True):
+                ax.add_patch(plt.Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, ec="w", lw=1.2))
+        if mark is not None and mark[0] in list(x) and mark[1] in list(y):
+            ax.plot(list(x).index(mark[0]), list(y).index(mark[1]), "r*", ms=11, mec="k")
+    axes[0].set_ylabel(ylabel, fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_compare(results, title=None, t_max=None):
+    """Several closed-loop runs overlaid: measured pressure (set-point dashed) and opening."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5.2))
+    for i, (label, res) in enumerate(results.items()):
+        c = f"C{i}"
+        sel = slice(None) if t_max is None else res.t <= t_max
+        ax1.plot(res.t[sel], res.y[sel], color=c, lw=1.0, label=label)
+        act = res.active & (res.t <= (t_max if t_max is not None else np.inf))
+        ax1.plot(res.t[act], res.r[act], color=c, ls="--", lw=0.8)
+        ax2.step(res.t[sel], res.u[sel], where="post", color=c, lw=1.0)
+    ax1.set_ylabel("pressure (MPa)")
+    ax1.legend(fontsize=7, loc="upper left")
+    ax2.set_ylabel("valve opening u (%)")
+    ax2.set_xlabel("time since injection start (s)")
+    if title:
+        ax1.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_distributions(groups, xlabel, title=None, bins=40):
+    """Overlaid histograms of ``groups = {label: values}`` (NaN dropped)."""
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    finite = [np.asarray(v, float)[np.isfinite(v)] for v in groups.values()]
+    allv = np.concatenate(finite)
+    edges = np.linspace(np.min(allv), np.max(allv), bins + 1)
+    for label, vals in zip(groups, finite, strict=True):
+        ax.hist(
+            vals,
+            bins=edges,
+            histtype="step",
+            lw=1.3,
+            label=f"{label} (sd {np.std(vals, ddof=1):.3g})",
+        )
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("cycles")
+    ax.legend(fontsize=7)
+    if title:
+        ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig
