@@ -329,3 +329,23 @@ def plot_distributions(groups, xlabel, title=None, bins=40):
         ax.set_title(title, fontsize=10)
     fig.tight_layout()
     return fig
+
+
+def plot_traces(t, runs, r=None, u_max=None, title=None):
+    """Pressure and opening of simulated runs ``{label: {"y": MPa, "u": %}}`` against ``t`` (s)."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+    for label, run in runs.items():
+        ax1.plot(t, run["y"], label=label)
+        ax2.step(t, run["u"], where="post")
+    if r is not None:
+        ax1.plot(t, r, "k--", lw=0.8, label="set-point")
+    if u_max is not None:
+        ax2.axhline(u_max, color="r", ls=":", lw=0.8)
+    ax1.set_ylabel("pressure (MPa)")
+    ax2.set_ylabel("valve opening u (%)")
+    ax2.set_xlabel("time (s)")
+    ax1.legend(fontsize=7)
+    if title:
+        ax1.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig

@@ -235,3 +235,61 @@ def nan_mean(x):
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]
     return float(x.mean()) if x.size else math.nan
+
+
+def simulate_arx_loop(controller, a, b, r, noise=None):
+    """Closed loop of ``controller`` on the first-order ARX plant ``y(k) = -a1 y(k-1) + b1 u(k-1)``.
+
+    ``a = [1, a1]``, ``b = [b1]`` (the "true" plant, which may differ from
+    the controller's design model), ``r`` the set-point sequence (MPa),
+    ``noise`` an optional measurement-noise sequence (MPa). Returns
+    ``{"y", "u", "v"}`` (MPa, %, %).
+    """
+    a1, b1 = float(a[1]), float(b[0])
+    r = v.finite_array("r", r, min_len=2)
+    n = len(r)
+    noise = np.zeros(n) if noise is None else v.finite_array("noise", noise)
+    y, u, vv = np.zeros(n), np.zeros(n), np.zeros(n)
+    if hasattr(controller, "reset"):
+        controller.reset()
+    for k in range(n):
+        if k:
+            y[k] = -a1 * y[k - 1] + b1 * u[k - 1]
+        u[k] = controller.step(r[k], y[k] + noise[k])
+        vv[k] = controller.v
+    return {"y": y, "u": u, "v": vv}
+
+
+def windup_runs(
+    theta0, experiment="CP-4", u_max=20.0, seed=0, cycle=0, duration=4.0, t1=0.7, dt=0.02
+):
+    """CP run with a low valve bound so the valve saturates on the ramp.
+
+    Compares the paper's STR (observer form, adaptive), and the frozen-parameter
+    integral RST at ``theta0`` run naively (winds up) and in the observer form
+    (anti-windup). Returns ``{label: ClosedLoopResult}``.
+    """
+    s = dict(table3_settings(experiment), u_max=u_max)
+    alpha = pole_from_time_constant(0.04, dt)
+    f, g, h = rst_design(theta0[0], theta0[1], t1, alpha, integral=True)
+    ctls = {
+        "paper STR (observer, adaptive)": None,
+        "integral RST, naive": RSTController(f, g, h, s["u_min"], u_max, theta=theta0),
+        "integral RST, observer form": RSTController(
+            f, g, h, s["u_min"], u_max, observer=[1.0, -alpha], theta=theta0
+        ),
+    }
+    return {
+        label: closed_loop_cycle(
+            **s,
+            t1=t1,
+            observer_pole=alpha,
+            seed=seed,
+            cycle=cycle,
+            dt=dt,
+            duration=duration,
+            theta0=theta0,
+            controller=ctl,
+        )  # fmt: skip
+        for label, ctl in ctls.items()
+    }
