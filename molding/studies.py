@@ -293,3 +293,37 @@ def windup_runs(
         )  # fmt: skip
         for label, ctl in ctls.items()
     }
+
+
+def filter_study(
+    configs, n_cycles, experiment="CP-2", observer_pole=None, seed=0, duration=4.0, progress=None
+):
+    """The STR with a measurement filter in the loop or only in the estimator.
+
+    ``configs = {label: None or (filter (b, a), mode)}`` with ``mode`` in
+    ``{"loop", "estimator"}`` (see :class:`molding.controllers.SelfTuningRegulator`).
+    Returns ``{label: {metric: per-cycle array}}`` over cycles ``0 .. n_cycles-1``.
+    """
+    n = v.nonneg_int("n_cycles", n_cycles, minimum=1)
+    s = table3_settings(experiment)
+    params = load_machine_params()
+    theta0 = default_theta0(seed, params)
+    machine = InjectionMoldingMachine(params, seed=seed)
+    out = {}
+    bar = progress_bar(progress, n * len(configs), "filter study")
+    for label, cfg in configs.items():
+        opts = None if cfg is None else {"measurement_filter": cfg[0], "filter_mode": cfg[1]}
+        vals = {k: np.empty(n) for k in METRICS}
+        for c in range(n):
+            res = closed_loop_cycle(
+                **s, observer_pole=observer_pole, seed=seed, cycle=c, duration=duration,
+                theta0=theta0, params=params, machine=machine, str_options=opts,
+            )  # fmt: skip
+            for k in METRICS:
+                vals[k][c] = res.metrics[k]
+            if bar is not None:
+                bar.update()
+        out[label] = vals
+    if bar is not None:
+        bar.close()
+    return out
