@@ -6,7 +6,8 @@ Usage::
 
 Without ``--output-dir`` the executed notebooks are written back in place (as
 ``make reproduce`` does); ``--quick`` passes ``quick=True`` to each notebook's
-``parameters`` cell (``make test``). Timestamps, durations and execution
+``parameters`` cell (``make test``). Every run passes ``progress=False`` and
+``interactive=False`` (no tqdm bars, no displayed widgets). Timestamps, durations and execution
 timing that papermill and nbclient stamp into a notebook are removed so that
 a rerun is bit-identical.
 """
@@ -34,6 +35,7 @@ VOLATILE_NB_PAPERMILL = (
 def strip_volatile(path: Path) -> None:
     """Remove run-dependent metadata from an executed notebook in place."""
     nb = json.loads(path.read_text(encoding="utf-8"))
+    nb.get("metadata", {}).pop("widgets", None)  # widget state carries random model ids
     pm = nb.get("metadata", {}).get("papermill", {})
     for key in VOLATILE_NB_PAPERMILL:
         pm.pop(key, None)
@@ -58,7 +60,10 @@ def main(argv=None) -> int:
         return 0
     import papermill as pm
 
-    params = {"quick": True} if args.quick else {}
+    # headless: no progress bars and no displayed widgets (their outputs are not reproducible)
+    params = {"progress": False, "interactive": False}
+    if args.quick:
+        params["quick"] = True
     if args.output_dir is not None:
         # quick runs write their results and figures below output_dir, never over the committed ones
         params["output_dir"] = str(args.output_dir.resolve())
