@@ -11,7 +11,15 @@ import json
 
 from . import paths
 
-__all__ = ["evaluate_claims", "claims_markdown", "errata_markdown", "ERRATA", "load_results"]
+__all__ = [
+    "evaluate_claims",
+    "claims_markdown",
+    "errata_markdown",
+    "ERRATA",
+    "load_results",
+    "forced_saturation",
+    "forced_saturation_row",
+]
 
 REPRODUCED, PARTIAL, NOT = "reproduced", "partially", "not reproduced"
 
@@ -220,6 +228,59 @@ def evaluate_claims(res=None):
         )
     )
     return rows
+
+
+def forced_saturation(n_cycles=200, u_maxes=(15.0, 20.0), seed=0, slope=5.19):
+    """C9 where the valve does saturate: the CP-4 ramp with lowered bounds, plain vs observer.
+
+    Paired over the same seeded cycles (batch engine, lambda 0.75, t1 0.7,
+    tau_o 0.04 s). Returns ``{u_max: {"plain", "observer", "diff": (mean, sd, n)}}``
+    of the saturated fraction of the closed-loop fill.
+    """
+    import numpy as np
+
+    from .batch import run_closed_loop_batch
+    from .controllers import pole_from_time_constant
+    from .experiments import default_theta0
+
+    theta0 = default_theta0(seed)
+    out = {}
+    for u_max in u_maxes:
+        sat = {}
+        for name, pole in (("plain", None), ("observer", pole_from_time_constant(0.04, 0.02))):
+            b = run_closed_loop_batch(
+                n_cycles, 0.75, 0.7, 0.5, u_max, slope, observer_pole=pole, seed=seed,
+                duration=4.0, theta0=theta0, progress=False,
+            )  # fmt: skip
+            sat[name] = b.metrics["saturated"]
+        d = sat["plain"] - sat["observer"]
+        d = d[np.isfinite(d)]
+        out[float(u_max)] = {
+            "plain": float(np.mean(sat["plain"])),
+            "observer": float(np.mean(sat["observer"])),
+            "diff": (float(d.mean()), float(d.std(ddof=1)), int(d.size)),
+        }
+    return out
+
+
+def forced_saturation_row(fs):
+    """Claim row C9b from :func:`forced_saturation` (reproduced if the observer saturates
+    significantly less at every bound, partially at some)."""
+    hits = [_sig(r["diff"], +1) for r in fs.values()]
+    v = REPRODUCED if all(hits) else PARTIAL if any(hits) else NOT
+    ours = "; ".join(
+        f"u_max {u:g} %: plain {r['plain']:.3f}, observer {r['observer']:.3f}, "
+        f"diff {r['diff'][0]:+.4f} +- {r['diff'][1] / r['diff'][2] ** 0.5:.4f} (n={r['diff'][2]})"
+        for u, r in fs.items()
+    )
+    return _row(
+        "C9b",
+        "C9 where the valve saturates (beyond the paper's runs): CP-4 ramp with lowered u_max",
+        "abstract, conclusions (our test)",
+        ours,
+        v,
+        "paired difference of the saturated fraction > 2 s.e. at each bound",
+    )
 
 
 def claims_markdown(rows):
