@@ -74,10 +74,11 @@ def main(argv=None) -> int:
         out.parent.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
         print(f"[papermill] {nb} -> {out}", flush=True)
+        known = pm.inspect_notebook(str(nb))  # pass only the parameters the notebook declares
         pm.execute_notebook(
             str(nb),
             str(out),
-            parameters=params,
+            parameters={k: val for k, val in params.items() if k in known},
             kernel_name="python3",
             cwd=str(nb.parent),
             progress_bar=False,
