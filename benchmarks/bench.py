@@ -134,7 +134,7 @@ def main():
     record("padasip_FilterRLS_1e5", t_pa, "reference")
     record(
         "identify_arx_speedup", t_pa / t_ours, ">= 10", unit="x",
-        note=f"max |theta diff| {diff:.1e} (<= 1e-8)",
+        note=f"max theta diff {diff:.1e} (<= 1e-8)",
     )  # fmt: skip
     out["identify_arx_theta_max_diff"] = diff
 

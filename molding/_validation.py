@@ -108,3 +108,12 @@ def same_length(**arrays) -> int:
         desc = ", ".join(f"{k}={n}" for k, n in lengths.items())
         raise ValueError(f"array lengths must match: {desc}")
     return next(iter(lengths.values()))
+
+
+def step_inputs(r, y, u_manual):
+    """A controller step's inputs: finite set-point ``r`` (MPa), ``y`` as float (may be NaN:
+    a missing measurement) and ``u_manual`` in [0, 100] % or None."""
+    r = finite_scalar("r", r)
+    if u_manual is not None:
+        u_manual = in_range("u_manual", u_manual, 0.0, 100.0)
+    return r, float(y), u_manual

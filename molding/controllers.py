@@ -369,11 +369,8 @@ class SelfTuningRegulator:
         float
             ``u(k)`` in %; within ``[u_min, u_max]`` unless ``u_manual`` is given.
         """
-        r = chk.finite_scalar("r", r)
-        if u_manual is not None:
-            u_manual = chk.in_range("u_manual", u_manual, 0.0, 100.0)
-        y = float(y)
-        if not np.isfinite(y):
+        r, y, u_manual = chk.step_inputs(r, y, u_manual)
+        if not math.isfinite(y):
             self.n_skipped += 1
             if self._y_prev is None:  # nothing applied yet: start from the lower bound
                 self._u_prev = self.u_min

@@ -190,10 +190,7 @@ class RSTController:
         ``u_manual`` (0-100 %) overrides the output (bumpless: the controller
         state follows it). A non-finite ``y`` holds the last u.
         """
-        r = chk.finite_scalar("r", r)
-        if u_manual is not None:
-            u_manual = chk.in_range("u_manual", u_manual, 0.0, 100.0)
-        y = float(y)
+        r, y, u_manual = chk.step_inputs(r, y, u_manual)
         if not math.isfinite(y):
             self.n_skipped += 1
             return self._u[0] if self._started else self.u_min

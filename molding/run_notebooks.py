@@ -44,6 +44,8 @@ def strip_volatile(path: Path) -> None:
             cell.get("metadata", {}).pop(key, None)
         if "injected-parameters" in cell.get("metadata", {}).get("tags", []):
             cell["id"] = "injected-parameters"  # papermill draws a random id for it
+            src = "".join(cell["source"]).rstrip("\n")  # formatted as ruff formats cells
+            cell["source"] = src.splitlines(keepends=True)
     path.write_text(
         json.dumps(nb, indent=1, ensure_ascii=False, sort_keys=True) + "\n", encoding="utf-8"
     )

@@ -158,3 +158,10 @@ def test_closed_form_observer_design_equals_the_diophantine_solver(a1, b1):
 def test_singular_theta0_for_the_observer_form_is_rejected():
     with pytest.raises(ValueError, match="theta0 gives a singular observer design"):
         SelfTuningRegulator(0.75, 0.7, 0.5, 90.0, theta0=[0.0, 0.05], observer_pole=ALPHA)
+
+
+def test_progress_bars_are_quiet_when_not_a_terminal():
+    assert batch.progress_bar(False, 10, "x") is None
+    bar = batch.progress_bar(None, 10, "x")  # pytest captures stderr: not a terminal
+    assert bar.disable
+    bar.close()
