@@ -26,6 +26,7 @@ __all__ = [
     "StaticResult",
     "filling_slope",
     "peak_pressure",
+    "smoothed_peak",
     "fit_packing_time_constant",
     "packing_fit",
     "fit_peak_slope",
@@ -133,7 +134,12 @@ def peak_pressure(record, width=5):
     """Peak cavity pressure (MPa): maximum of the ``width``-sample centred
     moving average of the measured pressure (so the noise does not bias it
     upwards)."""
-    return float(np.max(_smooth(record.p, width)))
+    return smoothed_peak(record.p, width)
+
+
+def smoothed_peak(p, width=5):
+    """Maximum of the ``width``-sample centred moving average of a pressure trace (MPa)."""
+    return float(np.max(_smooth(np.asarray(p, dtype=float), width)))
 
 
 def fit_packing_time_constant(t, p):

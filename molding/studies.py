@@ -7,14 +7,12 @@ Pressures in MPa, time in s, valve opening in %.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from . import _validation as v
 from .batch import METRICS, progress_bar, run_closed_loop_batch
 from .controllers import pole_from_time_constant
-from .experiments import closed_loop_cycle, default_theta0, peak_pressure, table3_settings
+from .experiments import closed_loop_cycle, default_theta0, smoothed_peak, table3_settings
 from .machine import InjectionMoldingMachine, load_machine_params, run_cycle
 from .rst import RSTController, pi_design, rst_design
 
@@ -26,6 +24,10 @@ __all__ = [
     "open_loop_campaign",
     "controller_campaign",
     "monte_carlo",
+    "integral_designs",
+    "simulate_arx_loop",
+    "windup_runs",
+    "filter_study",
 ]
 
 #: Map metrics: tracking_metrics keys, with |peak error| in place of the signed one.
@@ -109,19 +111,12 @@ def recommended_region(mean, rms_factor=1.25, peak_tol=1.0):
 # -- part-quality proxies and the Monte Carlo comparison -----------------------------------------
 
 
-def quality(t, p_end, dt, t_max=None):
-    """Part-quality proxies of one cycle from its measured pressure at the end of each interval:
-    the peak (MPa, as :func:`~molding.experiments.peak_pressure`) and the pressure integral
-    (MPa s) up to ``t_max`` (default the whole record)."""
-    sel = slice(None) if t_max is None else np.asarray(t) <= t_max
-    p = np.asarray(p_end)[sel]
-
-    class _R:  # the peak is defined on a record's measured pressure
-        pass
-
-    rec = _R()
-    rec.p = p
-    return peak_pressure(rec), float(np.sum(p) * dt)
+def quality(p_end, dt):
+    """Part-quality proxies of one cycle from its measured pressure at the end of each interval
+    (MPa): the peak (smoothed as :func:`~molding.experiments.peak_pressure`, MPa) and the
+    pressure integral (MPa s)."""
+    p = np.asarray(p_end, dtype=float)
+    return smoothed_peak(p, 5), float(np.sum(p) * dt)
 
 
 def open_loop_campaign(n_cycles, opening, seed=0, duration=4.0, dt=0.02, progress=None):
@@ -133,7 +128,7 @@ def open_loop_campaign(n_cycles, opening, seed=0, duration=4.0, dt=0.02, progres
     for c in range(n):
         machine.reset(c)
         rec = run_cycle(machine, opening, duration=duration)
-        peak[c], integral[c] = quality(rec.t, rec.p, dt)
+        peak[c], integral[c] = quality(rec.p, dt)
         if bar is not None:
             bar.update()
     if bar is not None:
@@ -165,7 +160,7 @@ def controller_campaign(
             **s, seed=seed, cycle=c, dt=dt, duration=duration, params=params, machine=machine,
             controller=ctl, theta0=[0.0, 1.0],
         )  # fmt: skip
-        out["peak"][c], out["integral"][c] = quality(res.record.t, res.record.p, dt)
+        out["peak"][c], out["integral"][c] = quality(res.record.p, dt)
         for k in METRICS:
             out[k][c] = res.metrics[k]
         if bar is not None:
@@ -201,7 +196,7 @@ def monte_carlo(
         )  # fmt: skip
         peak, integral = np.empty(n), np.empty(n)
         for i in range(n):
-            peak[i], integral[i] = quality(b.t, b.p_end[i], dt)
+            peak[i], integral[i] = quality(b.p_end[i], dt)
         methods[name] = {"peak": peak, "integral": integral, **b.metrics}
         if opening is None and pole is None:
             act = b.active & (b.phase == 1)
@@ -228,13 +223,6 @@ def integral_designs(theta, t1=0.7, observer_pole=None):
         "paper (F = 1)": rst_design(a1, b1, t1, observer_pole),
         "integral": rst_design(a1, b1, t1, observer_pole, integral=True),
     }
-
-
-def nan_mean(x):
-    """Mean of the finite values (NaN if none)."""
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    return float(x.mean()) if x.size else math.nan
 
 
 def simulate_arx_loop(controller, a, b, r, noise=None):
