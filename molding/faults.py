@@ -1,7 +1,7 @@
 """Fault injection around the virtual press, its sensor and its valve.
 
 Each fault acts over a time span ``[start, stop)`` (s from injection start;
-``stop=inf`` for a permanent fault) on one of four channels: the valve
+``stop=inf`` for a permanent fault) on one or more of four channels: the valve
 command (``valve``), the measured cavity pressure (``sensor``), the press
 itself (``plant``) or the set-point (``setpoint``). Faults compose:
 :class:`FaultyMachine` wraps an :class:`~molding.machine.InjectionMoldingMachine`
@@ -59,8 +59,6 @@ class Fault:
         End (s), > start; ``inf`` (default) for a permanent fault.
     """
 
-    channel = ""
-
     def __init__(self, start, stop=math.inf):
         self.start = v.in_range("start", start, 0.0, math.inf, high_open=True)
         if not (isinstance(stop, (int, float)) and stop == math.inf):
@@ -96,8 +94,6 @@ class Fault:
 class SensorDropout(Fault):
     """The cavity pressure transducer returns NaN (a dead channel)."""
 
-    channel = "sensor"
-
     def sensor(self, t, y):
         return math.nan if self.active(t) else y
 
@@ -114,8 +110,6 @@ class Spikes(Fault):
     start, stop : float, optional
         Span (s); default the whole cycle.
     """
-
-    channel = "sensor"
 
     def __init__(self, size, rate, start=0.0, stop=math.inf):
         super().__init__(start, stop)
@@ -136,8 +130,6 @@ class Spikes(Fault):
 class StuckSensor(Fault):
     """The transducer freezes at its reading at ``start``."""
 
-    channel = "sensor"
-
     def reset(self, rng):
         self._held = None
 
@@ -152,8 +144,6 @@ class StuckSensor(Fault):
 class SensorDrift(Fault):
     """An offset ``offset`` (MPa) plus a drift ``rate`` (MPa/s) from ``start``."""
 
-    channel = "sensor"
-
     def __init__(self, offset=0.0, rate=0.0, start=0.0, stop=math.inf):
         super().__init__(start, stop)
         self.offset = v.finite_scalar("offset", offset)
@@ -167,8 +157,6 @@ class SensorDrift(Fault):
 
 class StuckValve(Fault):
     """The servo-valve ignores its command and stays at the last opening before ``start``."""
-
-    channel = "valve"
 
     def reset(self, rng):
         self._held = None
@@ -193,8 +181,6 @@ class RateLimitedValve(Fault):
     dt : float
         Sampling interval (s), > 0.
     """
-
-    channel = "valve"
 
     def __init__(self, rate, dt=0.02, start=0.0, stop=math.inf):
         super().__init__(start, stop)
@@ -231,7 +217,6 @@ class PlantChange(Fault):
         Span (s); the original parameters are restored at ``stop``.
     """
 
-    channel = "plant"
     KINDS = {"viscosity": VISCOUS, "gate": ("delivery_resistance",)}
 
     def __init__(self, factor, kind="viscosity", start=0.0, stop=math.inf):
@@ -256,8 +241,6 @@ class PlantChange(Fault):
 
 class ConstantSetpoint(Fault):
     """Lost excitation: the set-point freezes at its value at ``start``."""
-
-    channel = "setpoint"
 
     def reset(self, rng):
         self._held = None
