@@ -2,7 +2,8 @@
 
 :func:`explore_cycle` reruns one closed-loop cycle for a tuning and
 :func:`build_explorer` wraps it in ipywidgets sliders that redraw a Fig 5-style
-plot. Headless runs (papermill) build the widgets without displaying them.
+plot (:func:`show_cycle`). Headless runs (papermill) build the widgets unwired and
+undisplayed and call :func:`show_cycle` once by hand.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from .controllers import pole_from_time_constant
 from .experiments import closed_loop_cycle, default_theta0
 from .plotting import plot_closed_loop
 
-__all__ = ["DEFAULTS", "explore_cycle", "explore_figure", "build_explorer"]
+__all__ = ["DEFAULTS", "explore_cycle", "explore_figure", "show_cycle", "build_explorer"]
 
 #: The paper's CP-2 tuning (Table 3, tau_o = 0.04 s).
 DEFAULTS = {"forgetting": 0.75, "t1": 0.7, "tau_o": 0.04, "u_max": 90.0, "slope": 3.1, "seed": 0}
@@ -37,15 +38,49 @@ def explore_figure(**tuning):
     return plot_closed_loop(res, title=title), res
 
 
-def build_explorer(defaults=None):
-    """Sliders for lambda, t1, tau_o, u_max, slope and seed, and an output that redraws.
+def show_cycle(**tuning):
+    """Draw one state in the current output: the Fig 5-style plot and a line of metrics.
 
-    Returns ``(ui, redraw)``: display ``ui`` in JupyterLab; ``redraw(**tuning)``
-    draws one state (used once when headless).
+    This is what every slider move of :func:`build_explorer` shows; returns the
+    :class:`~molding.experiments.ClosedLoopResult`.
     """
-    import ipywidgets as w
     import matplotlib.pyplot as plt
     from IPython.display import display
+
+    fig, res = explore_figure(**tuning)
+    display(fig)
+    plt.close(fig)
+    m = res.metrics
+    print(
+        f"rms {m['rms_error']:.3f} MPa, lag {m['lag']:.2f} s, saturated {m['saturated']:.2f},"
+        f" u_tv {m['u_tv']:.1f} %/s, peak {m['peak']:.2f} MPa ({m['peak_error']:+.2f} vs eq 34)"
+    )
+    return res
+
+
+def build_explorer(defaults=None, live=True):
+    """Sliders for lambda, t1, tau_o, u_max, slope and seed above an output that redraws.
+
+    Parameters
+    ----------
+    defaults : dict, optional
+        Starting slider values; missing keys come from :data:`DEFAULTS`.
+    live : bool, default True
+        Wire the sliders to :func:`show_cycle` with ``ipywidgets.interactive_output``
+        (which draws the starting state at once). ``live=False`` builds the same widgets
+        unwired, for headless runs: when a kernel client such as nbclient (papermill)
+        keeps an Output widget in sync it sends comm messages on the shell channel while
+        it waits there for the cell's reply, and that race intermittently loses the reply
+        and hangs the run (seen in about 1 run in 10 under CPU load).
+
+    Returns
+    -------
+    ui : ipywidgets.VBox
+        Display it in JupyterLab.
+    show : callable
+        :func:`show_cycle`, to draw one state by hand.
+    """
+    import ipywidgets as w
 
     d = dict(DEFAULTS, **(defaults or {}))
     controls = {
@@ -62,20 +97,6 @@ def build_explorer(defaults=None):
         ),
         "seed": w.IntSlider(value=d["seed"], min=0, max=20, description="seed"),
     }
-    out = w.Output()
-
-    def redraw(**tuning):
-        with out:
-            out.clear_output(wait=True)
-            fig, res = explore_figure(**tuning)
-            display(fig)
-            plt.close(fig)
-            m = res.metrics
-            print(
-                f"rms {m['rms_error']:.3f} MPa, lag {m['lag']:.2f} s, saturated {m['saturated']:.2f},"
-                f" u_tv {m['u_tv']:.1f} %/s, peak {m['peak']:.2f} MPa ({m['peak_error']:+.2f} vs eq 34)"
-            )
-
-    w.interactive_output(redraw, controls)
-    ui = w.VBox([w.HBox(list(controls.values())[:3]), w.HBox(list(controls.values())[3:]), out])
-    return ui, redraw
+    out = w.interactive_output(show_cycle, controls) if live else w.Output()
+    sliders = list(controls.values())
+    return w.VBox([w.HBox(sliders[:3]), w.HBox(sliders[3:]), out]), show_cycle

@@ -9,7 +9,8 @@ Without ``--output-dir`` the executed notebooks are written back in place (as
 ``parameters`` cell (``make test``). Every run passes ``progress=False`` and
 ``interactive=False`` (no tqdm bars, no displayed widgets). Timestamps, durations and execution
 timing that papermill and nbclient stamp into a notebook are removed so that
-a rerun is bit-identical.
+a rerun is bit-identical. A cell that runs past ``--cell-timeout`` seconds fails the
+run instead of blocking it.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ import sys
 import time
 from pathlib import Path
 
+#: s; the longest full-run cell takes about 60 s, so a cell past this is hung, not slow.
+CELL_TIMEOUT = 900
 VOLATILE_CELL_KEYS = ("execution", "papermill")
 VOLATILE_NB_PAPERMILL = (
     "start_time",
@@ -58,6 +61,12 @@ def main(argv=None) -> int:
         "--quick", action="store_true", help="pass quick=True (small run for tests)"
     )
     parser.add_argument("--output-dir", type=Path, default=None)
+    parser.add_argument(
+        "--cell-timeout",
+        type=int,
+        default=CELL_TIMEOUT,
+        help=f"fail a cell that runs longer than this many seconds (default {CELL_TIMEOUT})",
+    )
     args = parser.parse_args(argv)
     if not args.notebooks:
         print("run_notebooks: no notebooks to run")
@@ -84,6 +93,7 @@ def main(argv=None) -> int:
             kernel_name="python3",
             cwd=str(nb.parent),
             progress_bar=False,
+            execution_timeout=args.cell_timeout,
         )
         strip_volatile(out)
         print(f"[papermill] {nb.name} done in {time.perf_counter() - t0:.1f} s", flush=True)

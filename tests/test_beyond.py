@@ -135,9 +135,11 @@ def test_monte_carlo_small_run():
 def test_explore_runs_headless():
     fig, res = explore.explore_figure(**explore.DEFAULTS)
     assert res.metrics["n_samples"] > 10 and fig.axes
-    ui, redraw = explore.build_explorer()
-    redraw(**dict(explore.DEFAULTS, tau_o=0.0, u_max=30.0))
-    assert type(ui).__name__ == "VBox"
+    for live in (True, False):
+        ui, show = explore.build_explorer(live=live)
+        assert type(ui).__name__ == "VBox" and len(ui.children) == 3
+    res = show(**dict(explore.DEFAULTS, tau_o=0.0, u_max=30.0))
+    assert res.u[res.active].max() <= 30.0
 
 
 def test_forced_saturation_row():
