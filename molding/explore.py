@@ -71,7 +71,7 @@ def build_explorer(defaults=None, live=True):
         unwired, for headless runs: when a kernel client such as nbclient (papermill)
         keeps an Output widget in sync it sends comm messages on the shell channel while
         it waits there for the cell's reply, and that race intermittently loses the reply
-        and hangs the run (seen in about 1 run in 10 under CPU load).
+        and hangs the run (seen in about 1 run in 5 under CPU load).
 
     Returns
     -------
