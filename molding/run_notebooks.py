@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-#: s; the longest full-run cell takes about 60 s, so a cell past this is hung, not slow.
+#: s; the longest full-run notebook takes under 40 s, so a cell past this is hung, not slow.
 CELL_TIMEOUT = 900
 VOLATILE_CELL_KEYS = ("execution", "papermill")
 VOLATILE_NB_PAPERMILL = (
