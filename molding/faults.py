@@ -127,18 +127,26 @@ class Spikes(Fault):
         return y
 
 
-class StuckSensor(Fault):
-    """The transducer freezes at its reading at ``start``."""
+class _Hold(Fault):
+    """A fault that, while active, returns the value it first held at ``start``."""
 
     def reset(self, rng):
         self._held = None
 
+    def _hold(self, t, first, current):
+        """``first`` (held from the first active call on) while active, else ``current``."""
+        if not self.active(t):
+            return current
+        if self._held is None:
+            self._held = first
+        return self._held
+
+
+class StuckSensor(_Hold):
+    """The transducer freezes at its reading at ``start``."""
+
     def sensor(self, t, y):
-        if self.active(t):
-            if self._held is None:
-                self._held = y
-            return self._held
-        return y
+        return self._hold(t, y, y)
 
 
 class SensorDrift(Fault):
@@ -155,20 +163,17 @@ class SensorDrift(Fault):
         return y
 
 
-class StuckValve(Fault):
+class StuckValve(_Hold):
     """The servo-valve ignores its command and stays at the last opening before ``start``."""
 
     def reset(self, rng):
-        self._held = None
+        super().reset(rng)
         self._last = 0.0
 
     def valve(self, t, u):
-        if self.active(t):
-            if self._held is None:
-                self._held = self._last
-            return self._held
-        self._last = u
-        return u
+        if not self.active(t):
+            self._last = u
+        return self._hold(t, self._last, u)
 
 
 class RateLimitedValve(Fault):
@@ -239,18 +244,11 @@ class PlantChange(Fault):
             machine.params, self._base = self._base, None
 
 
-class ConstantSetpoint(Fault):
+class ConstantSetpoint(_Hold):
     """Lost excitation: the set-point freezes at its value at ``start``."""
 
-    def reset(self, rng):
-        self._held = None
-
     def setpoint(self, t, r):
-        if self.active(t):
-            if self._held is None:
-                self._held = r
-            return self._held
-        return r
+        return self._hold(t, r, r)
 
 
 class FaultyMachine:
