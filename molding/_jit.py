@@ -10,7 +10,9 @@ keeps its Python original as ``.py_func`` (tests compare the two).
 
 from __future__ import annotations
 
+import hashlib
 import os
+from pathlib import Path
 
 __all__ = ["njit", "prange", "HAVE_NUMBA"]
 
@@ -23,13 +25,41 @@ if os.environ.get("MOLDING_NUMBA", "1") != "0":
     except ImportError:  # pragma: no cover - numba is in requirements.txt
         pass
 
+#: Modules whose compiled functions call each other. numba's on-disk cache
+#: checks only the source file of the function it caches, so a kernel that
+#: inlines another module's function (the batch engine inlines the press)
+#: would keep a stale copy after that module changes: the cache lives in a
+#: folder named by a digest of all of them instead.
+KERNEL_SOURCES = ("_jit.py", "_press.py", "_kernels.py", "batch.py")
+_HERE = Path(__file__).resolve().parent
+CACHE_DIR = (
+    _HERE
+    / "__pycache__"
+    / (
+        "numba-"
+        + hashlib.sha256(
+            b"".join((_HERE / name).read_bytes() for name in KERNEL_SOURCES)
+        ).hexdigest()[:16]
+    )
+)
+
 if HAVE_NUMBA:
     prange = numba.prange
 
     def njit(fn=None, *, parallel=False):
-        """``numba.njit`` with an on-disk cache, IEEE arithmetic (no fastmath)."""
+        """``numba.njit`` with an on-disk cache in :data:`CACHE_DIR`, IEEE arithmetic
+        (no fastmath)."""
         deco = numba.njit(cache=True, parallel=parallel, fastmath=False)
-        return deco if fn is None else deco(fn)
+
+        def wrap(f):
+            previous = numba.config.CACHE_DIR
+            numba.config.CACHE_DIR = str(CACHE_DIR)
+            try:
+                return deco(f)
+            finally:
+                numba.config.CACHE_DIR = previous
+
+        return wrap if fn is None else wrap(fn)
 
 else:
     prange = range

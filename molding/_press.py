@@ -6,9 +6,20 @@ InjectionMoldingMachine` and the batch engine (:mod:`molding.batch`) both
 call them, so the physics exists once. Like the press, this module imports
 no algorithm of the package.
 
+Integrators
+-----------
+:func:`step` advances one sampling interval with the method of
+:data:`TRBDF2` (default: :func:`trbdf2_interval`, error-controlled TR-BDF2
+steps, phase events located inside the step) or :data:`EULER` (fixed
+:func:`substep` s, the first-order linearly implicit Euler of the press before
+TR-BDF2, kept as the reference of :mod:`molding.accuracy`). Both integrate
+the same right-hand side; :func:`rates` writes it in mass coordinates for
+TR-BDF2, :func:`substep` in pressure coordinates for the Euler step.
+
 Vectors
 -------
-state ``s`` (float64, length :data:`N_STATE`), indices ``XV`` .. ``PFREEZE``;
+state ``s`` (float64, length :data:`N_STATE`), indices ``XV`` .. ``PFREEZE``
+and ``H`` (the next TR-BDF2 step proposed, s; 0 at injection start);
 per-cycle constants ``c`` (``AT`` WLF shift, ``SKIN`` undercooling factor,
 ``CRING`` check-ring conductance); parameters ``prm`` in the order of
 :data:`FIELDS` (values of :class:`molding.machine.MachineParams`).
@@ -48,6 +59,7 @@ FIELDS = (
     "gate_skin_erosion",
     "cavity_skin_rate",
     "cooling_time_constant",
+    "tolerance",
 )
 (
     SUPPLY,
@@ -76,11 +88,12 @@ FIELDS = (
     EROSION,
     KAPPA_C,
     TAU_COOL,
+    TOL,
 ) = range(len(FIELDS))
 
 #: State vector layout.
-XV, PH, VF, MC, MB, MRING, P, SG, TCAV, T, PHASE, TFREEZE, PFREEZE = range(13)
-N_STATE = 13
+XV, PH, VF, MC, MB, MRING, P, SG, TCAV, T, PHASE, TFREEZE, PFREEZE, H = range(14)
+N_STATE = 14
 #: Per-cycle constants layout.
 AT, SKIN, CRING = range(3)
 N_CONST = 3
@@ -228,19 +241,343 @@ def substep(s, c, prm, u, h):
     update_phase(s, prm)
 
 
+#: Integrator codes: TR-BDF2 (second order, default) and the first-order
+#: linearly implicit Euler kept as the named reference.
+TRBDF2, EULER = 0, 1
+#: TR-BDF2's gamma = 2 - sqrt(2) (L-stable; both stages share the matrix I - d h J).
+GAMMA = 2.0 - math.sqrt(2.0)
+D_TR = GAMMA / 2.0
+A_BDF = 1.0 / (GAMMA * (2.0 - GAMMA))
+B_BDF = -((1.0 - GAMMA) ** 2) / (GAMMA * (2.0 - GAMMA))
+#: Newton iterations per stage (at most) and their convergence test on p_h and p
+#: (a fraction of the step tolerance).
+NEWTON_MAX, NEWTON_TOL = 8, 1e-1
+
+
 @njit
-def step(s, c, prm, u, dt, n_sub):
+def rates(s, c, prm, xv, ph, mc, vf, sg, tcav, filling):
+    """Right-hand side of the unsealed press in mass coordinates.
+
+    Returns ``(f_ph, f_mc, f_vf, f_sg, f_ring, j)`` where the ``f_*`` are the
+    time derivatives of ``p_h`` (MPa/s), the cavity melt mass ``m_c`` (g/s),
+    the filled volume ``V_f`` (cm^3/s), the gate skin squared (cm^2/s) and the
+    check-ring back-flow (g/s), and ``j`` the 3 x 3 Jacobian of
+    ``(f_ph, f_mc, f_vf)`` in ``(p_h, m_c, V_f)`` (9 values, row major;
+    the hydraulic capacitance and the gate resistance frozen: Newton's method
+    needs only an approximate Jacobian).
+    """
+    r = prm[RATIO]
+    beta = prm[BETA]
+    rho = prm[RHO]
+    m = 1.0 / prm[N_POWER] - 1.0
+    p = beta * (mc / (rho * vf) - 1.0)
+    p_mc = beta / (rho * vf)
+    p_vf = -(beta + p) / vf
+    v_b = s[MB] / (rho * (1.0 + r * ph / beta))
+    c_h = prm[V_OIL] / prm[BETA_OIL] + r * r * v_b / beta
+    d = prm[SUPPLY] - ph
+    cv = prm[CV] * xv
+    if d > prm[D0]:
+        sq = math.sqrt(d)
+        qv, dqv = cv * sq, -cv / (2.0 * sq)
+    else:
+        kk = cv / math.sqrt(prm[D0])
+        qv, dqv = kk * d, -kk
+    c_leak = prm[C_LEAK] + r * r * c[CRING]
+    hg = prm[GATE_H]
+    open_frac = max(1.0 - 2.0 * math.sqrt(max(sg, 0.0)) / hg, 1e-3)
+    r_in = (
+        prm[R_DELIVERY]
+        * c[AT]
+        * (1.0 - prm[GATE_SHARE] + prm[GATE_SHARE] / (open_frac * open_frac * open_frac))
+    )
+    qi, dqi = ellis(r * ph - p, r_in, prm[S_DELIVERY], m)
+    if s[MB] <= 0.0 and qi > 0.0:
+        qi = dqi = 0.0  # the barrel is empty
+    vr = prm[V_RUNNER]
+    qf = dqf = dqf_dvf = 0.0
+    if filling:
+        cavity_volume = prm[LENGTH] * prm[WIDTH] * prm[THICK]
+        skin = math.sqrt(2.0 * prm[KAPPA_C] * c[SKIN] * tcav)
+        gap = max(1.0 - 2.0 * skin / prm[THICK], 0.05)
+        r_cav = prm[R_CAVITY_FRONT] / (cavity_volume * gap * gap * gap)
+        r_front = c[AT] * (prm[R_RUNNER_FRONT] * min(vf, vr) / vr + r_cav * max(vf - vr, 0.0))
+        qf, dqf = ellis(p, max(r_front, 1e-6), prm[S_FRONT], m)
+        if not qf > 0:
+            qf = dqf = 0.0
+        elif r_front > 1e-6:
+            # the front resistance grows with the filled volume
+            dr = prm[R_RUNNER_FRONT] / vr if vf < vr else r_cav
+            dqf_dvf = -qf / r_front * c[AT] * dr
+    f_sg = 0.0
+    if vf >= vr:
+        f_sg = 2.0 * prm[KAPPA_G] * c[SKIN] - 2.0 * prm[EROSION] * abs(qi) * sg
+    f_ph = (qv - c_leak * ph - r * qi) / c_h
+    f_ring = rho * c[CRING] * r * ph
+    a = r * dqi / c_h
+    j = (
+        (dqv - c_leak - r * r * dqi) / c_h, a * p_mc, a * p_vf,
+        rho * r * dqi, -rho * dqi * p_mc, -rho * dqi * p_vf,
+        0.0, dqf * p_mc, dqf * p_vf + dqf_dvf,
+    )  # fmt: skip
+    return f_ph, rho * qi, qf, f_sg, f_ring, j
+
+
+@njit
+def _solve3(j, gh, b0, b1, b2):
+    """Solve ``(I - gh J) x = b`` for the 3 x 3 ``J`` (Cramer's rule)."""
+    m00, m01, m02 = 1.0 - gh * j[0], -gh * j[1], -gh * j[2]
+    m10, m11, m12 = -gh * j[3], 1.0 - gh * j[4], -gh * j[5]
+    m20, m21, m22 = -gh * j[6], -gh * j[7], 1.0 - gh * j[8]
+    c0 = m11 * m22 - m12 * m21
+    c1 = m12 * m20 - m10 * m22
+    c2 = m10 * m21 - m11 * m20
+    det = m00 * c0 + m01 * c1 + m02 * c2
+    x0 = (b0 * c0 + m01 * (b2 * m12 - b1 * m22) + m02 * (b1 * m21 - b2 * m11)) / det
+    x1 = (m00 * (b1 * m22 - b2 * m12) + b0 * c1 + m02 * (b2 * m10 - b1 * m20)) / det
+    x2 = (m00 * (b2 * m11 - b1 * m21) + m01 * (b1 * m20 - b2 * m10) + b0 * c2) / det
+    return x0, x1, x2
+
+
+@njit
+def _newton(s, c, prm, xv, filling, tc, h, b0, b1, b2, b3, b4, z0, z1, z2, sg_pred):
+    """Solve ``z = b + d h f(z)`` (one TR-BDF2 stage) by Newton's method.
+
+    ``b`` = (p_h, m_c, V_f, skin^2, ring mass) is the stage's explicit part;
+    ``z`` starts at (z0, z1, z2). The gate skin (slow) is held at the
+    second-order prediction ``sg_pred`` during the iteration and then updated
+    from the converged stage. Returns the stage ``(p_h, m_c, V_f, skin^2, ring
+    mass, f_ph, f_mc, f_vf, f_sg, f_ring, J, converged)`` with ``f`` and its
+    Jacobian ``J`` at the solution.
+    """
+    dh = D_TR * h
+    ok = False
+    ntol = NEWTON_TOL * prm[TOL]
+    f0 = f1 = f2 = fs = fr = 0.0
+    j = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    for _ in range(NEWTON_MAX):
+        vf = max(z2, s[VF])
+        f0, f1, f2, fs, fr, j = rates(s, c, prm, xv, z0, z1, vf, sg_pred, tc, filling)
+        d0, d1, d2 = _solve3(j, dh, b0 + dh * f0 - z0, b1 + dh * f1 - z1, b2 + dh * f2 - z2)
+        z0, z1, z2 = z0 + d0, z1 + d1, z2 + d2
+        dp = prm[BETA] / (prm[RHO] * vf) * (d1 - z1 / vf * d2)
+        if abs(d0) < ntol and abs(dp) < ntol:
+            ok = True
+            break
+    if not (abs(z0) < 1e300 and abs(z1) < 1e300 and abs(z2) < 1e300):
+        ok = False
+        z0, z1, z2 = s[PH], s[MC], s[VF]
+    # f at the solution from the stage equation itself, z = b + d h f(z)
+    f0, f1, f2 = (z0 - b0) / dh, (z1 - b1) / dh, (z2 - b2) / dh
+    return z0, z1, z2, b3 + dh * fs, b4 + dh * fr, f0, f1, f2, fs, fr, j, ok
+
+
+@njit
+def trbdf2_trial(s, c, prm, u, h):
+    """One TR-BDF2 step of ``h`` s from ``s`` (not modified).
+
+    Trapezoidal rule to ``t + gamma h``, then BDF2 to ``t + h`` (Bank et al.
+    1985; Hosea and Shampine 1996), ``gamma = 2 - sqrt(2)``, each stage solved
+    by Newton's method on ``(p_h, m_c, V_f)`` (the stiff compressible pair, in
+    mass coordinates so that melt mass moves exactly) with the gate skin and
+    the check-ring flow carried along; the valve spool is exact at the stage
+    times. Returns ``((x_v, p_h, m_c, V_f, skin^2, ring mass moved), err)``
+    with ``err`` the error estimate over ``tolerance`` (1e300 when Newton's
+    method did not converge).
+    """
+    uu = u / 100.0
+    tau_v = prm[TAU_V]
+    xv0 = s[XV]
+    xvg = uu + (xv0 - uu) * math.exp(-GAMMA * h / tau_v)
+    xv1 = uu + (xv0 - uu) * math.exp(-h / tau_v)
+    filling = s[VF] < prm[V_RUNNER] + prm[LENGTH] * prm[WIDTH] * prm[THICK]
+    ph, mc, vf, sg, tc = s[PH], s[MC], s[VF], s[SG], s[TCAV]
+    f0, f1, f2, fs, fr, _ = rates(s, c, prm, xv0, ph, mc, vf, sg, tc, filling)
+    dh = D_TR * h
+    gate = vf >= prm[V_RUNNER]
+    g = _newton(
+        s, c, prm, xvg, filling, tc + GAMMA * h if gate else tc, h,
+        ph + dh * f0, mc + dh * f1, vf + dh * f2, sg + dh * fs, dh * fr,
+        ph + GAMMA * h * f0, mc + GAMMA * h * f1, vf + GAMMA * h * f2,
+        sg + GAMMA * h * fs,
+    )  # fmt: skip
+    e = 1.0 / GAMMA  # linear extrapolation of the first stage as Newton's start
+    n = _newton(
+        s, c, prm, xv1, filling, tc + h if gate else tc, h,
+        A_BDF * g[0] + B_BDF * ph, A_BDF * g[1] + B_BDF * mc, A_BDF * g[2] + B_BDF * vf,
+        A_BDF * g[3] + B_BDF * sg, A_BDF * g[4],
+        ph + e * (g[0] - ph), mc + e * (g[1] - mc), vf + e * (g[2] - vf),
+        sg + e * (g[3] - sg),
+    )  # fmt: skip
+    # error estimate: the embedded third-order solution minus the step,
+    # h ((1 - 4w)/3 f_n + f_g/3 - 2d/3 f_n+1) with w = sqrt(2)/4, filtered by
+    # (I - d h J)^-1 (Shampine), in MPa on p_h and p
+    w = math.sqrt(2.0) / 4.0
+    ca, cb, cc = h * (1.0 - 4.0 * w) / 3.0, h / 3.0, -h * 2.0 * D_TR / 3.0
+    e0, e1, e2 = _solve3(
+        n[10], dh, ca * f0 + cb * g[5] + cc * n[5], ca * f1 + cb * g[6] + cc * n[6],
+        ca * f2 + cb * g[7] + cc * n[7],
+    )  # fmt: skip
+    vfn = max(n[2], vf)
+    e_p = prm[BETA] / (prm[RHO] * vfn) * (e1 - n[1] / vfn * e2)
+    err = max(abs(e0), abs(e_p)) / prm[TOL]
+    if not (g[11] and n[11] and err < 1e300):
+        err = 1e300
+    return (xv1, n[0], n[1], n[2], n[3], n[4]), err
+
+
+@njit
+def commit(s, prm, h, trial):
+    """Write a :func:`trbdf2_trial` into ``s`` with the physical limits and phases."""
+    xv, ph, mc, vf, sg, dring = trial
+    rho = prm[RHO]
+    full_volume = prm[V_RUNNER] + prm[LENGTH] * prm[WIDTH] * prm[THICK]
+    s[XV] = xv
+    s[PH] = min(max(ph, 0.0), prm[SUPPLY])
+    dm = min(mc - s[MC], s[MB])  # cannot deliver more melt than the barrel holds
+    dm = max(dm, -s[MC])
+    s[MB] -= dm
+    s[MC] += dm
+    dring = min(max(dring, 0.0), s[MB])
+    s[MB] -= dring
+    s[MRING] += dring
+    if s[VF] < full_volume:
+        s[VF] = min(max(vf, s[VF]), full_volume, s[MC] / rho)
+    s[P] = max(prm[BETA] * (s[MC] / (rho * s[VF]) - 1.0), 0.0)
+    if s[VF] >= prm[V_RUNNER]:
+        s[TCAV] += h
+    s[SG] = max(sg, 0.0)
+    s[T] += h
+    update_phase(s, prm)
+
+
+@njit
+def event_fraction(s, prm, trial):
+    """Fraction of a trial step at which the first phase event happens (1 if none).
+
+    Events: melt reaching the gate sensor (``V_f`` crosses the runner volume),
+    switch-over (``V_f`` reaches the full volume) and gate freeze-off (the skin
+    closes the gate); each located by linear interpolation within the step.
+    Returns ``(theta, code)`` with code 0 (none), 1 (gate), 2 (full), 3 (freeze).
+    """
+    vr = prm[V_RUNNER]
+    full = vr + prm[LENGTH] * prm[WIDTH] * prm[THICK]
+    sg_freeze = (0.4995 * prm[GATE_H]) ** 2
+    theta, code = 1.0, 0
+    vf0, vf1, sg0, sg1 = s[VF], trial[3], s[SG], trial[4]
+    if vf0 < vr < vf1:
+        theta, code = (vr - vf0) / (vf1 - vf0), 1
+    if vf0 < full < vf1:
+        th = (full - vf0) / (vf1 - vf0)
+        if th < theta:
+            theta, code = th, 2
+    if s[PHASE] == PACKING and sg0 < sg_freeze < sg1:
+        th = (sg_freeze - sg0) / (sg1 - sg0)
+        if th < theta:
+            theta, code = th, 3
+    return theta, code
+
+
+@njit
+def snap_event(s, prm, code):
+    """Put the crossing variable of event ``code`` exactly on its level."""
+    vr = prm[V_RUNNER]
+    if code == 1:
+        s[VF] = max(s[VF], vr)
+    elif code == 2:
+        s[VF] = vr + prm[LENGTH] * prm[WIDTH] * prm[THICK]
+    elif code == 3:
+        s[SG] = max(s[SG], (0.4995 * prm[GATE_H]) ** 2 * (1.0 + 1e-12))
+    if code != 3:
+        s[P] = max(prm[BETA] * (s[MC] / (prm[RHO] * s[VF]) - 1.0), 0.0)
+    update_phase(s, prm)
+
+
+#: First TR-BDF2 step of a cycle (s) and the smallest step the controller takes.
+H_START, H_MIN = 1e-4, 1e-7
+
+
+@njit
+def trbdf2_interval(s, c, prm, u, dt, h_max):
+    """Advance one interval ``dt`` with error-controlled TR-BDF2 steps <= ``h_max``.
+
+    A step is accepted when its error estimate on ``p_h`` and ``p`` is below
+    ``tolerance`` (MPa); the next step is ``0.9 h err^(-1/3)``, within a
+    factor 0.2-1.5 of the last, and the rest of the interval is split into equal
+    steps no longer than the proposal. The proposal is kept in the state (``H``) from
+    one interval to the next, so the steps are a function of the state alone.
+    When the melt reaches the gate sensor, the cavity fills (switch-over) or
+    the gate freezes within an accepted step, the step is cut at the crossing
+    (linear interpolation) so the phase changes at the right instant.
+    """
+    remaining = dt
+    h = s[H] if s[H] > 0.0 else H_START
+    while remaining > 0.0:
+        if s[PHASE] == HOLDING:
+            substep(s, c, prm, u, remaining)
+            break
+        # equal steps to the end of the interval (no sliver of a last step)
+        hh = remaining / math.ceil(remaining / min(h, h_max) * (1.0 - 1e-9))
+        trial, err = trbdf2_trial(s, c, prm, u, hh)
+        factor = min(1.5, max(0.2, 0.9 * max(err, 1e-12) ** (-1.0 / 3.0)))
+        if err > 1.0 and hh > H_MIN:
+            h = hh * factor
+            continue
+        h = max(h, hh * factor)
+        theta, code = event_fraction(s, prm, trial)
+        if code and theta > 1e-9:
+            hh = theta * hh
+            trial = trbdf2_trial(s, c, prm, u, hh)[0]
+        commit(s, prm, hh, trial)
+        if code and theta > 1e-9:
+            snap_event(s, prm, code)
+        remaining -= hh
+    s[H] = min(h, h_max)
+
+
+@njit
+def step(s, c, prm, u, dt, n_sub, method=TRBDF2):
     """Hold the opening ``u`` (%) for one interval ``dt`` (``n_sub`` substeps).
 
-    After gate freeze-off (holding) the sealed cavity is analytic and the
-    hydraulic node is advanced by one exponential step of the whole interval.
+    ``method`` :data:`TRBDF2` (default, second order) or :data:`EULER` (the
+    first-order linearly implicit reference). After gate freeze-off (holding)
+    the sealed cavity is analytic and the hydraulic node is advanced by one
+    exponential step of the whole interval, whatever the method.
     """
     if s[PHASE] == HOLDING:
         substep(s, c, prm, u, dt)
         return
+    if method == TRBDF2:
+        trbdf2_interval(s, c, prm, u, dt, dt / n_sub)
+        return
     h = dt / n_sub
     for _ in range(n_sub):
         substep(s, c, prm, u, h)
+
+
+@njit
+def open_loop(s, c, prm, u, dt, n_sub, method, draws, sd, sd_n, q, out, phase):
+    """Run a fixed valve profile ``u`` (%, one per interval) from state ``s``.
+
+    The compiled form of :func:`molding.machine.run_cycle` for a constant or
+    array policy: ``draws`` holds the two standard normal draws per interval
+    (cavity then nozzle transducer, the order of the one-at-a-time machine);
+    ``out`` (7 x n) receives ``t, u, p, p_true, p_n, p_h, fill`` and ``phase``
+    the phase codes.
+    """
+    vr = prm[V_RUNNER]
+    vcav = prm[LENGTH] * prm[WIDTH] * prm[THICK]
+    for k in range(u.shape[0]):
+        step(s, c, prm, u[k], dt, n_sub, method)
+        p = s[P] if s[PHASE] != RUNNER else 0.0
+        out[0, k] = s[T]
+        out[1, k] = u[k]
+        out[2, k] = sensor(p, sd, q, draws[2 * k])
+        out[3, k] = s[P]
+        out[4, k] = sensor(prm[RATIO] * s[PH], sd_n, q, draws[2 * k + 1])
+        out[5, k] = s[PH]
+        out[6, k] = min(max((s[VF] - vr) / vcav, 0.0), 1.0)
+        phase[k] = int(s[PHASE])
 
 
 @njit

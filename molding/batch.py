@@ -44,7 +44,7 @@ METRICS = ("rms_error", "lag", "realized_slope", "saturated", "u_tv", "peak", "p
 
 @njit(parallel=True)
 def _kernel(
-    S0, C, prm, draws, n, dt, n_sub, lam, t1, alpha, u_min, u_max, slope, p_pp,
+    S0, C, prm, draws, n, dt, n_sub, method, lam, t1, alpha, u_min, u_max, slope, p_pp,
     theta0, p0, trace_max, b1_min, u_start, start_fill, tau_p, sd, q,
     Y, U, R, V, TH, ACT, PHC, PT,
 ):  # fmt: skip
@@ -105,7 +105,7 @@ def _kernel(
             U[i, k] = uk
             TH[i, k, 0] = th[0]
             TH[i, k, 1] = th[1]
-            K.step(s, c, prm, uk, dt, n_sub)
+            K.step(s, c, prm, uk, dt, n_sub, method)
             y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[i, 1 + 2 * k])
             Y[i, k + 1] = y
             PT[i, k] = s[K.P]
@@ -326,7 +326,7 @@ def run_closed_loop_batch(
     for a in range(0, n, chunk):
         sl = slice(a, min(a + chunk, n))
         _kernel(
-            S0[sl], C[sl], prm, draws[sl], steps, dt, machine.n_sub, lam[sl], t1[sl], alpha[sl],
+            S0[sl], C[sl], prm, draws[sl], steps, dt, machine.n_sub, machine.method, lam[sl], t1[sl], alpha[sl],
             lo[sl], hi[sl], slope[sl], p_pp[sl], th0, p0, 2.0 * p0, 1e-4, u_start, start_fill,
             tau_p, params.pressure_noise, params.quantisation,
             *(arr[sl] for arr in out.values()),

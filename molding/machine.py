@@ -42,13 +42,19 @@ Physics (internal units: volume cm^3, pressure MPa, time s, mass g, °C)
   part), check-ring leakage and shot size vary; the draws depend only on
   ``(seed, cycle)``.
 
-Integration: fixed substeps ``h = dt / substeps`` with a zero-order hold on
-``u`` over each sampling interval (after gate freeze-off, when the cavity is
-sealed and its pressure analytic, one exponential step per interval). The stiff pressure pair ``(p_h, p)`` is
-advanced by a linearly implicit (Rosenbrock-Euler) step, L-stable for the
-stiff compressibility; the valve and the skins use exact exponential
-updates for frozen coefficients. Melt masses are states updated by the
-same transfers they leave, so melt mass is conserved to rounding.
+Integration (``integrator``): by default TR-BDF2 (trapezoidal rule then
+BDF2; L-stable, second order) with error-controlled steps no longer than
+``substep`` and a local error below ``tolerance`` on ``p_h`` and ``p``, each
+stage solved by Newton's method on the stiff compressible pair in mass
+coordinates, with the valve spool exact at the stage times and the phase
+events (melt at the gate sensor, switch-over, gate freeze-off) located inside
+the step. The first-order linearly implicit Euler at fixed substeps ``h = dt /
+ceil(dt / substep)``, the press before TR-BDF2, stays as ``integrator="euler"``
+(the reference of :mod:`molding.accuracy`). A zero-order hold on ``u`` over
+each sampling interval; after gate freeze-off, when the cavity is sealed and
+its pressure analytic, one exponential step per interval. Melt masses are
+states updated by the same transfers they leave, so melt mass is conserved to
+rounding.
 """
 
 from __future__ import annotations
@@ -72,12 +78,15 @@ __all__ = [
     "load_machine_params",
     "run_cycle",
     "CYCLE_TIMES",
+    "INTEGRATORS",
 ]
 
 #: Cycle timing of Tables 1-3 (s).
 CYCLE_TIMES = {"injection": 13.0, "decompression": 2.0, "cooling": 10.0, "open": 10.0}
 
 PHASES = ("runner", "filling", "packing", "holding")
+#: Press integrators, in the order of the kernel's codes (``molding._press.TRBDF2``, ``EULER``).
+INTEGRATORS = ("trbdf2", "euler")
 
 
 def _p(default, unit, doc, low=0.0, high=math.inf, low_open=True):
@@ -158,12 +167,24 @@ class MachineParams:
     drift_period: float = _p(40.0, "cycles", "period of the slow drift")
     check_ring_sd: float = _p(0.3, "1", "log-normal std of check-ring leakage", low_open=False)
     shot_size_sd: float = _p(0.01, "1", "relative std of the shot size", low_open=False)
-    substep: float = _p(0.00025, "s", "integration substep (chosen by a convergence test)")
+    substep: float = _p(0.02, "s", "largest integration step (fixed step of the 'euler' reference)")
+    tolerance: float = _p(
+        0.003, "MPa", "local error tolerance of a TR-BDF2 step on p_h and p (error control)"
+    )
+    integrator: str = field(
+        default="trbdf2",
+        metadata={
+            "unit": "",
+            "doc": "'trbdf2' (second-order TR-BDF2, default) or 'euler' (first-order reference)",
+        },
+    )
     provenance: dict = field(default_factory=dict, metadata={"unit": "", "doc": "calibration log"})
 
     def __post_init__(self):
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {INTEGRATORS}, got {self.integrator!r}")
         for f in fields(self):
-            if f.name == "provenance":
+            if f.name in ("provenance", "integrator"):
                 continue
             meta = f.metadata
             x = v.in_range(
@@ -309,10 +330,9 @@ class InjectionMoldingMachine:
     """
 
     def __init__(self, params=None, dt=0.02, seed=0):
-        self.params = load_machine_params() if params is None else params
         self.dt = v.positive("dt", dt)
+        self.params = load_machine_params() if params is None else params
         self.seed = v.nonneg_int("seed", seed)
-        self.n_sub = max(1, int(math.ceil(self.dt / self.params.substep - 1e-9)))
         self.reset(0)
 
     @property
@@ -326,6 +346,8 @@ class InjectionMoldingMachine:
             raise TypeError("params must be a MachineParams")
         self._params = params
         self._prm = params_vector(params)
+        self.n_sub = max(1, int(math.ceil(self.dt / params.substep - 1e-9)))
+        self.method = INTEGRATORS.index(params.integrator)
 
     # -- cycle set-up ---------------------------------------------------------
     def cycle_variation(self, cycle):
@@ -385,7 +407,7 @@ class InjectionMoldingMachine:
     def step(self, u):
         """Hold the opening ``u`` (%) for one interval; return the measured p (MPa)."""
         u = v.in_range("u", u, 0.0, 100.0)
-        K.step(self._s, self._c, self._prm, u, self.dt, self.n_sub)
+        K.step(self._s, self._c, self._prm, u, self.dt, self.n_sub, self.method)
         return self.measure()
 
     def measure(self):
@@ -519,6 +541,8 @@ def run_cycle(machine, policy, duration=13.0):
     """
     duration = v.positive("duration", duration)
     n = int(round(duration / machine.dt))
+    if type(machine) is InjectionMoldingMachine and not callable(policy):
+        return _run_compiled(machine, _policy_array(policy, n))
     fn = _policy_fn(policy, n)
     out = {k: np.empty(n) for k in ("t", "u", "p", "p_true", "p_n", "p_h", "fill")}
     phase = np.empty(n, dtype="<U8")
@@ -537,3 +561,32 @@ def run_cycle(machine, policy, duration=13.0):
         out["fill"][k] = s.fill
         phase[k] = s.phase
     return CycleRecord(**out, phase=phase, dt=machine.dt, cycle=machine.cycle, seed=machine.seed)
+
+
+def _policy_array(policy, n):
+    arr = np.asarray(policy, dtype=float)
+    if arr.ndim == 0:
+        return np.full(n, v.in_range("policy", float(arr), 0.0, 100.0))
+    _policy_fn(arr, n)  # validates
+    return np.ascontiguousarray(arr[:n])
+
+
+def _run_compiled(machine, u):
+    """:func:`run_cycle` for a fixed profile in one compiled call (same draws, same record)."""
+    n, pr = len(u), machine.params
+    # the first draw is the reading the callable path hands to the policy before interval 0
+    draws = machine._noise.normal(size=2 * n + 1)[1:]
+    out = np.empty((7, n))
+    codes = np.empty(n, dtype=np.int64)
+    K.open_loop(
+        machine._s, machine._c, machine._prm, u, machine.dt, machine.n_sub, machine.method,
+        draws, pr.pressure_noise, pr.nozzle_noise, pr.quantisation, out, codes,
+    )  # fmt: skip
+    names = ("t", "u", "p", "p_true", "p_n", "p_h", "fill")
+    return CycleRecord(
+        **dict(zip(names, out, strict=True)),
+        phase=np.asarray(PHASES)[codes],
+        dt=machine.dt,
+        cycle=machine.cycle,
+        seed=machine.seed,
+    )

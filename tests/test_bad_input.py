@@ -67,6 +67,7 @@ CATALOGUE = [
     ("zero_time", "pole_tau", lambda: C.pole_from_time_constant(0.0, 0.02), ValueError, "time_constant must be > 0"),
     ("zero_time", "discretize", lambda: MD.discretize(MD.cavity_pressure_tf(1.0, 0.1, 0.01), 0.0), ValueError, "dt must be > 0"),
     ("zero_time", "params_substep", lambda: M.MachineParams(substep=0.0), ValueError, r"substep must be in \(0.0, inf\]"),
+    ("zero_time", "params_tolerance", lambda: M.MachineParams(tolerance=0.0), ValueError, r"tolerance must be in \(0.0, inf\]"),
     # 7. forgetting factor outside (0, 1]
     ("forgetting", "rls_zero", lambda: E.RecursiveLeastSquares(2, forgetting=0.0), ValueError, r"forgetting must be in \(0.0, 1.0\]"),
     ("forgetting", "rls_above", lambda: E.RecursiveLeastSquares(2, forgetting=1.01), ValueError, r"forgetting must be in \(0.0, 1.0\]"),
@@ -123,6 +124,7 @@ CATALOGUE = [
     ("unknown_name", "scenario", lambda: RL.make_faults("meteor"), ValueError, "scenario must be one of"),
     ("unknown_name", "plant_kind", lambda: F.PlantChange(2.0, kind="colour"), ValueError, "kind must be one of"),
     ("unknown_name", "fault_table", lambda: RL.fault_table(1, scenarios=["none", "meteor"]), ValueError, "scenario must be one of"),
+    ("unknown_name", "integrator", lambda: M.MachineParams(integrator="rk4"), ValueError, r"integrator must be one of \('trbdf2', 'euler'\)"),
     # 17. physical parameters outside their range
     ("param_range", "area_ratio", lambda: M.MachineParams(area_ratio=-4.0), ValueError, r"area_ratio must be in \(0.0, inf\]"),
     ("param_range", "gate_share", lambda: M.MachineParams(gate_share=1.5), ValueError, r"gate_share must be in \(0.0, 1.0\]"),

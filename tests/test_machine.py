@@ -95,21 +95,73 @@ def test_policies_number_array_callable_agree(params):
     np.testing.assert_allclose(a.t, 0.04 * np.arange(1, 51))
 
 
-@pytest.mark.parametrize("u", [10.0, 20.0, 40.0, 60.0, 80.0])
-def test_substep_convergence(params, u):
-    """Results at the chosen substep h and at h/4 agree: peak within 0.05 MPa at the
-    Table 2 sampling (0.04 s); tau_p within 5 % at a sampling of 0.25 ms that resolves the
-    packing rise (at 0.04 s most rises are shorter than one sample, and the eq 33 fit over a
-    few samples then depends on where switch-over falls between samples)."""
-    quiet = params.replace(pressure_noise=0.0, nozzle_noise=0.0, quantisation=0.0)
-    fine = quiet.replace(substep=quiet.substep / 4)
-    a = ex.static_open_loop([u], 1, dt=0.04, params=quiet)
-    b = ex.static_open_loop([u], 1, dt=0.04, params=fine)
-    assert abs(a.peak[0] - b.peak[0]) <= 0.05
-    a = ex.static_open_loop([u], 1, dt=0.00025, duration=5.0, params=quiet)
-    b = ex.static_open_loop([u], 1, dt=0.00025, duration=5.0, params=fine)
-    assert abs(a.peak[0] - b.peak[0]) <= 0.05
-    assert a.tau_p[0] == pytest.approx(b.tau_p[0], rel=0.05)
+@pytest.fixture(scope="module")
+def accuracy(params):
+    from molding.accuracy import integrator_accuracy
+
+    return integrator_accuracy(params, n_cycles=20)
+
+
+def test_integrator_accuracy_at_the_default_step(accuracy):
+    """TR-BDF2 at its default step and tolerance, and at a 4x finer step (64x smaller
+    tolerance), agree with the first-order Euler at 0.0625 ms and with each other:
+    every static opening, the dynamic experiment and CP-1..CP-4 (tolerances and their
+    reasons in molding.accuracy)."""
+    bad = [
+        (r["experiment"], r["quantity"], r["new_default"], r["new_fine"], r["new_default_vs_fine"])
+        for r in accuracy
+        if not r["new_within"]
+    ]
+    assert not bad
+    experiments = {r["experiment"] for r in accuracy}
+    assert {"static 10 %", "static 80 %", "dynamic (Table 1)", "CP-1", "CP-4"} <= experiments
+    assert len(accuracy) == 5 * 4 + 6 + 4 * 5
+
+
+def test_old_scheme_is_converging_towards_the_reference(accuracy):
+    """The comparison can fail: the first-order scheme at 0.25 ms is measurably off the
+    0.0625 ms reference (its error is what the finer reference removes)."""
+    peaks = [r["old_default"] for r in accuracy if r["quantity"] == "static_peak"]
+    assert max(peaks) > 1e-4
+
+
+def test_compiled_open_loop_equals_the_callable_path(params):
+    """run_cycle with a fixed opening or profile runs in one compiled call; it gives the
+    record (and the noise draws) of the one-at-a-time path."""
+    for integrator in ("trbdf2", "euler"):
+        m = InjectionMoldingMachine(params.replace(integrator=integrator), dt=0.02, seed=3)
+        wave = ex.square_wave(200, 0.02)
+        for policy in (40.0, wave):
+            m.reset(2)
+            a = run_cycle(m, policy, duration=4.0)
+            after_a = m._noise.normal()
+            m.reset(2)
+            b = run_cycle(m, lambda k, t, y, p=policy: np.broadcast_to(p, (200,))[k], duration=4.0)
+            after_b = m._noise.normal()
+            for name in ("t", "u", "p", "p_true", "p_n", "p_h", "fill", "phase"):
+                np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+            assert after_a == after_b
+
+
+def test_euler_reference_option_conserves_mass(params):
+    m = InjectionMoldingMachine(params.replace(integrator="euler", substep=2.5e-4), seed=1)
+    m.reset(0)
+    m0 = m.melt_mass
+    rec = run_cycle(m, 60.0, duration=2.0)
+    assert abs(m.melt_mass - m0) / m0 < 1e-9
+    assert "holding" in set(rec.phase)
+
+
+def test_numba_cache_is_keyed_by_every_kernel_module():
+    """numba's cache checks only a function's own file: the digest that names the cache
+    folder must cover every module with compiled functions."""
+    from pathlib import Path
+
+    from molding import _jit
+
+    pkg = Path(_jit.__file__).parent
+    with_kernels = {p.name for p in pkg.glob("*.py") if "@njit" in p.read_text()}
+    assert with_kernels <= set(_jit.KERNEL_SOURCES)
 
 
 def test_json_round_trip_and_units(tmp_path, params):
