@@ -1,16 +1,20 @@
-"""Benchmarks (``make bench``): writes ``results/bench.json`` and ``results/bench.md``.
+"""Benchmarks (``make bench``): writes ``results/bench.json`` and ``results/bench.md``,
+and the integrator accuracy table ``results/integrator_accuracy.csv`` / ``.md``.
 
-Never part of ``make test``. Each comparison is measured side by side in this
-one run, best of several repeats after a warm-up (numba compiles on first use).
+Never part of ``make test``. Every comparison is measured side by side in this
+one run, best of several repeats after a warm-up (numba compiles on first use):
 
-* press: one 13 s injection at dt = 0.02 s (issue 3 target <= 20 ms);
-* one 650-sample closed-loop cycle (press + RLS + STR + set-point), batch
-  engine with one cycle (target <= 5 ms) and the one-at-a-time classes;
-* batch throughput in cycle-samples per second (target >= 1e7 on 2 cores);
-* ``identify_arx`` against padasip ``FilterRLS`` on the same 1e5 samples
-  (target >= 10x faster, estimates equal to 1e-8);
-* the wall time of a full ``make reproduce`` (notebooks run into a temporary
-  folder so the committed outputs are untouched).
+* the press and closed-loop timings of ``benchmarks/press_speed.py`` on three
+  presses: the **pre-change press** (a git worktree of :data:`BASELINE`, the
+  last commit with the first-order Euler press), this tree's first-order Euler
+  kept as the ``integrator="euler"`` option (same arithmetic as the baseline,
+  this tree's loops), and this tree's default (TR-BDF2);
+* ``identify_arx`` against padasip's ``FilterRLS`` and sysidentpy's
+  ``RecursiveLeastSquares`` on the same 1e5 samples (agreement and speed);
+* the wall time of ``python -m molding.calibration`` (the search it runs by
+  default) and of a full ``make reproduce`` (both into temporary folders, so
+  the committed outputs are untouched);
+* the accuracy of the integrations (:func:`molding.accuracy.integrator_accuracy`).
 """
 
 from __future__ import annotations
@@ -25,14 +29,16 @@ import time
 from pathlib import Path
 
 import numpy as np
+import peers
 
 from molding import _jit, paths
-from molding.batch import run_closed_loop_batch
+from molding.accuracy import integrator_accuracy, write_accuracy
 from molding.estimation import identify_arx
-from molding.experiments import closed_loop_cycle, default_theta0
-from molding.machine import InjectionMoldingMachine, load_machine_params, run_cycle
+from molding.machine import load_machine_params
 
 ROOT = Path(__file__).resolve().parent.parent
+#: The last commit whose press is the first-order Euler at 0.25 ms (before TR-BDF2).
+BASELINE = "3f2836311e007ddf7b464b073973fb14801f33db"
 
 
 def best_of(fn, repeat=5):
@@ -42,113 +48,140 @@ def best_of(fn, repeat=5):
         t0 = time.perf_counter()
         fn()
         times.append(time.perf_counter() - t0)
-    return min(times), float(np.median(times))
+    return min(times)
 
 
-def rls_data(n=100_000, seed=0):
-    """A second-order ARX plant driven by a random opening (%), with noise (MPa)."""
-    rng = np.random.default_rng(seed)
-    u = rng.uniform(0.0, 70.0, n)
-    y = np.zeros(n)
-    for k in range(2, n):
-        y[k] = 1.5 * y[k - 1] - 0.6 * y[k - 2] + 0.05 * u[k - 1] + 0.02 * u[k - 2]
-    return y + 0.05 * rng.standard_normal(n), u
+def press_speed(tree, *args):
+    """Run ``press_speed.py`` with ``tree`` first on the path; returns its JSON."""
+    env = dict(os.environ, PYTHONPATH=str(tree), MPLBACKEND="Agg")
+    with tempfile.TemporaryDirectory() as tmp:
+        env["MOLDING_RESULTS"] = env["MOLDING_FIGURES"] = tmp
+        out = subprocess.run(
+            [sys.executable, str(ROOT / "benchmarks" / "press_speed.py"), *args],
+            cwd=tree, env=env, check=True, capture_output=True, text=True,
+        )  # fmt: skip
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def padasip_arx(y, u, lam, p0):
-    import padasip as pa
-
-    x = np.column_stack([-y[1:-1], -y[:-2], u[1:-1], u[:-2]])
-    f = pa.filters.FilterRLS(4, mu=lam, eps=1.0 / p0, w="zeros")
-    f.run(y[2:], x)
-    return f.w
+def baseline_tree(tmp):
+    """A worktree of :data:`BASELINE` in ``tmp`` (None when git cannot make one)."""
+    path = Path(tmp) / "baseline"
+    done = subprocess.run(
+        ["git", "worktree", "add", "--detach", str(path), BASELINE],
+        cwd=ROOT, capture_output=True, text=True,
+    )  # fmt: skip
+    return path if done.returncode == 0 else None
 
 
 def main():
     params = load_machine_params()
-    machine = InjectionMoldingMachine(params, dt=0.02, seed=0)
-    theta0 = default_theta0(0, params)
     out = {
         "python": platform.python_version(),
         "numba": _jit.HAVE_NUMBA,
         "cores": os.cpu_count(),
-        "substep_s": params.substep,
-        "dt_s": 0.02,
+        "integrator": params.integrator,
+        "max_step_s": params.substep,
+        "tolerance_MPa": params.tolerance,
+        "baseline_commit": BASELINE,
     }
     rows = []
 
-    def record(name, seconds, target, unit="ms", note=""):
-        value = 1e3 * seconds if unit == "ms" else seconds
+    def record(name, value, unit, target, note=""):
         out[name] = {"value": round(value, 4), "unit": unit, "target": target, "note": note}
         rows.append((name, value, unit, target, note))
-        print(f"{name:34s} {value:12.4g} {unit:18s} target {target}  {note}", flush=True)
+        print(f"{name:40s} {value:12.4g} {unit:18s} target {target}  {note}", flush=True)
 
-    def open_loop():
-        machine.reset(0)
-        run_cycle(machine, 40.0, duration=13.0)
-
-    record("press_open_loop_13s", best_of(open_loop)[0], "<= 20 ms")
-
-    def cycle_batch():
-        run_closed_loop_batch(
-            1, 0.75, 0.7, 0.5, 90.0, 3.1, observer_pole=0.6065, duration=13.0,
-            theta0=theta0, params=params, metrics=False, progress=False,
-        )  # fmt: skip
-
-    record("closed_loop_cycle_650_batch", best_of(cycle_batch)[0], "<= 5 ms")
-
-    def cycle_classes():
-        closed_loop_cycle(
-            0.75, 0.5, 90.0, 3.1, observer_pole=0.6065, theta0=theta0, duration=13.0,
-            params=params, machine=machine,
-        )  # fmt: skip
-
+    with tempfile.TemporaryDirectory() as tmp:
+        base_tree = baseline_tree(tmp)
+        try:
+            speeds = {
+                "pre-change": press_speed(base_tree) if base_tree else None,
+                "euler option": press_speed(ROOT, "euler", "0.00025"),
+                "trbdf2": press_speed(ROOT),
+            }
+        finally:
+            if base_tree:
+                subprocess.run(["git", "worktree", "remove", "--force", str(base_tree)], cwd=ROOT)
+    out["press_speed"] = speeds
+    base = speeds["pre-change"] or speeds["euler option"]
+    base_name = "pre-change press" if speeds["pre-change"] else "euler option (no worktree)"
+    for key, label, target in (
+        ("press_open_loop_13s", "press_open_loop_13s", ">= 4x faster"),
+        ("closed_loop_cycle_650_batch", "closed_loop_cycle_650_batch", "reference"),
+        ("closed_loop_cycle_650_classes", "closed_loop_cycle_650_classes", "reference"),
+    ):
+        for name, s in speeds.items():
+            if s is not None:
+                record(f"{label} [{name}]", 1e3 * s[key], "ms", target if name == "trbdf2" else "")
+        record(f"{label} speed-up", base[key] / speeds["trbdf2"][key], "x", target, base_name)
+    for name, s in speeds.items():
+        if s is not None:
+            record(f"batch_throughput [{name}]", s["batch_throughput"], "cycle-samples/s", "")
     record(
-        "closed_loop_cycle_650_classes", best_of(cycle_classes)[0], "reference",
-        note="one-at-a-time API",
+        "batch_throughput speed-up",
+        speeds["trbdf2"]["batch_throughput"] / base["batch_throughput"],
+        "x", ">= 4x (aim 1e7 cycle-samples/s)", f"{base_name}, 2000 cycles x 650 samples, 2 cores",
     )  # fmt: skip
 
-    n_cycles = 2000
-    lam = np.tile([0.75, 0.95], n_cycles // 2)
-
-    def many():
-        run_closed_loop_batch(
-            n_cycles, lam, 0.7, 0.5, 90.0, 3.1, observer_pole=0.6065, duration=13.0,
-            theta0=theta0, params=params, metrics=False, progress=False, chunk=n_cycles,
-        )  # fmt: skip
-
-    best = best_of(many, repeat=3)[0]
-    record(
-        "batch_throughput", n_cycles * 650 / best, ">= 1e7", unit="cycle-samples/s",
-        note=f"{n_cycles} cycles x 650 samples in {best:.2f} s",
-    )  # fmt: skip
-
-    y, u = rls_data()
+    y, u = peers.rls_data()
     lam_id, p0 = 0.99, 1e4
-    fit = identify_arx(y, u, 2, 2, forgetting=lam_id, p0=p0)
-    w = padasip_arx(y, u, lam_id, p0)
-    diff = float(np.max(np.abs(fit.theta - w)))
-    t_ours = best_of(lambda: identify_arx(y, u, 2, 2, forgetting=lam_id, p0=p0))[0]
-    t_pa = best_of(lambda: padasip_arx(y, u, lam_id, p0), repeat=2)[0]
-    record("identify_arx_1e5", t_ours, "reference")
-    record("padasip_FilterRLS_1e5", t_pa, "reference")
+    fit = identify_arx(y, u, 2, 2, forgetting=lam_id, p0=p0, trace_max=np.inf)
+    diffs = {
+        "padasip": float(np.max(np.abs(fit.theta - peers.padasip_arx(y, u, 2, 2, lam_id, p0)))),
+        "sysidentpy": float(
+            np.max(np.abs(fit.theta - peers.sysidentpy_arx(y, u, 2, 2, lam_id, p0)))
+        ),
+    }
+    t_ours = best_of(lambda: identify_arx(y, u, 2, 2, forgetting=lam_id, p0=p0))
+    t_pa = best_of(lambda: peers.padasip_arx(y, u, 2, 2, lam_id, p0), repeat=2)
+    t_sy = best_of(lambda: peers.sysidentpy_arx(y, u, 2, 2, lam_id, p0), repeat=2)
+    record("identify_arx_1e5", 1e3 * t_ours, "ms", "reference")
+    record("padasip_FilterRLS_1e5", 1e3 * t_pa, "ms", "reference")
+    record("sysidentpy_RLS_1e5", 1e3 * t_sy, "ms", "reference")
     record(
-        "identify_arx_speedup", t_pa / t_ours, ">= 10", unit="x",
-        note=f"max theta diff {diff:.1e} (<= 1e-8)",
+        "identify_arx_speedup_vs_padasip", t_pa / t_ours, "x", ">= 10",
+        f"max theta diff {diffs['padasip']:.1e} (<= 1e-8)",
     )  # fmt: skip
-    out["identify_arx_theta_max_diff"] = diff
+    record(
+        "identify_arx_speedup_vs_sysidentpy", t_sy / t_ours, "x", "reference",
+        f"max theta diff {diffs['sysidentpy']:.1e} (<= 1e-10)",
+    )  # fmt: skip
+    out["identify_arx_theta_max_diff"] = diffs
 
+    env = dict(os.environ, MPLBACKEND="Agg")
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "molding.calibration", "--workers", "2",
+             "--output", str(Path(tmp) / "machine_params.json")],
+            check=True, cwd=ROOT, stdout=subprocess.DEVNULL, env=env,
+        )  # fmt: skip
+        record(
+            "calibration_wall", time.perf_counter() - t0, "s", "<= 180 s",
+            "python -m molding.calibration --workers 2 (default search)",
+        )  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:
         notebooks = sorted(str(p) for p in (ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
         t0 = time.perf_counter()
         subprocess.run(
             [sys.executable, "-m", "molding.run_notebooks", "--output-dir", tmp, *notebooks],
-            check=True, cwd=ROOT, stdout=subprocess.DEVNULL,
+            check=True, cwd=ROOT, stdout=subprocess.DEVNULL, env=env,
         )  # fmt: skip
         record(
-            "make_reproduce_wall", time.perf_counter() - t0, "<= 180 s", unit="s",
-            note=f"{len(notebooks)} notebooks",
+            "make_reproduce_wall", time.perf_counter() - t0, "s", "<= 60 s",
+            f"{len(notebooks)} notebooks",
         )  # fmt: skip
+
+    t0 = time.perf_counter()
+    table = integrator_accuracy(params)
+    write_accuracy(
+        table, paths.results("integrator_accuracy.csv"), paths.results("integrator_accuracy.md")
+    )
+    within = sum(r["new_within"] for r in table)
+    record(
+        "integrator_accuracy", within, "rows within", f"{len(table)} of {len(table)}",
+        f"results/integrator_accuracy.md ({time.perf_counter() - t0:.0f} s)",
+    )  # fmt: skip
 
     text = json.dumps(out, indent=1, sort_keys=True) + "\n"
     paths.atomic_write_text(paths.results("bench.json"), text)

@@ -71,8 +71,8 @@ class RecursiveLeastSquares:
     trace_max : float, optional
         Ceiling on trace(P): whenever trace(P) exceeds it, P is scaled down
         to it. Default: ``trace(P0)``, so that P never exceeds the initial
-        uncertainty. This is the only guard (beyond symmetrisation and
-        skipping non-finite data) used for the replication.
+        uncertainty; ``numpy.inf`` for none. This is the only guard (beyond
+        symmetrisation and skipping non-finite data) used for the replication.
     constant_trace : float, optional
         Constant-trace scaling: after every update P is scaled so that
         ``trace(P) = constant_trace`` (Goodwin and Sin 1984, sec. 3.7). Then
@@ -173,9 +173,12 @@ class RecursiveLeastSquares:
         self.forgetting = v.forgetting_factor(forgetting)
         self._p0 = _initial_covariance(p0, self.n_params)
         self._theta0 = self._check_theta(theta0)
-        self.trace_max = (
-            float(np.trace(self._p0)) if trace_max is None else v.positive("trace_max", trace_max)
-        )
+        if trace_max is None:
+            self.trace_max = float(np.trace(self._p0))
+        elif np.isposinf(trace_max):
+            self.trace_max = np.inf  # no ceiling
+        else:
+            self.trace_max = v.positive("trace_max", trace_max)
 
         def opt(check, name, value, *args):
             return None if value is None else check(name, value, *args)
@@ -454,7 +457,7 @@ class ArxFit:
         return self.theta[self.na :].copy()
 
 
-def identify_arx(y, u, na, nb, forgetting=1.0, p0=1e4, theta0=None):
+def identify_arx(y, u, na, nb, forgetting=1.0, p0=1e4, theta0=None, trace_max=None):
     """Fit an ARX model recursively (eqs 13-19) and score it (eq 35).
 
     Parameters
@@ -472,6 +475,9 @@ def identify_arx(y, u, na, nb, forgetting=1.0, p0=1e4, theta0=None):
         Initial covariance.
     theta0 : array_like, optional
         Initial estimate (default zeros).
+    trace_max : float, optional
+        Trace ceiling of the covariance (default the trace of ``P0``, as
+        :class:`RecursiveLeastSquares`; ``numpy.inf`` turns it off).
 
     Returns
     -------
@@ -502,7 +508,7 @@ def identify_arx(y, u, na, nb, forgetting=1.0, p0=1e4, theta0=None):
         raise ValueError(
             f"y must have more than na + nb + max(na, nb) = {n + max(na, nb)} samples, got {len(y)}"
         )
-    rls = RecursiveLeastSquares(n, forgetting=forgetting, p0=p0, theta0=theta0)
+    rls = RecursiveLeastSquares(n, forgetting=forgetting, p0=p0, theta0=theta0, trace_max=trace_max)
     phis, targets = _regressor_matrix(y, u, na, nb)
     phis = np.ascontiguousarray(phis)
     history = np.empty_like(phis)

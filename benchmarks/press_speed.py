@@ -1,0 +1,78 @@
+"""Press and closed-loop timings, run by ``benchmarks/bench.py`` on this tree and on
+the pre-change press (a git worktree of :data:`bench.BASELINE`).
+
+Uses only functions that both versions have. Prints one JSON object (seconds,
+best of several repeats after a warm-up that also triggers numba compilation).
+
+Usage: ``python press_speed.py [integrator substep]`` (the optional pair picks
+an integrator of this tree, e.g. ``euler 0.00025`` for the first-order
+reference kept as an option).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+
+import numpy as np
+
+from molding.batch import run_closed_loop_batch
+from molding.experiments import closed_loop_cycle, default_theta0
+from molding.machine import InjectionMoldingMachine, load_machine_params, run_cycle
+
+N_BATCH = 2000
+
+
+def best_of(fn, repeat=5):
+    fn()  # warm-up (compilation, caches)
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main(argv):
+    params = load_machine_params()
+    if argv:
+        params = params.replace(integrator=argv[0], substep=float(argv[1]))
+    machine = InjectionMoldingMachine(params, dt=0.02, seed=0)
+    theta0 = default_theta0(0, params)
+    out = {}
+
+    def open_loop():
+        machine.reset(0)
+        run_cycle(machine, 40.0, duration=13.0)
+
+    out["press_open_loop_13s"] = best_of(open_loop)
+
+    def batch(n):
+        lam = np.tile([0.75, 0.95], max(n // 2, 1))[:n]
+        run_closed_loop_batch(
+            n, lam, 0.7, 0.5, 90.0, 3.1, observer_pole=0.6065, duration=13.0,
+            theta0=theta0, params=params, metrics=False, progress=False, chunk=n,
+        )  # fmt: skip
+
+    out["closed_loop_cycle_650_batch"] = best_of(lambda: batch(1))
+    out["closed_loop_cycle_650_classes"] = best_of(
+        lambda: closed_loop_cycle(
+            0.75,
+            0.5,
+            90.0,
+            3.1,
+            observer_pole=0.6065,
+            theta0=theta0,
+            duration=13.0,
+            params=params,
+            machine=machine,
+        )  # fmt: skip
+    )
+    out["batch_2000_cycles"] = best_of(lambda: batch(N_BATCH), repeat=3)
+    out["batch_throughput"] = N_BATCH * 650 / out["batch_2000_cycles"]
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
