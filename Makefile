@@ -17,14 +17,17 @@ $(STAMP): requirements.txt requirements-extra.txt pyproject.toml
 	$(BIN)/python -m pip install --quiet --no-deps -e .
 	touch $@
 
-## Run every notebook headlessly (papermill), writing results/ and figures/.
+## Run every notebook headlessly (papermill, one per core), writing results/ and figures/,
+## then refresh the README's generated tables from results/.
 reproduce: $(STAMP)
 	$(BIN)/python -m molding.run_notebooks $(NOTEBOOKS)
+	$(BIN)/python -m molding.readme
 
 ## Run reproduce twice, each from a clean state (generated results/ and figures/ removed;
-## results/bench.* belong to `make bench`), and fail listing the hashes that differ.
-OUTPUTS = find results figures notebooks -type f ! -name 'bench.*' | sort | xargs sha256sum
-CLEAN_OUTPUTS = find results figures -type f ! -name 'bench.*' -delete
+## results/bench.* and results/integrator_accuracy.* belong to `make bench`), and fail listing
+## the hashes that differ.
+OUTPUTS = find results figures notebooks -type f ! -name 'bench.*' ! -name 'integrator_accuracy.*' | sort | xargs sha256sum
+CLEAN_OUTPUTS = find results figures -type f ! -name 'bench.*' ! -name 'integrator_accuracy.*' -delete
 
 check-reproducible: $(STAMP)
 	$(CLEAN_OUTPUTS)
@@ -61,6 +64,7 @@ lab: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench.py
+	$(BIN)/python -m molding.readme
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info molding/__pycache__ tests/__pycache__

@@ -6,7 +6,10 @@ Usage::
 
 Without ``--output-dir`` the executed notebooks are written back in place (as
 ``make reproduce`` does); ``--quick`` passes ``quick=True`` to each notebook's
-``parameters`` cell (``make test``). Every run passes ``progress=False`` and
+``parameters`` cell (``make test``). ``--jobs N`` runs up to N notebooks at
+once, each in its own kernel; a notebook that reads the results of others
+names them in its metadata (``"molding": {"needs": ["02-...", ...]}``) and
+runs after all the others. Every run passes ``progress=False`` and
 ``interactive=False`` (no tqdm bars, no displayed widgets). Timestamps, durations and execution
 timing that papermill and nbclient stamp into a notebook are removed so that
 a rerun is bit-identical. A cell that runs past ``--cell-timeout`` seconds fails the
@@ -17,8 +20,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 #: s; the longest full-run notebook takes under 40 s, so a cell past this is hung, not slow.
@@ -54,6 +59,12 @@ def strip_volatile(path: Path) -> None:
     )
 
 
+def needs(path: Path) -> list:
+    """The notebooks whose results ``path`` reads (its ``molding.needs`` metadata)."""
+    nb = json.loads(path.read_text(encoding="utf-8"))
+    return list(nb.get("metadata", {}).get("molding", {}).get("needs", []))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("notebooks", nargs="*", type=Path)
@@ -66,6 +77,12 @@ def main(argv=None) -> int:
         type=int,
         default=CELL_TIMEOUT,
         help=f"fail a cell that runs longer than this many seconds (default {CELL_TIMEOUT})",
+    )
+    parser.add_argument(
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="notebooks run at once (default: the number of cores)",
     )
     args = parser.parse_args(argv)
     if not args.notebooks:
@@ -80,7 +97,8 @@ def main(argv=None) -> int:
     if args.output_dir is not None:
         # quick runs write their results and figures below output_dir, never over the committed ones
         params["output_dir"] = str(args.output_dir.resolve())
-    for nb in args.notebooks:
+
+    def run(nb):
         out = nb if args.output_dir is None else args.output_dir / nb.name
         out.parent.mkdir(parents=True, exist_ok=True)
         t0 = time.perf_counter()
@@ -97,6 +115,13 @@ def main(argv=None) -> int:
         )
         strip_volatile(out)
         print(f"[papermill] {nb.name} done in {time.perf_counter() - t0:.1f} s", flush=True)
+
+    first = [nb for nb in args.notebooks if not needs(nb)]
+    last = [nb for nb in args.notebooks if needs(nb)]
+    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        list(pool.map(run, first))  # re-raises the first failure
+    for nb in last:
+        run(nb)
     return 0
 
 

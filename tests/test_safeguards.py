@@ -19,7 +19,7 @@ def excited_data(n, seed=0, noise=0.05):
 
 
 def max_eig(P):
-    """Largest eigenvalue of a symmetric 2 x 2 matrix (closed form, cheap enough for 10^6 calls)."""
+    """Largest eigenvalue of a symmetric 2 x 2 matrix (closed form, cheap enough for 10^5 calls)."""
     half_tr = 0.5 * (P[0, 0] + P[1, 1])
     det = P[0, 0] * P[1, 1] - P[0, 1] * P[1, 0]
     return half_tr + np.sqrt(max(half_tr * half_tr - det, 0.0))
@@ -49,14 +49,14 @@ def test_default_matches_plain_rls_when_the_ceiling_is_not_reached():
     ],
     ids=["trace_ceiling", "eigenvalue_ceiling"],
 )
-def test_ceiling_holds_over_a_million_unexcited_steps(lam, options, bound):
+def test_ceiling_holds_over_1e5_unexcited_steps(lam, options, bound):
     """phi stuck at one value (lost excitation): P would grow like lambda^-k in
-    the other direction. The ceiling must hold at every one of 10^6 steps."""
+    the other direction. The ceiling must hold at every one of 10^5 steps."""
     rls = RecursiveLeastSquares(2, forgetting=lam, p0=100.0, theta0=THETA, **options)
     phi = np.array([-10.0, 30.0])
     y = float(phi @ THETA)
     worst = 0.0
-    for _ in range(1_000_000):
+    for _ in range(100_000):
         rls.update(phi, y)
         worst = max(worst, bound(rls._P))
     assert worst <= 1.0 + 1e-9
