@@ -6,14 +6,16 @@ STAMP := $(VENV)/.installed
 NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]-*.ipynb))
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: setup reproduce check-reproducible test unit notebooks-test nbval lint lab bench clean
+.PHONY: setup setup-browser reproduce check-reproducible test unit notebooks-test nbval lint lab \
+	test-browser browser-if-present bench clean
 
 setup: $(STAMP)
 
-$(STAMP): requirements.txt requirements-extra.txt pyproject.toml
+$(STAMP): requirements.txt requirements-extra.txt requirements-nodeps.txt pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -r requirements.txt -r requirements-extra.txt
+	$(BIN)/python -m pip install --quiet --no-deps -r requirements-nodeps.txt
 	$(BIN)/python -m pip install --quiet --no-deps -e .
 	touch $@
 
@@ -41,8 +43,29 @@ check-reproducible: $(STAMP)
 	else echo "check-reproducible: files differ (first run <, second run >):"; \
 	  cat $(VENV)/hash.diff; exit 1; fi
 
-## The test suite: lint, unit tests + doctests, quick papermill runs, nbval.
-test: lint unit notebooks-test nbval
+## The test suite: lint, unit tests + doctests, quick papermill runs, nbval, and the browser
+## test when Chromium is installed (`make setup-browser`; .ci/run installs it first).
+test: lint unit notebooks-test nbval browser-if-present
+
+CHROMIUM := $(shell command -v chromium || command -v chromium-browser)
+
+## Debian's Chromium for the browser test (Playwright's own browser download is not used).
+setup-browser:
+	@if [ -n "$(CHROMIUM)" ]; then echo "setup-browser: $(CHROMIUM) is installed"; \
+	elif [ "$$(id -u)" = 0 ]; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
+	else echo "setup-browser: Chromium is missing; as root run: apt-get update && apt-get install -y chromium"; exit 1; fi
+
+## JupyterLab in headless Chromium: every notebook renders, 10-explore's sliders work, saving
+## an unchanged notebook changes nothing. Screenshots in .venv/browser/.
+test-browser: $(STAMP)
+	@if [ -z "$$(command -v chromium || command -v chromium-browser)" ]; then \
+	  echo "test-browser: Chromium is not installed: run 'make setup-browser' (apt-get install chromium)"; exit 1; fi
+	$(BIN)/python -m pytest -q -p no:cacheprovider -o addopts= browser
+
+browser-if-present:
+	@if [ -n "$$(command -v chromium || command -v chromium-browser)" ]; then $(MAKE) --no-print-directory test-browser; \
+	else echo; echo "!!! make test: Chromium is not installed, so the browser test did NOT run."; \
+	echo "!!! Install it with 'make setup-browser' (apt-get install chromium), then run 'make test-browser'."; echo; fi
 
 unit: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q tests molding
@@ -52,15 +75,19 @@ notebooks-test: $(STAMP)
 
 nbval: $(STAMP)
 	@if [ -n "$(NOTEBOOKS)" ]; then \
-	  MPLBACKEND=Agg $(BIN)/python -m pytest -q -p no:cacheprovider --nbval-lax --nbval-current-env --nbval-cell-timeout=900 $(NOTEBOOKS); \
+	  MOLDING_HEADLESS=1 MPLBACKEND=Agg $(BIN)/python -m pytest -q -p no:cacheprovider --nbval-lax --nbval-current-env --nbval-cell-timeout=900 $(NOTEBOOKS); \
 	else echo "nbval: no notebooks yet"; fi
 
 lint: $(STAMP)
-	$(BIN)/ruff check molding tests notebooks benchmarks
-	$(BIN)/ruff format --check molding tests notebooks benchmarks
+	$(BIN)/ruff check molding tests notebooks benchmarks browser
+	$(BIN)/ruff format --check molding tests notebooks benchmarks browser
 
+## JupyterLab on the notebooks (127.0.0.1; --allow-root when run as root; more flags in LAB_ARGS).
+LAB_ARGS ?=
+ROOT_FLAG := $(if $(filter 0,$(shell id -u)),--allow-root,)
 lab: $(STAMP)
-	$(BIN)/jupyter lab notebooks
+	@echo "make lab: open the http://127.0.0.1:...?token=... URL that JupyterLab prints below"
+	$(BIN)/jupyter lab --ip 127.0.0.1 --no-browser $(ROOT_FLAG) $(LAB_ARGS) notebooks
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench.py

@@ -97,6 +97,8 @@ def build_explorer(defaults=None, live=True):
         ),
         "seed": w.IntSlider(value=d["seed"], min=0, max=20, description="seed"),
     }
+    for c in controls.values():
+        c.style.description_width = "initial"  # room for "slope (MPa/s)"
     out = w.interactive_output(show_cycle, controls) if live else w.Output()
     sliders = list(controls.values())
     return w.VBox([w.HBox(sliders[:3]), w.HBox(sliders[3:]), out]), show_cycle

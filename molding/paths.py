@@ -19,6 +19,21 @@ _OUT = {
 }
 
 
+#: Environment variable that marks a headless run: set by ``python -m molding.run_notebooks``
+#: (papermill, ``make reproduce``) and by ``make nbval``; kernels inherit it.
+HEADLESS_ENV = "MOLDING_HEADLESS"
+
+
+def headless() -> bool:
+    """True in a headless notebook run (:data:`HEADLESS_ENV` set and not ``0``).
+
+    Notebooks default to what a person running them in JupyterLab wants (live
+    widgets, progress bars) and turn both off when this is true, so a
+    committed notebook needs no injected parameters cell.
+    """
+    return os.environ.get(HEADLESS_ENV, "") not in ("", "0")
+
+
 def set_output(output_dir=None):
     """Redirect ``results/`` and ``figures/`` below ``output_dir`` (None: the repository's).
 

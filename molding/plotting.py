@@ -265,25 +265,32 @@ def plot_maps(x, y, maps, xlabel, ylabel, mark=None, region=None, title=None):
     array of the same shape) outlines the recommended cells.
     """
     n = len(maps)
-    fig, axes = plt.subplots(1, n, figsize=(3.0 * n + 0.6, 3.4))
-    axes = np.atleast_1d(axes)
+    # two maps per row, 7.2 in wide: at the 100 dpi of the notebook display the figure fits a
+    # JupyterLab column unscaled, so 9 pt text stays about 12 px high
+    ncols = min(n, 2)
+    nrows = math.ceil(n / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(7.2, 3.0 * nrows + 0.4), squeeze=False)
+    axes = axes.ravel()
+    for ax in axes[n:]:
+        ax.set_visible(False)
     xi, yi = np.arange(len(x)), np.arange(len(y))
-    for ax, (label, z) in zip(axes, maps.items(), strict=True):
+    for ax, (label, z) in zip(axes[:n], maps.items(), strict=True):
         im = ax.imshow(np.asarray(z, float), origin="lower", aspect="auto", cmap="viridis")
-        fig.colorbar(im, ax=ax, shrink=0.85)
-        ax.set_xticks(xi, [f"{v:g}" for v in x], fontsize=7, rotation=90)
-        ax.set_yticks(yi, [f"{v:g}" for v in y], fontsize=7)
-        ax.set_xlabel(xlabel, fontsize=8)
-        ax.set_title(label, fontsize=8)
+        cb = fig.colorbar(im, ax=ax, shrink=0.9)
+        cb.ax.tick_params(labelsize=9)
+        ax.set_xticks(xi, [f"{v:g}" for v in x], fontsize=9, rotation=90)
+        ax.set_yticks(yi, [f"{v:g}" for v in y], fontsize=9)
+        ax.set_xlabel(xlabel, fontsize=9)
+        ax.set_ylabel(ylabel, fontsize=9)
+        ax.set_title(label, fontsize=10)
         ax.grid(False)
         if region is not None:
             for j, i in zip(*np.nonzero(region), strict=True):
                 ax.add_patch(plt.Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, ec="w", lw=1.2))
         if mark is not None and mark[0] in list(x) and mark[1] in list(y):
             ax.plot(list(x).index(mark[0]), list(y).index(mark[1]), "r*", ms=11, mec="k")
-    axes[0].set_ylabel(ylabel, fontsize=8)
     if title:
-        fig.suptitle(title, fontsize=10)
+        fig.suptitle(title, fontsize=10, wrap=True)
     fig.tight_layout()
     return fig
 

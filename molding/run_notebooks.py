@@ -6,14 +6,18 @@ Usage::
 
 Without ``--output-dir`` the executed notebooks are written back in place (as
 ``make reproduce`` does); ``--quick`` passes ``quick=True`` to each notebook's
-``parameters`` cell (``make test``). ``--jobs N`` runs up to N notebooks at
-once, each in its own kernel; a notebook that reads the results of others
-names them in its metadata (``"molding": {"needs": ["02-...", ...]}``) and
-runs after all the others. Every run passes ``progress=False`` and
-``interactive=False`` (no tqdm bars, no displayed widgets). Timestamps, durations and execution
-timing that papermill and nbclient stamp into a notebook are removed so that
-a rerun is bit-identical. A cell that runs past ``--cell-timeout`` seconds fails the
-run instead of blocking it.
+``parameters`` cell (``make test``). Runs are headless: the environment variable
+``MOLDING_HEADLESS=1`` reaches every kernel, and the notebooks turn off their
+progress bars and live widgets themselves (:func:`molding.paths.headless`), so
+``make reproduce`` injects no parameters cell into the committed notebooks.
+``--jobs N`` runs up to N notebooks at once, each in its own kernel; a notebook
+that reads the results of others names them in its metadata (``"molding":
+{"needs": ["02-...", ...]}``) and runs after all the others. Timestamps,
+durations and execution timing that papermill and nbclient stamp into a
+notebook are removed, and the kernelspec is written as JupyterLab writes it, so
+that a rerun is bit-identical and opening and saving a notebook changes nothing.
+A cell that runs past ``--cell-timeout`` seconds fails the run instead of
+blocking it.
 """
 
 from __future__ import annotations
@@ -26,9 +30,13 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from .paths import HEADLESS_ENV
+
 #: s; the longest full-run notebook takes under 40 s, so a cell past this is hung, not slow.
 CELL_TIMEOUT = 900
 VOLATILE_CELL_KEYS = ("execution", "papermill")
+#: The kernelspec display name of ipykernel's python3 kernel (JupyterLab rewrites it on open).
+KERNEL_DISPLAY_NAME = "Python 3 (ipykernel)"
 VOLATILE_NB_PAPERMILL = (
     "start_time",
     "end_time",
@@ -47,6 +55,9 @@ def strip_volatile(path: Path) -> None:
     pm = nb.get("metadata", {}).get("papermill", {})
     for key in VOLATILE_NB_PAPERMILL:
         pm.pop(key, None)
+    ks = nb.get("metadata", {}).get("kernelspec")
+    if ks and ks.get("name") == "python3":
+        ks["display_name"] = KERNEL_DISPLAY_NAME  # as JupyterLab writes it on save
     for cell in nb.get("cells", []):
         for key in VOLATILE_CELL_KEYS:
             cell.get("metadata", {}).pop(key, None)
@@ -90,8 +101,11 @@ def main(argv=None) -> int:
         return 0
     import papermill as pm
 
-    # headless: no progress bars and no displayed widgets (their outputs are not reproducible)
-    params = {"progress": False, "interactive": False}
+    # headless: the kernels inherit MOLDING_HEADLESS, so the notebooks turn off progress bars
+    # and live widgets themselves (paths.headless()); no parameters cell is injected unless a
+    # run changes a parameter (--quick, --output-dir)
+    os.environ[HEADLESS_ENV] = "1"
+    params = {}
     if args.quick:
         params["quick"] = True
     if args.output_dir is not None:

@@ -2,8 +2,8 @@ import json
 
 import pytest
 
-from molding import paper
-from molding.run_notebooks import strip_volatile
+from molding import paper, paths
+from molding.run_notebooks import KERNEL_DISPLAY_NAME, strip_volatile
 
 
 def test_strip_volatile_removes_run_dependent_metadata(tmp_path):
@@ -44,3 +44,76 @@ def test_paper_loader_names_missing_and_bad_columns(tmp_path, monkeypatch):
     )
     with pytest.raises(ValueError, match="forgetting"):
         paper.table4()
+
+
+NOTEBOOKS = sorted((paths.ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name[:2])
+def test_committed_notebooks_are_what_a_person_runs(path):
+    """No injected parameters cell (it would override the interactive defaults), and the
+    kernelspec as JupyterLab writes it (opening and saving changes nothing)."""
+    nb = json.loads(path.read_text(encoding="utf-8"))
+    tags = [t for c in nb["cells"] for t in c["metadata"].get("tags", [])]
+    assert "injected-parameters" not in tags
+    assert tags.count("parameters") == 1
+    assert nb["metadata"]["kernelspec"] == {
+        "display_name": KERNEL_DISPLAY_NAME,
+        "language": "python",
+        "name": "python3",
+    }
+    params = next(c for c in nb["cells"] if "parameters" in c["metadata"].get("tags", []))
+    src = "".join(params["source"])
+    for name in ("progress", "interactive"):
+        if f"{name} = " in src:
+            assert f"{name} = True" in src  # the person's default; headless runs turn it off
+            setup = "".join("".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "code")
+            assert f"{name} = {name} and not paths.headless()" in setup
+
+
+def test_kernel_display_name_is_ipykernels():
+    from jupyter_client.kernelspec import KernelSpecManager
+
+    spec = KernelSpecManager().get_kernel_spec("python3")
+    assert spec.display_name == KERNEL_DISPLAY_NAME
+
+
+def test_headless_follows_the_environment(monkeypatch):
+    monkeypatch.delenv(paths.HEADLESS_ENV, raising=False)
+    assert not paths.headless()
+    monkeypatch.setenv(paths.HEADLESS_ENV, "0")
+    assert not paths.headless()
+    monkeypatch.setenv(paths.HEADLESS_ENV, "1")
+    assert paths.headless()
+
+
+def test_a_headless_kernel_sees_the_flag(tmp_path, monkeypatch):
+    """run_notebooks sets the flag in its own environment, which papermill's kernels inherit:
+    a notebook run through it reports headless and gets no injected cell."""
+    import nbformat
+
+    nb = nbformat.v4.new_notebook()
+    nb.metadata["kernelspec"] = {
+        "display_name": "Python 3",
+        "language": "python",
+        "name": "python3",
+    }
+    nb.cells = [
+        nbformat.v4.new_code_cell("interactive = True", metadata={"tags": ["parameters"]}),
+        nbformat.v4.new_code_cell(
+            "from molding import paths\ninteractive = interactive and not paths.headless()\n"
+            "print('interactive', interactive)"
+        ),
+    ]
+    path = tmp_path / "01-probe.ipynb"
+    nbformat.write(nb, path)
+    from molding import run_notebooks
+
+    monkeypatch.delenv(paths.HEADLESS_ENV, raising=False)  # restored after the test
+    assert run_notebooks.main(["--jobs", "1", str(path)]) == 0
+    out = json.loads(path.read_text(encoding="utf-8"))
+    assert "injected-parameters" not in [
+        t for c in out["cells"] for t in c["metadata"].get("tags", [])
+    ]
+    assert "interactive False" in "".join(out["cells"][1]["outputs"][0]["text"])
+    assert out["metadata"]["kernelspec"]["display_name"] == KERNEL_DISPLAY_NAME

@@ -1,0 +1,240 @@
+"""The notebooks as a person meets them: JupyterLab in headless Chromium (``make test-browser``).
+
+Starts JupyterLab from ``.venv`` on 127.0.0.1 (a free port, a random token, autosave off,
+every cell rendered) on the committed notebooks, drives Debian's Chromium through
+Playwright, and stops the server and its kernels whatever happens. Checks:
+
+* every notebook opens without console or page errors, shows as many images as its
+  file holds, renders every formula (no raw ``$...$`` left) and is not marked modified;
+* ``10-explore``: "Run All" on a fresh kernel shows six sliders, and moving one with
+  the keyboard redraws the figure and changes the metrics line within a few seconds;
+* a committed notebook opened and saved unchanged leaves ``git status`` clean.
+
+Screenshots go to ``.venv/browser/`` (ignored by git); the path is printed.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
+SHOTS = ROOT / ".venv" / "browser"
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CHROMIUM_FLAGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+#: Lab settings: no autosave (a test run must never write a notebook) and every cell
+#: rendered (JupyterLab 4 otherwise renders only the cells in view).
+SETTINGS = {
+    "@jupyterlab/docmanager-extension/plugin.jupyterlab-settings": {"autosave": False},
+    "@jupyterlab/notebook-extension/tracker.jupyterlab-settings": {"windowingMode": "none"},
+    "@jupyterlab/apputils-extension/notification.jupyterlab-settings": {
+        "fetchNews": "false",
+        "checkForUpdates": False,
+    },
+}
+
+if CHROMIUM is None:
+    pytest.exit("Chromium is not installed: run `make setup-browser` (apt-get install chromium)", 2)
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="session")
+def lab(tmp_path_factory):
+    """A JupyterLab server on the notebooks; yields its base URL and token."""
+    tmp = tmp_path_factory.mktemp("lab")
+    for name, value in SETTINGS.items():
+        path = tmp / "settings" / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(value))
+    port, token = free_port(), secrets.token_hex(16)
+    env = {k: v for k, v in os.environ.items() if k not in ("MOLDING_HEADLESS", "MPLBACKEND")}
+    cmd = [
+        str(Path(sys.executable).parent / "jupyter"), "lab", "--no-browser",
+        "--ip=127.0.0.1", f"--port={port}", f"--IdentityProvider.token={token}",
+        f"--ServerApp.root_dir={ROOT / 'notebooks'}",
+        f"--LabApp.user_settings_dir={tmp / 'settings'}",
+        f"--LabApp.workspaces_dir={tmp / 'workspaces'}",
+    ]  # fmt: skip
+    if os.geteuid() == 0:
+        cmd.append("--allow-root")
+    log = open(tmp / "lab.log", "w")  # noqa: SIM115 (closed below)
+    proc = subprocess.Popen(
+        cmd, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True
+    )
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.time() + 90
+        while True:
+            try:
+                with urllib.request.urlopen(f"{base}/api/status?token={token}", timeout=2):
+                    break
+            except OSError:
+                if proc.poll() is not None or time.time() > deadline:
+                    log_text = (tmp / "lab.log").read_text()
+                    raise RuntimeError(f"JupyterLab did not start: {log_text}") from None
+                time.sleep(0.5)
+        yield base, token
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGTERM)  # the server and the kernels it started
+            proc.wait(timeout=20)
+        except (ProcessLookupError, subprocess.TimeoutExpired):
+            os.killpg(proc.pid, signal.SIGKILL)
+        log.close()
+
+
+@pytest.fixture(scope="session")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    SHOTS.mkdir(parents=True, exist_ok=True)
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
+        yield b
+        b.close()
+    print(f"\nscreenshots: {SHOTS}")
+
+
+@pytest.fixture
+def page(browser):
+    context = browser.new_context(viewport={"width": 1400, "height": 1000})
+    pg = context.new_page()
+    pg.errors = []
+    pg.on("console", lambda m: m.type == "error" and pg.errors.append(f"console: {m.text}"))
+    pg.on("pageerror", lambda e: pg.errors.append(f"page: {e}"))
+    yield pg
+    context.close()
+
+
+def open_notebook(page, lab, name):
+    base, token = lab
+    page.goto(f"{base}/lab/tree/{name}?token={token}&reset")  # no tabs from an earlier test
+    page.wait_for_selector(".jp-NotebookPanel .jp-Cell", timeout=60_000)
+    page.wait_for_selector(".jp-Notebook-ExecutionIndicator, .jp-KernelStatus", timeout=60_000)
+    accept_kernel_dialog(page)
+
+
+def accept_kernel_dialog(page, wait=3.0):
+    """Accept JupyterLab's "Select Kernel" dialog (the notebook's own kernel) if it shows."""
+    button = page.locator(".jp-Dialog .jp-mod-accept")
+    try:
+        button.wait_for(timeout=wait * 1000)
+    except Exception:  # no dialog
+        return
+    button.click()
+
+
+def images_in_file(path):
+    nb = json.loads(path.read_text(encoding="utf-8"))
+    return sum(
+        "image/png" in out.get("data", {})
+        for c in nb["cells"]
+        if c["cell_type"] == "code"
+        for out in c.get("outputs", [])
+    )
+
+
+RAW_MATH = re.compile(r"\$[^$\s][^$]*\$")
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name[:2])
+def test_notebook_renders(page, lab, path):
+    open_notebook(page, lab, path.name)
+    notebook = page.locator(".jp-NotebookPanel:visible").first
+    want = images_in_file(path)
+    deadline = time.time() + 30
+    while True:
+        n_img = notebook.locator(".jp-OutputArea-output img").count()
+        raw = [
+            t
+            for t in notebook.locator(".jp-MarkdownOutput").all_inner_texts()
+            if RAW_MATH.search(t)
+        ]
+        if (n_img == want and not raw) or time.time() > deadline:
+            break
+        time.sleep(0.5)
+    page.screenshot(path=str(SHOTS / f"{path.stem}.png"))
+    assert n_img == want, f"{n_img} images shown, {want} in the file"
+    assert not raw, f"formulas left unrendered: {[RAW_MATH.search(t).group(0) for t in raw][:3]}"
+    time.sleep(2)  # give JupyterLab the time it would take to mark the document modified
+    assert page.locator(".lm-TabBar-tab.jp-mod-current.jp-mod-dirty").count() == 0
+    assert not page.errors, page.errors
+
+
+def git_status():
+    out = subprocess.run(
+        ["git", "status", "--porcelain", "notebooks"], cwd=ROOT, capture_output=True, text=True
+    )
+    return out.stdout.strip()
+
+
+def test_open_and_save_unchanged_leaves_the_tree_clean(page, lab):
+    assert git_status() == "", "the tree must be clean before this test"
+    for path in NOTEBOOKS:
+        open_notebook(page, lab, path.name)
+        page.locator(".jp-NotebookPanel:visible .jp-Cell").first.click()
+        page.keyboard.press("Control+s")
+        page.wait_for_function(
+            "() => !document.querySelector('.lm-TabBar-tab.jp-mod-current.jp-mod-dirty')",
+            timeout=20_000,
+        )
+        time.sleep(1)
+        assert git_status() == "", f"saving {path.name} unchanged rewrote it:\n{git_status()}"
+
+
+def test_explore_run_all_gives_working_sliders(page, lab):
+    open_notebook(page, lab, "10-explore.ipynb")
+    page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']", timeout=90_000)
+    page.locator(".lm-MenuBar-itemLabel", has_text=re.compile(r"^Run$")).click()
+    page.locator(".lm-Menu-itemLabel", has_text=re.compile(r"^Run All Cells$")).click()
+    accept_kernel_dialog(page)
+    sliders = page.locator(".jp-NotebookPanel:visible .widget-slider")
+    sliders.nth(5).wait_for(timeout=120_000)
+    assert sliders.count() == 6
+    out = page.locator(".jp-NotebookPanel:visible .widget-output").last
+    out.locator("img").first.wait_for(timeout=60_000)
+    page.screenshot(path=str(SHOTS / "10-explore-run-all.png"))
+    src0 = out.locator("img").first.get_attribute("src")
+    text0 = out.inner_text()
+    assert "rms" in text0 and "peak" in text0
+    handle = sliders.nth(2).locator(".noUi-handle")  # tau_o
+    handle.focus()
+    for _ in range(3):
+        page.keyboard.press("ArrowRight")
+    t0 = time.time()
+    while time.time() - t0 < 15:
+        img = out.locator("img")
+        if img.count() and img.first.get_attribute("src") != src0 and out.inner_text() != text0:
+            break
+        time.sleep(0.25)
+    time.sleep(1)  # let the new image finish drawing before the screenshot
+    page.screenshot(path=str(SHOTS / "10-explore-slider-moved.png"))
+    assert out.locator("img").first.get_attribute("src") != src0, "the figure was not redrawn"
+    assert out.inner_text() != text0, "the metrics line did not change"
+    assert not [e for e in page.errors if "favicon" not in e], page.errors
