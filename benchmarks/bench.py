@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 import peers
+from press_speed import best_of
 
 from molding import _jit, paths
 from molding.accuracy import integrator_accuracy, write_accuracy
@@ -39,16 +40,6 @@ from molding.machine import load_machine_params
 ROOT = Path(__file__).resolve().parent.parent
 #: The last commit whose press is the first-order Euler at 0.25 ms (before TR-BDF2).
 BASELINE = "3f2836311e007ddf7b464b073973fb14801f33db"
-
-
-def best_of(fn, repeat=5):
-    fn()  # warm-up (compilation, caches)
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def press_speed(tree, *args):

@@ -502,10 +502,12 @@ def trbdf2_interval(s, c, prm, u, dt, h_max):
     """Advance one interval ``dt`` with error-controlled TR-BDF2 steps <= ``h_max``.
 
     A step is accepted when its error estimate on ``p_h`` and ``p`` is below
-    ``tolerance`` (MPa); the next step is ``0.9 h err^(-1/3)``, within a
-    factor 0.2-1.5 of the last, and the rest of the interval is split into equal
-    steps no longer than the proposal. The proposal is kept in the state (``H``) from
-    one interval to the next, so the steps are a function of the state alone.
+    ``tolerance`` (MPa). A rejected step is retried at ``0.9 h err^(-1/3)``
+    (at least ``0.2 h``); after an accepted one the proposal grows by that
+    factor up to 1.5x but does not shrink. The rest of the interval is split
+    into equal steps no longer than the proposal. The proposal is kept in the
+    state (``H``) from one interval to the next, so the steps are a function of
+    the state alone.
     When the melt reaches the gate sensor, the cavity fills (switch-over) or
     the gate freezes within an accepted step, the step is cut at the crossing
     (linear interpolation) so the phase changes at the right instant.
