@@ -1,4 +1,4 @@
-"""The calibration targets of the machine issue, recomputed from data/machine_params.json."""
+"""The calibration targets, recomputed from data/machine_params.json."""
 
 import numpy as np
 import pytest

@@ -217,7 +217,7 @@ def test_bad_input_raises_value_error(call):
 
 def test_compiled_press_matches_the_pure_python_path(tmp_path):
     """The press kernel compiled by numba and run as plain Python (MOLDING_NUMBA=0)
-    give the same cycle (the pure-NumPy path of the issue)."""
+    give the same cycle (the pure-NumPy path)."""
     import os
     import subprocess
     import sys
