@@ -58,12 +58,12 @@ setup-browser:
 ## JupyterLab in headless Chromium: every notebook renders, 10-explore's sliders work, saving
 ## an unchanged notebook changes nothing. Screenshots in .venv/browser/.
 test-browser: $(STAMP)
-	@if [ -z "$$(command -v chromium || command -v chromium-browser)" ]; then \
+	@if [ -z "$(CHROMIUM)" ]; then \
 	  echo "test-browser: Chromium is not installed: run 'make setup-browser' (apt-get install chromium)"; exit 1; fi
 	$(BIN)/python -m pytest -q -p no:cacheprovider -o addopts= browser
 
 browser-if-present:
-	@if [ -n "$$(command -v chromium || command -v chromium-browser)" ]; then $(MAKE) --no-print-directory test-browser; \
+	@if [ -n "$(CHROMIUM)" ]; then $(MAKE) --no-print-directory test-browser; \
 	else echo; echo "!!! make test: Chromium is not installed, so the browser test did NOT run."; \
 	echo "!!! Install it with 'make setup-browser' (apt-get install chromium), then run 'make test-browser'."; echo; fi
 

@@ -112,10 +112,23 @@ def ellis(dp, r0, pstar, m):
 
 
 @njit
-def valve_flow(s, prm, ph):
-    """Orifice flow of the supply servo-valve and its derivative in ``p_h``."""
+def full_volume(prm):
+    """Runner plus cavity volume (cm^3): switch-over when the front reaches it."""
+    return prm[V_RUNNER] + prm[LENGTH] * prm[WIDTH] * prm[THICK]
+
+
+@njit
+def eos_pressure(s, prm):
+    """Gate pressure (MPa) from the node's melt mass and filled volume (>= 0)."""
+    return max(prm[BETA] * (s[MC] / (prm[RHO] * s[VF]) - 1.0), 0.0)
+
+
+@njit
+def valve_flow(prm, xv, ph):
+    """Orifice flow of the supply servo-valve at spool position ``xv`` and its
+    derivative in ``p_h``."""
     d = prm[SUPPLY] - ph
-    c = prm[CV] * s[XV]
+    c = prm[CV] * xv
     d0 = prm[D0]
     if d > d0:
         sq = math.sqrt(d)
@@ -138,7 +151,7 @@ def update_phase(s, prm):
     vr = prm[V_RUNNER]
     if s[PHASE] == RUNNER and s[VF] >= vr:
         s[PHASE] = FILLING
-    if s[PHASE] == FILLING and s[VF] >= vr + prm[LENGTH] * prm[WIDTH] * prm[THICK]:
+    if s[PHASE] == FILLING and s[VF] >= full_volume(prm):
         s[PHASE] = PACKING
     if s[PHASE] == PACKING and 2.0 * math.sqrt(s[SG]) >= 0.999 * prm[GATE_H]:
         s[PHASE] = HOLDING
@@ -160,7 +173,7 @@ def substep(s, c, prm, u, h):
     # lumped capacitance of the hydraulic node, in p_h units (cm^3/MPa)
     v_b = s[MB] / (rho * (1.0 + r * ph / beta))
     c_h = prm[V_OIL] / prm[BETA_OIL] + r * r * v_b / beta
-    qv, dqv = valve_flow(s, prm, ph)
+    qv, dqv = valve_flow(prm, s[XV], ph)
     c_leak = prm[C_LEAK] + r * r * c[CRING]
     f1 = qv - c_leak * ph
     j11 = dqv - c_leak
@@ -181,8 +194,8 @@ def substep(s, c, prm, u, h):
     qi, dqi = ellis(r * ph - p, r_in, prm[S_DELIVERY], m)
     # advancing front
     cavity_volume = prm[LENGTH] * prm[WIDTH] * prm[THICK]
-    full_volume = prm[V_RUNNER] + cavity_volume
-    filling = s[VF] < full_volume
+    full = full_volume(prm)
+    filling = s[VF] < full
     if filling:
         vr = prm[V_RUNNER]
         skin = math.sqrt(2.0 * prm[KAPPA_C] * c[SKIN] * s[TCAV])
@@ -222,11 +235,11 @@ def substep(s, c, prm, u, h):
     s[MC] += dm
     if filling:
         qf_new = max(qf + dqf * d2, 0.0)
-        s[VF] = min(s[VF] + qf_new * h, full_volume, s[MC] / rho)
+        s[VF] = min(s[VF] + qf_new * h, full, s[MC] / rho)
     ring(s, c, prm, h, ph_new)
     s[PH] = ph_new
     # pressure from the equation of state of the node (mass-consistent)
-    s[P] = max(beta * (s[MC] / (rho * s[VF]) - 1.0), 0.0)
+    s[P] = eos_pressure(s, prm)
     # skins
     if s[VF] > prm[V_RUNNER]:
         s[TCAV] += h
@@ -275,14 +288,7 @@ def rates(s, c, prm, xv, ph, mc, vf, sg, tcav, filling):
     p_vf = -(beta + p) / vf
     v_b = s[MB] / (rho * (1.0 + r * ph / beta))
     c_h = prm[V_OIL] / prm[BETA_OIL] + r * r * v_b / beta
-    d = prm[SUPPLY] - ph
-    cv = prm[CV] * xv
-    if d > prm[D0]:
-        sq = math.sqrt(d)
-        qv, dqv = cv * sq, -cv / (2.0 * sq)
-    else:
-        kk = cv / math.sqrt(prm[D0])
-        qv, dqv = kk * d, -kk
+    qv, dqv = valve_flow(prm, xv, ph)
     c_leak = prm[C_LEAK] + r * r * c[CRING]
     hg = prm[GATE_H]
     open_frac = max(1.0 - 2.0 * math.sqrt(max(sg, 0.0)) / hg, 1e-3)
@@ -390,7 +396,7 @@ def trbdf2_trial(s, c, prm, u, h):
     xv0 = s[XV]
     xvg = uu + (xv0 - uu) * math.exp(-GAMMA * h / tau_v)
     xv1 = uu + (xv0 - uu) * math.exp(-h / tau_v)
-    filling = s[VF] < prm[V_RUNNER] + prm[LENGTH] * prm[WIDTH] * prm[THICK]
+    filling = s[VF] < full_volume(prm)
     ph, mc, vf, sg, tc = s[PH], s[MC], s[VF], s[SG], s[TCAV]
     f0, f1, f2, fs, fr, _ = rates(s, c, prm, xv0, ph, mc, vf, sg, tc, filling)
     dh = D_TR * h
@@ -431,7 +437,7 @@ def commit(s, prm, h, trial):
     """Write a :func:`trbdf2_trial` into ``s`` with the physical limits and phases."""
     xv, ph, mc, vf, sg, dring = trial
     rho = prm[RHO]
-    full_volume = prm[V_RUNNER] + prm[LENGTH] * prm[WIDTH] * prm[THICK]
+    full = full_volume(prm)
     s[XV] = xv
     s[PH] = min(max(ph, 0.0), prm[SUPPLY])
     dm = min(mc - s[MC], s[MB])  # cannot deliver more melt than the barrel holds
@@ -441,9 +447,9 @@ def commit(s, prm, h, trial):
     dring = min(max(dring, 0.0), s[MB])
     s[MB] -= dring
     s[MRING] += dring
-    if s[VF] < full_volume:
-        s[VF] = min(max(vf, s[VF]), full_volume, s[MC] / rho)
-    s[P] = max(prm[BETA] * (s[MC] / (rho * s[VF]) - 1.0), 0.0)
+    if s[VF] < full:
+        s[VF] = min(max(vf, s[VF]), full, s[MC] / rho)
+    s[P] = eos_pressure(s, prm)
     if s[VF] >= prm[V_RUNNER]:
         s[TCAV] += h
     s[SG] = max(sg, 0.0)
@@ -461,7 +467,7 @@ def event_fraction(s, prm, trial):
     Returns ``(theta, code)`` with code 0 (none), 1 (gate), 2 (full), 3 (freeze).
     """
     vr = prm[V_RUNNER]
-    full = vr + prm[LENGTH] * prm[WIDTH] * prm[THICK]
+    full = full_volume(prm)
     sg_freeze = (0.4995 * prm[GATE_H]) ** 2
     theta, code = 1.0, 0
     vf0, vf1, sg0, sg1 = s[VF], trial[3], s[SG], trial[4]
@@ -485,11 +491,11 @@ def snap_event(s, prm, code):
     if code == 1:
         s[VF] = max(s[VF], vr)
     elif code == 2:
-        s[VF] = vr + prm[LENGTH] * prm[WIDTH] * prm[THICK]
+        s[VF] = full_volume(prm)
     elif code == 3:
         s[SG] = max(s[SG], (0.4995 * prm[GATE_H]) ** 2 * (1.0 + 1e-12))
     if code != 3:
-        s[P] = max(prm[BETA] * (s[MC] / (prm[RHO] * s[VF]) - 1.0), 0.0)
+        s[P] = eos_pressure(s, prm)
     update_phase(s, prm)
 
 

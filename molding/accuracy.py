@@ -48,6 +48,7 @@ import numpy as np
 
 from . import experiments as ex
 from .batch import run_closed_loop_batch
+from .controllers import pole_from_time_constant
 from .machine import load_machine_params
 from .paths import atomic_write_text
 
@@ -82,8 +83,8 @@ TOLERANCES = {
     "cp_mean_peak": (2.0, "s.e.", "se"),
 }
 
-#: The observer pole of the CP runs: alpha_o = exp(-dt / tau_o), tau_o = 0.04 s (Table 3).
-OBSERVER_POLE = float(np.exp(-0.02 / 0.04))
+#: The observer pole of the CP runs: tau_o = 0.04 s at dt = 0.02 s (Table 3).
+OBSERVER_POLE = pole_from_time_constant(0.04, 0.02)
 
 
 def integrator_configs(params=None):
@@ -113,10 +114,10 @@ def _on_windows(record, reference):
 def _record_metrics(record, reference, prefix):
     """Peak, fill time (samples), slope and tau_p of ``record`` on the reference's windows."""
     slope, peak, tau, _ = ex._static_metrics(_on_windows(record, reference))
-    i_pack = np.flatnonzero(record.phase == "packing")
+    i_pack = ex._phase_start(record, "packing")
     return {
         f"{prefix}_peak": peak,
-        f"{prefix}_fill_time": (i_pack[0] + 1) if len(i_pack) else np.nan,
+        f"{prefix}_fill_time": np.nan if i_pack is None else i_pack + 1,
         f"{prefix}_slope": slope,
         f"{prefix}_tau_p": tau,
     }
