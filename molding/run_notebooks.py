@@ -27,7 +27,8 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
+from functools import partial
 from pathlib import Path
 
 from .paths import HEADLESS_ENV
@@ -70,6 +71,28 @@ def strip_volatile(path: Path) -> None:
     )
 
 
+def run_one(nb: Path, output_dir, params, timeout) -> None:
+    """Execute one notebook with papermill (in place, or into ``output_dir``) and strip it."""
+    import papermill as pm
+
+    out = nb if output_dir is None else output_dir / nb.name
+    out.parent.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    print(f"[papermill] {nb} -> {out}", flush=True)
+    known = pm.inspect_notebook(str(nb))  # pass only the parameters the notebook declares
+    pm.execute_notebook(
+        str(nb),
+        str(out),
+        parameters={k: val for k, val in params.items() if k in known},
+        kernel_name="python3",
+        cwd=str(nb.parent.resolve()),
+        progress_bar=False,
+        execution_timeout=timeout,
+    )
+    strip_volatile(out)
+    print(f"[papermill] {nb.name} done in {time.perf_counter() - t0:.1f} s", flush=True)
+
+
 def needs(path: Path) -> list:
     """The notebooks whose results ``path`` reads (its ``molding.needs`` metadata)."""
     nb = json.loads(path.read_text(encoding="utf-8"))
@@ -99,8 +122,6 @@ def main(argv=None) -> int:
     if not args.notebooks:
         print("run_notebooks: no notebooks to run")
         return 0
-    import papermill as pm
-
     # headless: the kernels inherit MOLDING_HEADLESS, so the notebooks turn off progress bars
     # and live widgets themselves (paths.headless()); no parameters cell is injected unless a
     # run changes a parameter (--quick, --output-dir)
@@ -112,30 +133,14 @@ def main(argv=None) -> int:
         # quick runs write their results and figures below output_dir, never over the committed ones
         params["output_dir"] = str(args.output_dir.resolve())
 
-    def run(nb):
-        out = nb if args.output_dir is None else args.output_dir / nb.name
-        out.parent.mkdir(parents=True, exist_ok=True)
-        t0 = time.perf_counter()
-        print(f"[papermill] {nb} -> {out}", flush=True)
-        known = pm.inspect_notebook(str(nb))  # pass only the parameters the notebook declares
-        pm.execute_notebook(
-            str(nb),
-            str(out),
-            parameters={k: val for k, val in params.items() if k in known},
-            kernel_name="python3",
-            cwd=str(nb.parent),
-            progress_bar=False,
-            execution_timeout=args.cell_timeout,
-        )
-        strip_volatile(out)
-        print(f"[papermill] {nb.name} done in {time.perf_counter() - t0:.1f} s", flush=True)
-
     first = [nb for nb in args.notebooks if not needs(nb)]
     last = [nb for nb in args.notebooks if needs(nb)]
-    with ThreadPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        list(pool.map(run, first))  # re-raises the first failure
+    job = partial(run_one, output_dir=args.output_dir, params=params, timeout=args.cell_timeout)
+    # processes, not threads: papermill changes the working directory of its process
+    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        list(pool.map(job, first))  # re-raises the first failure
     for nb in last:
-        run(nb)
+        job(nb)
     return 0
 
 
