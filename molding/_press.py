@@ -60,6 +60,8 @@ FIELDS = (
     "cavity_skin_rate",
     "cooling_time_constant",
     "tolerance",
+    "pump_flow",
+    "line_conductance",
 )
 (
     SUPPLY,
@@ -89,7 +91,12 @@ FIELDS = (
     KAPPA_C,
     TAU_COOL,
     TOL,
+    Q_PUMP,
+    C_LINE,
 ) = range(len(FIELDS))
+#: Sharpness k of the pump's flow limit in :func:`valve_flow` (the relief
+#: valve's pressure override: the supply pressure sags gradually, not at a corner).
+PUMP_SHARPNESS = 4.0
 
 #: State vector layout.
 XV, PH, VF, MC, MB, MRING, P, SG, TCAV, T, PHASE, TFREEZE, PFREEZE, H = range(14)
@@ -125,17 +132,33 @@ def eos_pressure(s, prm):
 
 @njit
 def valve_flow(prm, xv, ph):
-    """Orifice flow of the supply servo-valve at spool position ``xv`` and its
-    derivative in ``p_h``."""
+    """Flow of the supply servo-valve (cm^3/s) at spool position ``xv`` and
+    its derivative in ``p_h``.
+
+    The orifice law ``C sqrt(p_s - p_h)`` from the relief-valve setting
+    ``p_s``, where the servo-valve's ``C_v x_v`` is in series with the fixed
+    restriction of the supply line ``C_line`` (check valve, manifold, hose:
+    ``1/C^2 = 1/(C_v x_v)^2 + 1/C_line^2``), limited by the pump's delivery
+    ``Q_pump``: a fixed-displacement
+    pump with a relief valve (or a pressure-compensated pump) holds ``p_s``
+    while the valve takes less than ``Q_pump`` and sags below it when the
+    valve would take more, so the valve passes at most ``Q_pump``. Written
+    as the smooth minimum ``q (1 + (|q|/Q_pump)^k)^(-1/k)`` with
+    ``k =`` :data:`PUMP_SHARPNESS` (quasi-static supply line).
+    """
     d = prm[SUPPLY] - ph
     c = prm[CV] * xv
+    c = c / math.sqrt(1.0 + (c / prm[C_LINE]) ** 2)
     d0 = prm[D0]
     if d > d0:
         sq = math.sqrt(d)
-        return c * sq, -c / (2.0 * sq)
-    # laminar near zero drop (continuous value and slope at d0 up to a factor)
-    k = c / math.sqrt(d0)
-    return k * d, -k
+        q, dq = c * sq, -c / (2.0 * sq)
+    else:
+        # laminar near zero drop (continuous value and slope at d0 up to a factor)
+        k = c / math.sqrt(d0)
+        q, dq = k * d, -k
+    w = (1.0 + (abs(q) / prm[Q_PUMP]) ** PUMP_SHARPNESS) ** (-1.0 / PUMP_SHARPNESS)
+    return q * w, dq * w ** (PUMP_SHARPNESS + 1.0)
 
 
 @njit

@@ -6,10 +6,18 @@ experiment can be replayed.
 
 Physics (internal units: volume cm^3, pressure MPa, time s, mass g, °C)
 ---------------------------------------------------------------------
-* **Supply servo-valve** (SSV): spool position ``x_v`` follows the command
-  ``u/100`` with a first-order lag ``valve_time_constant``; oil flow by the
-  orifice law ``Q_v = C_v x_v sqrt(p_s - p_h)`` (regularised, laminar, below
-  ``orifice_transition``) from the supply pressure ``p_s``.
+* **Supply: pump, line and servo-valve** (SSV): spool position ``x_v``
+  follows the command ``u/100`` with a first-order lag
+  ``valve_time_constant``; oil flow by the orifice law
+  ``Q_v = C sqrt(p_s - p_h)`` (regularised, laminar, below
+  ``orifice_transition``) from the relief setting ``p_s``, where the valve's
+  ``C_v x_v`` is in series with the fixed restriction of the supply line
+  and injection-speed throttle, ``1/C^2 = 1/(C_v x_v)^2 + 1/C_line^2``, and
+  the flow is limited to the pump's delivery ``Q_pump`` (a fixed pump with a
+  relief valve holds ``p_s`` only while the valve takes less than the pump
+  gives; smooth minimum, ``molding._press.valve_flow``). So the filling rate
+  rises with the opening at small openings and saturates at large ones, as
+  on a real machine whose injection speed is limited by its pump.
 * **Hydraulic cylinder and screw**: oil compressibility ``V_oil/beta_oil``,
   laminar leakage ``C_L p_h`` (cross-port and valve bypass), and a massless
   ram (paper's assumptions 1-2 with negligible friction): the force balance
@@ -79,6 +87,9 @@ __all__ = [
     "run_cycle",
     "CYCLE_TIMES",
     "INTEGRATORS",
+    "TYPICAL",
+    "typical_range",
+    "parameter_table_markdown",
 ]
 
 #: Cycle timing of Tables 1-3 (s).
@@ -87,6 +98,99 @@ CYCLE_TIMES = {"injection": 13.0, "decompression": 2.0, "cooling": 10.0, "open":
 PHASES = ("runner", "filling", "packing", "holding")
 #: Press integrators, in the order of the kernel's codes (``molding._press.TRBDF2``, ``EULER``).
 INTEGRATORS = ("trbdf2", "euler")
+
+
+#: Typical range of each physical parameter for a small reciprocating-screw
+#: press (20-100 t clamp, 20-40 mm screw) molding polystyrene, with the source
+#: or argument: ``{name: (low, high, source)}`` in the field's unit. Target 7
+#: of :mod:`molding.calibration`: a parameter outside its range is a failed
+#: target, and the calibration's search bounds are these ranges. The
+#: numerical settings (``substep``, ``tolerance``, ``integrator``) have none.
+TYPICAL = {
+    "supply_pressure": (4.0, 21.0, "relief setting; injection hydraulics run at 14-21 MPa at most, "
+                        "set lower for a part that needs 20-30 MPa of melt"),
+    "pump_flow": (50.0, 1000.0, "pump delivery 3-60 L/min: 20-60 L/min on 20-100 t presses, "
+                  "less on laboratory presses or at a reduced speed setting"),
+    "line_conductance": (10.0, 3000.0, "supply line with the injection-speed throttle in series: "
+                         "open, 0.2-0.5 MPa loss at 30 L/min (700-1100); throttled, "
+                         "~1 L/min at 3 MPa (10)"),
+    "area_ratio": (4.0, 15.0, "intensification A_h/A_n: 8-12 on standard units (140-200 MPa of "
+                   "melt from 14-17 MPa), down to 4 on large-screw low-pressure units"),
+    "screw_area": (2.0, 12.6, "16-40 mm screws of small presses"),
+    "valve_flow_coefficient": (30.0, 630.0, "servo-valves rated 5-100 L/min at 7 MPa drop "
+                               "(C_v = Q / sqrt(7 MPa))"),
+    "valve_time_constant": (0.002, 0.03, "servo/proportional valves of 5-80 Hz bandwidth"),
+    "orifice_transition": (0.01, 0.2, "laminar regularisation of the orifice law (numerical, small)"),
+    "leakage_conductance": (0.1, 10.0, "servo-valve internal leakage 0.3-2 L/min at 7-21 MPa plus "
+                            "cylinder seals and a bleed-off"),
+    "oil_volume": (200.0, 1500.0, "injection cylinder (28 cm^2 x 10-20 cm) plus lines and hoses"),
+    "oil_bulk_modulus": (500.0, 1600.0, "mineral oil 1400-1700 MPa; effective value lowered by hose "
+                         "compliance and entrained air"),
+    "barrel_melt_volume": (25.0, 45.0, "shot (22 cm^3 of runner and cavity) plus a 3-20 cm^3 cushion"),
+    "melt_density": (0.93, 1.0, "PS melt at 200-250 degC (Tait data)"),
+    "melt_bulk_modulus": (800.0, 2000.0, "PS melt at 200-250 degC, 0-50 MPa (Tait data)"),
+    "check_ring_conductance": (0.0, 0.2, "worn to new check rings (back-flow of a few % of the shot)"),
+    "runner_volume": (1.0, 5.0, "sprue and runner of a single-cavity 20 cm^3 mould"),
+    "cavity_length": (10.1, 10.1, "paper"),
+    "cavity_width": (6.5, 6.5, "paper"),
+    "cavity_thickness": (0.3, 0.3, "paper"),
+    "delivery_resistance": (5.0, 2000.0, "8 eta0 L/(pi r^4) of a 3-5 mm, 5-15 cm nozzle, sprue and "
+                            "runner plus the gate, eta0 = 2-20 kPa s (PS, 220 degC)"),
+    "delivery_stress": (0.2, 10.0, "2 tau* L/r with tau* = 10-50 kPa (PS) over the delivery path"),
+    "gate_share": (0.1, 0.7, "the gate's share of the delivery resistance"),
+    "runner_front_resistance": (0.01, 100.0, "front flow through the runner (short, wide channel)"),
+    "cavity_front_resistance": (1.0, 20.0, "12 eta0 L/(W h^3) of the 101 x 65 x 3 mm cavity, "
+                                "eta0 = 2-20 kPa s"),
+    "front_stress": (0.3, 5.0, "2 tau* L/h with tau* = 10-50 kPa over the cavity"),
+    "power_law_index": (0.2, 0.4, "PS at 10^2-10^4 1/s"),
+    "melt_temperature": (200.0, 250.0, "PS processing window"),
+    "glass_transition": (95.0, 105.0, "PS"),
+    "wlf_c1": (17.44, 17.44, "universal WLF constant"),
+    "wlf_c2": (51.6, 51.6, "universal WLF constant"),
+    "no_flow_temperature": (100.0, 130.0, "PS, a little above T_g"),
+    "gate_thickness": (0.05, 0.3, "gate gap 0.5-3 mm for a 3 mm wall"),
+    "gate_skin_rate": (1e-4, 1e-2, "skin growth delta^2 = 2 kappa t with kappa of the order of the "
+                       "PS thermal diffusivity (1e-3 cm^2/s) times the undercooling"),
+    "gate_skin_erosion": (0.01, 10.0, "frozen gate layer in equilibrium after 0.1-100 cm^3 of hot "
+                          "throughput"),
+    "cavity_skin_rate": (5e-5, 2e-3, "as the gate skin, on the cavity walls"),
+    "cooling_time_constant": (1.0, 10.0, "pressure decay of a sealed 3 mm PS part"),
+    "pressure_noise": (0.005, 0.2, "piezoelectric cavity transducer chain, 0.01-0.2 % of 100 MPa"),
+    "nozzle_noise": (0.01, 0.5, "strain-gauge melt/hydraulic pressure transducer"),
+    "quantisation": (0.001, 0.05, "12-16 bit ADC over 100 MPa"),
+    "melt_temperature_sd": (0.2, 3.0, "cycle-to-cycle melt temperature scatter"),
+    "melt_temperature_drift": (0.0, 5.0, "slow barrel/heater drift"),
+    "drift_period": (10.0, 200.0, "heater and barrel thermal time scale in cycles"),
+    "check_ring_sd": (0.0, 0.5, "cycle-to-cycle check-ring closing scatter"),
+    "shot_size_sd": (0.002, 0.03, "metering repeatability 0.2-3 %"),
+}  # fmt: skip
+
+
+def typical_range(name):
+    """``(low, high)`` typical range of a :class:`MachineParams` field (its unit),
+    ``None`` for the numerical settings. See :data:`TYPICAL`."""
+    if name not in TYPICAL:
+        return None
+    return TYPICAL[name][:2]
+
+
+def parameter_table_markdown(params):
+    """Markdown table of every parameter of ``params``: value, unit, typical
+    range (:data:`TYPICAL`), whether it lies inside, and the source."""
+    lines = [
+        "| parameter | value | unit | typical range | inside | source or argument |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, unit in MachineParams.units().items():
+        if name not in TYPICAL:
+            continue
+        lo, hi, source = TYPICAL[name]
+        x = getattr(params, name)
+        lines.append(
+            f"| {name} | {x:.4g} | {unit} | {lo:g} - {hi:g} | "
+            f"{'yes' if lo <= x <= hi else '**no**'} | {source} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def _p(default, unit, doc, low=0.0, high=math.inf, low_open=True):
@@ -105,8 +209,11 @@ class MachineParams:
     melt density ~0.95 g/cm^3, bulk modulus ~1 GPa at 220 °C, power-law
     index 0.25-0.35, T_g 100 °C with the universal WLF constants 17.44 and
     51.6 K); the fields listed in :data:`molding.calibration.CALIBRATED`
-    are fitted on the static experiment only (see ``data/machine_params.json``
-    for their values, bounds and provenance).
+    are fitted on the static experiment and the dynamic record length only
+    (see ``data/machine_params.json`` for their values, bounds and
+    provenance). Every physical field's typical range for a small
+    reciprocating-screw press, with its source or argument, is in
+    :data:`TYPICAL` (listed below); the calibration keeps every field inside.
     """
 
     supply_pressure: float = _p(7.0, "MPa", "hydraulic supply pressure p_s")
@@ -114,6 +221,14 @@ class MachineParams:
     screw_area: float = _p(7.07, "cm^2", "screw cross-section A_n (30 mm screw)")
     valve_flow_coefficient: float = _p(
         120.0, "cm^3/(s MPa^0.5)", "orifice coefficient C_v at 100 % (about 19 L/min at 7 MPa)"
+    )
+    pump_flow: float = _p(
+        300.0, "cm^3/s", "largest oil flow the pump delivers Q_pump (injection-speed setting)"
+    )
+    line_conductance: float = _p(
+        1000.0,
+        "cm^3/(s MPa^0.5)",
+        "orifice coefficient C_line of the supply line in series with the valve",
     )
     valve_time_constant: float = _p(0.01, "s", "servo-valve spool lag")
     orifice_transition: float = _p(0.05, "MPa", "pressure drop below which orifice flow is laminar")
@@ -169,7 +284,7 @@ class MachineParams:
     shot_size_sd: float = _p(0.01, "1", "relative std of the shot size", low_open=False)
     substep: float = _p(0.02, "s", "largest integration step (fixed step of the 'euler' reference)")
     tolerance: float = _p(
-        0.003, "MPa", "local error tolerance of a TR-BDF2 step on p_h and p (error control)"
+        0.001, "MPa", "local error tolerance of a TR-BDF2 step on p_h and p (error control)"
     )
     integrator: str = field(
         default="trbdf2",
@@ -269,6 +384,12 @@ class MachineParams:
     def cavity_volume(self):
         """Cavity volume (cm^3)."""
         return self.cavity_length * self.cavity_width * self.cavity_thickness
+
+
+MachineParams.__doc__ += "\n    Typical ranges\n    --------------\n" + "".join(
+    f"    {name}: {lo:g} - {hi:g} {MachineParams.units()[name]} ({src})\n"
+    for name, (lo, hi, src) in TYPICAL.items()
+)
 
 
 def load_machine_params(path=None):
