@@ -1,31 +1,45 @@
-"""Calibrate the virtual press on the paper's *static* facts only.
+"""Calibrate the virtual press on the paper's *static* facts only, across seeds.
 
 Usage::
 
-    python -m molding.calibration [--quick] [--output data/machine_params.json]
+    python -m molding.calibration [--maxiter N] [--popsize N] [--workers N]
+                                  [--output data/machine_params.json]
 
-What is fitted, and on what (nothing else is tuned):
+What is fitted, and on what (nothing else is tuned). Every target is a fact
+the paper states about its press, none is a result under test; all are
+*required* (:func:`requirements_met`):
 
-1. The static staircase (Table 2, 10 -> 80 %, 5 cycles each, dt = 0.04 s)
-   must give eq (34): coefficient 0.6 +- 0.06 s, intercept 18.95 +- 0.6 MPa,
-   R^2 >= 0.85; its filling slopes must cover 1.74-5.19 MPa/s; every cycle
-   must fill within 13 s (we ask <= 8 s at 10 %). Aimed for (soft, lower
-   weight): tau_p in 0.05-0.16 s at every opening and a slope at 80 % above
-   5.19 MPa/s by 20 %.
-2. The transducer noise, the single parameter allowed from dynamic data:
-   the first-order a-priori V_N at lambda = 0.75 on the dynamic open-loop
-   experiment (Table 1; estimator started when the melt reaches the sensor,
-   window = filling phase up to switch-over, mean over cycles 0-4) equal to
-   Table 4's 0.147 MPa^2.
+1. eq (34) on the static staircase (Table 2, 10 -> 80 %, 5 cycles each,
+   dt = 0.04 s), fitted on the cycles of seeds 0, 1 and 2 pooled (75
+   cycles): coefficient 0.6 +- 0.06 s, intercept 18.95 +- 0.6 MPa,
+   R^2 >= 0.85. Each seed's own fit is reported (one 25-cycle staircase is
+   too noisy to calibrate on).
+2. The static filling slopes cover the CP set-points 1.74-5.19 MPa/s, on
+   each seed.
+3. Every static cycle fills within the 13 s injection time, on each seed.
+4. The filling record of the dynamic experiment (Table 1,
+   ``dynamic_open_loop(...).mask("filling")``) has 100 +- 25 samples on
+   each seed: the record length that Table 4's FPE/V_N ratios imply
+   (n/N = 0.02 for n = 2). Its V_N stays a prediction.
+5. tau_p of eq (33): the mean per opening lies in 0.05-0.16 s (the text
+   after Table 2) at every opening, on each seed.
+6. The mean static slope at 80 % lies in 5.5-10 MPa/s on each seed: a
+   little above CP-4's 5.19 MPa/s, since the text has CP-4's controller at
+   its 80 % bound at times.
+7. Every parameter of the press lies in its typical range for a small
+   reciprocating-screw machine (``MachineParams`` field metadata
+   ``typical`` and ``source``; :func:`implausible_parameters`). The search
+   bounds of the calibrated parameters *are* those ranges.
 
-Fitted physical parameters (:data:`CALIBRATED`, with physical bounds): the
-supply pressure, the servo-valve flow coefficient, the oil leakage
-conductance, the zero-shear resistances of the delivery path and of the
-cavity front, the gate gap, the gate-skin growth and erosion rates and the
-cavity-skin growth rate. A global search
-(:func:`scipy.optimize.differential_evolution`, seeded) is followed by
-:func:`scipy.optimize.least_squares`. The result is saved with units,
-provenance (command, seed) and the residual of each target.
+The transducer noise is not calibrated: 0.05 MPa (:data:`REALISTIC_NOISE`),
+so every V_N of Table 4 is a prediction.
+
+Search: :func:`scipy.optimize.differential_evolution` (seeded, Sobol
+start, in log10 of each parameter since the ranges span decades) on hinge
+residuals with a margin inside every band. The objective is step-like (fill
+times and record lengths are counted in samples), so no gradient polish.
+The result is saved with units, provenance (command, seed, search) and every
+target's value per seed.
 """
 
 from __future__ import annotations
@@ -37,27 +51,34 @@ import time
 import numpy as np
 from scipy import optimize
 
-from .estimation import identify_arx
 from .experiments import TEXT_OPENINGS, dynamic_open_loop, fit_peak_slope, static_open_loop
-from .machine import MachineParams
+from .machine import MachineParams, typical_range
 from .paths import DATA
 
-#: name -> (lower, upper) physical bounds of the calibrated parameters.
-CALIBRATED = {
-    "supply_pressure": (4.0, 21.0),
-    "valve_flow_coefficient": (40.0, 1000.0),
-    "leakage_conductance": (0.0, 60.0),
-    "delivery_resistance": (0.02, 5.0),
-    "cavity_front_resistance": (1.0, 2000.0),
-    "gate_skin_rate": (2e-4, 0.02),
-    "gate_skin_erosion": (0.01, 10.0),
-    "gate_thickness": (0.05, 0.3),
-    "cavity_skin_rate": (5e-5, 2e-3),
-}
+#: The parameters the search moves; its bounds are their typical ranges.
+CALIBRATED = (
+    "supply_pressure",
+    "area_ratio",
+    "oil_volume",
+    "valve_flow_coefficient",
+    "line_conductance",
+    "pump_flow",
+    "leakage_conductance",
+    "oil_bulk_modulus",
+    "delivery_resistance",
+    "cavity_front_resistance",
+    "gate_skin_rate",
+    "gate_skin_erosion",
+    "gate_thickness",
+    "cavity_skin_rate",
+)
 
-#: Transducer noise std (MPa) used when the physics alone exceeds the V_N target
-#: (about 0.05 % of a 100 MPa full scale, a typical piezoelectric chain).
+#: Transducer noise std (MPa): about 0.05 % of a 100 MPa full scale, a
+#: typical piezoelectric chain.
 REALISTIC_NOISE = 0.05
+
+#: The seeds every target is evaluated on.
+SEEDS = (0, 1, 2)
 
 TARGETS = {
     "eq34_coefficient": (0.6, 0.06),
@@ -65,36 +86,64 @@ TARGETS = {
     "r2_min": 0.85,
     "slope_low": 1.74,
     "slope_high": 5.19,
-    "fill_time_max_10pct": 8.0,
+    "injection_time": 13.0,
+    "filling_samples": (100, 25),
     "tau_p_range": (0.05, 0.16),
-    "vn_first_order_075": 0.147,
+    "slope_80_range": (5.5, 10.0),
 }
 
 
+def search_bounds(start=None, span=None):
+    """``[(log10 low, log10 high)]`` of :data:`CALIBRATED`: their typical ranges.
+
+    With a ``start`` press and ``span`` (decades), each range is narrowed to
+    ``span`` decades either side of the start's value (a refining search).
+    """
+    out = []
+    for name in CALIBRATED:
+        lo, hi = np.log10(typical_range(name))
+        if start is not None and span is not None:
+            x = np.log10(getattr(start, name))
+            lo, hi = max(lo, x - span), min(hi, x + span)
+        out.append((float(lo), float(hi)))
+    return out
+
+
 def _with(base, x):
-    return base.replace(**dict(zip(CALIBRATED, map(float, x), strict=True)))
+    return base.replace(**{k: float(10.0**xi) for k, xi in zip(CALIBRATED, x, strict=True)})
 
 
-def static_targets(params, cycles_per_opening=5, seed=0):
-    """Evaluate the static calibration targets; returns a dict of numbers."""
-    res = static_open_loop(TEXT_OPENINGS, cycles_per_opening, dt=0.04, seed=seed, params=params)
-    out = {"short_shots": int(np.sum(~np.isfinite(res.slope)))}
+def seed_facts(params, seed):
+    """The static and dynamic facts of the press on one seed (a dict of numbers).
+
+    The staircase fit (``coefficient``, ``intercept``, ``r2``), ``slope_min``
+    and ``slope_max`` (MPa/s), per opening the mean slope, the mean and sd of
+    tau_p (s) and the largest fill time (s), ``short_shots`` and
+    ``filling_samples`` of the dynamic experiment; ``slope``/``peak`` hold the
+    cycles for the pooled fit.
+    """
+    res = static_open_loop(TEXT_OPENINGS, 5, dt=0.04, seed=seed, params=params)
+    out = {"short_shots": int(np.sum(~np.isfinite(res.slope) | ~np.isfinite(res.fill_time)))}
     try:
         fit = fit_peak_slope(res.slope, res.peak)
         out.update(coefficient=fit.coefficient, intercept=fit.intercept, r2=fit.r2)
     except ValueError:
         out.update(coefficient=np.nan, intercept=np.nan, r2=0.0)
-    by_u = {}
-    for u in TEXT_OPENINGS:
-        sel = res.opening == u
-        by_u[u] = {
-            "slope": _finite(np.nanmean, res.slope[sel]),
-            "tau_p": _finite(np.nanmean, res.tau_p[sel]),
-            "fill_time": _finite(np.nanmax, res.fill_time[sel]),
+    out["by_opening"] = {
+        str(u): {
+            "slope_MPa_per_s": _finite(np.nanmean, res.slope[sel]),
+            "tau_p_s": _finite(np.nanmean, res.tau_p[sel]),
+            "tau_p_sd_s": _finite(np.nanstd, res.tau_p[sel]),
+            "fill_time_max_s": _finite(np.nanmax, res.fill_time[sel]),
         }
-    out["by_opening"] = by_u
-    out["slope_min"] = _finite(np.nanmin, res.slope)
-    out["slope_max"] = _finite(np.nanmax, res.slope)
+        for u in TEXT_OPENINGS
+        for sel in [res.opening == u]
+    }
+    out["slope_min_MPa_per_s"] = _finite(np.nanmin, res.slope)
+    out["slope_max_MPa_per_s"] = _finite(np.nanmax, res.slope)
+    out["fill_time_max_s"] = _finite(np.nanmax, res.fill_time)
+    out["filling_samples"] = int(dynamic_open_loop(seed=seed, params=params).mask("filling").sum())
+    out["slope"], out["peak"] = res.slope, res.peak
     return out
 
 
@@ -103,170 +152,200 @@ def _finite(reduce, x):
     return float(reduce(x)) if np.any(np.isfinite(x)) else np.nan
 
 
-def _cost(x, base, cycles_per_opening):
-    r = _static_residuals(x, base, cycles_per_opening)
+def evaluate(params, seeds=SEEDS):
+    """Every calibration target's value: ``{"pooled": fit, "per_seed": {seed: facts}}``."""
+    facts = {seed: seed_facts(params, seed) for seed in seeds}
+    slope = np.concatenate([f.pop("slope") for f in facts.values()])
+    peak = np.concatenate([f.pop("peak") for f in facts.values()])
+    try:
+        fit = fit_peak_slope(slope, peak)
+        pooled = {"coefficient": fit.coefficient, "intercept": fit.intercept, "r2": fit.r2}
+    except ValueError:
+        pooled = {"coefficient": np.nan, "intercept": np.nan, "r2": 0.0}
+    pooled["n"] = int(np.sum(np.isfinite(slope) & np.isfinite(peak)))
+    return {
+        "seeds": list(seeds),
+        "pooled": pooled,
+        "per_seed": {str(s): f for s, f in facts.items()},
+        "implausible_parameters": implausible_parameters(params),
+    }
+
+
+def implausible_parameters(params):
+    """Names of the press parameters outside their typical range (target 7)."""
+    out = []
+    for name in MachineParams.units():
+        rng = typical_range(name)
+        if rng is not None and not rng[0] <= getattr(params, name) <= rng[1]:
+            out.append(name)
+    return out
+
+
+def parameters_at_bounds(params, bounds=None):
+    """Names of :data:`CALIBRATED` within 2 % (of the log10 range) of a bound of
+    their typical range, or of ``bounds`` (``[(log10 low, log10 high)]``, e.g.
+    a refining search's)."""
+    bounds = search_bounds() if bounds is None else bounds
+    out = []
+    for name, (a, b) in zip(CALIBRATED, bounds, strict=True):
+        x = np.log10(getattr(params, name))
+        if min(x - a, b - x) <= 0.02 * (b - a):
+            out.append(name)
+    return out
+
+
+def _hinge(x):
+    return max(x, 0.0) if np.isfinite(x) else 10.0
+
+
+def residuals(report):
+    """Hinge residuals of every target (0 inside its band with a margin)."""
+    c0, cs = TARGETS["eq34_coefficient"]
+    i0, is_ = TARGETS["eq34_intercept"]
+    n0, ns = TARGETS["filling_samples"]
+    tlo, thi = TARGETS["tau_p_range"]
+    slo, shi = TARGETS["slope_80_range"]
+    pooled = report["pooled"]
+    r = [
+        _hinge(abs(pooled["coefficient"] - c0) - 0.6 * cs) / cs,
+        _hinge(abs(pooled["intercept"] - i0) - 0.6 * is_) / is_,
+        _hinge(TARGETS["r2_min"] + 0.02 - pooled["r2"]) / 0.05,
+    ]
+    for f in report["per_seed"].values():
+        taus = np.array([b["tau_p_s"] for b in f["by_opening"].values()])
+        taus = np.where(np.isfinite(taus), taus, 0.0)
+        tau_miss = np.maximum(1.1 * tlo - taus, 0) + np.maximum(taus - 0.95 * thi, 0)
+        s80 = f["by_opening"]["80.0"]["slope_MPa_per_s"]
+        r += [
+            f["short_shots"] * 5.0,
+            _hinge(f["slope_min_MPa_per_s"] - 0.95 * TARGETS["slope_low"]) / 0.3,
+            _hinge(1.05 * TARGETS["slope_high"] - f["slope_max_MPa_per_s"]) / 0.3,
+            _hinge(f["fill_time_max_s"] - (TARGETS["injection_time"] - 1.0)),
+            _hinge(abs(f["filling_samples"] - n0) - 0.8 * ns) / 10.0,
+            tau_miss.max() / 0.01,
+            _hinge(slo + 0.4 - s80) / 0.5 + _hinge(s80 - shi + 0.5) / 0.5,
+        ]
+    return np.array(r)
+
+
+def _cost(x, base):
+    r = residuals(evaluate(_with(base, x)))
     return float(r @ r)
 
 
-def _static_residuals(x, base, cycles_per_opening):
-    params = _with(base, x)
-    t = static_targets(params, cycles_per_opening)
-    if t["short_shots"] or not np.isfinite(t["coefficient"]):
-        return np.full(9, 50.0 + 10.0 * t["short_shots"])
-    c0, cs = TARGETS["eq34_coefficient"]
-    i0, is_ = TARGETS["eq34_intercept"]
-    lo, hi = TARGETS["tau_p_range"]
-    taus = np.array([b["tau_p"] for b in t["by_opening"].values()])
-    taus = np.where(np.isfinite(taus), taus, 0.0)
-    tau_miss = np.maximum(lo - taus, 0) + np.maximum(taus - hi, 0)
-    return np.array(
-        [
-            (t["coefficient"] - c0) / cs,
-            (t["intercept"] - i0) / is_,
-            max(TARGETS["r2_min"] - t["r2"], 0.0) / 0.05,
-            max(t["slope_min"] - TARGETS["slope_low"], 0.0) / 0.3,
-            max(1.2 * TARGETS["slope_high"] - t["by_opening"][80.0]["slope"], 0.0) / 1.0,
-            max(t["by_opening"][10.0]["fill_time"] - TARGETS["fill_time_max_10pct"], 0.0),
-            0.3 * tau_miss.max() / 0.02,
-            0.3 * tau_miss.mean() / 0.02,
-            0.0,
-        ]
-    )
+def calibrate(
+    seed=0, maxiter=40, popsize=8, base=None, workers=1, log=print, start=None, span=None
+):
+    """Run the whole calibration and return the calibrated :class:`MachineParams`.
 
+    Parameters
+    ----------
+    seed : int
+        Seed of the differential evolution.
+    maxiter, popsize : int
+        Generations and population size (per parameter) of the search.
+    base : MachineParams, optional
+        The press whose uncalibrated parameters are kept (default: the
+        package defaults with :data:`REALISTIC_NOISE`).
+    workers : int
+        Processes evaluating the population.
+    log : callable or None
+        Progress printer.
+    start : MachineParams, optional
+        A previous calibration: its values join the first population and,
+        with ``span`` (decades), narrow the search ranges around it.
+    span : float, optional
+        Half-width in decades of a refining search around ``start``.
 
-def dynamic_vn(params, cycles=range(5), seed=0):
-    """Mean first-order a-priori V_N (MPa^2) at lambda = 0.75 over the filling
-    phase of the dynamic open-loop experiment (Table 1)."""
-    vns = []
-    for c in cycles:
-        rec = dynamic_open_loop(seed=seed, cycle=c, params=params)
-        sel = rec.mask("filling")
-        vns.append(identify_arx(rec.p[sel], rec.u[sel], 1, 1, forgetting=0.75).vn)
-    return float(np.mean(vns))
-
-
-def calibrate_noise(params, target=TARGETS["vn_first_order_075"]):
-    """Transducer noise std (MPa) giving the target V_N (brentq on [0, 2])."""
-
-    def f(sd):
-        return dynamic_vn(params.replace(pressure_noise=sd)) - target
-
-    if f(REALISTIC_NOISE) > 0:
-        return REALISTIC_NOISE  # the physics alone exceeds the target: keep a realistic noise
-    return float(optimize.brentq(f, 0.0, 2.0, xtol=1e-4))
-
-
-def calibrate(seed=0, maxiter=15, popsize=6, cycles_search=5, base=None, workers=1, log=print):
-    """Run the whole calibration and return the calibrated :class:`MachineParams`."""
-    base = MachineParams() if base is None else base
-    bounds = list(CALIBRATED.values())
+    Returns
+    -------
+    MachineParams
+        The calibrated press, with the search and every target's value per
+        seed in ``provenance``.
+    """
+    base = MachineParams(pressure_noise=REALISTIC_NOISE) if base is None else base
+    if span is not None and (start is None or not span > 0):
+        raise ValueError(f"span must be > 0 decades and needs a start press, got span={span!r}")
+    bounds = search_bounds(start, span)
+    x0 = None
+    if start is not None:
+        x0 = np.clip([np.log10(getattr(start, k)) for k in CALIBRATED], *np.array(bounds).T)
     t0 = time.perf_counter()
+
+    def progress(xk, convergence=0.0):
+        log(f"  {time.perf_counter() - t0:6.0f} s: best cost {_cost(xk, base):.4g}")
 
     de = optimize.differential_evolution(
         _cost,
         bounds,
-        args=(base, cycles_search),
+        args=(base,),
         seed=seed,
         maxiter=maxiter,
         popsize=popsize,
-        tol=1e-6,
+        tol=1e-8,
         polish=False,
         init="sobol",
+        x0=x0,
         updating="deferred",
         workers=workers,
+        callback=progress if log else None,
     )
     log(
         f"global search: cost {de.fun:.4g} after {de.nfev} evaluations ({time.perf_counter() - t0:.0f} s)"
     )
-    lo, hi = np.array(bounds).T
-    ls = optimize.least_squares(
-        _static_residuals,
-        np.clip(de.x, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo)),
-        bounds=(lo, hi),
-        args=(base, 5),
-        diff_step=1e-2,
-        x_scale="jac",
-        max_nfev=20,
-    )
-    r_de = _static_residuals(de.x, base, 5)
-    x = ls.x if 2 * ls.cost <= r_de @ r_de else de.x
-    log(f"least squares: cost {2 * ls.cost:.4g} ({time.perf_counter() - t0:.0f} s)")
-    params = _with(base, x)
-    sd = calibrate_noise(params)
-    log(f"noise: {sd:.4f} MPa ({time.perf_counter() - t0:.0f} s)")
-    if sd != base.pressure_noise:
-        # the static targets were searched with another noise: polish again with this one
-        base = base.replace(pressure_noise=sd)
-        ls2 = optimize.least_squares(
-            _static_residuals,
-            x,
-            bounds=(lo, hi),
-            args=(base, 5),
-            diff_step=1e-2,
-            x_scale="jac",
-            max_nfev=20,
-        )
-        r_x = _static_residuals(x, base, 5)
-        x = ls2.x if 2 * ls2.cost <= r_x @ r_x else x
-        params = _with(base, x)
-        log(f"re-polished with the calibrated noise: cost {2 * ls2.cost:.4g}")
-    report = report_targets(params)
-    at_bounds = [
-        name
-        for name, (a, b) in CALIBRATED.items()
-        if min(getattr(params, name) - a, b - getattr(params, name)) <= 0.02 * (b - a)
-    ]
+    params = _with(base, de.x)
+    report = evaluate(params)
+    at_bounds = parameters_at_bounds(params)
+    at_search_bounds = parameters_at_bounds(params, bounds)
     params.provenance = {
         "command": "python -m molding.calibration",
         "seed": seed,
-        "search": {"maxiter": maxiter, "popsize": popsize, "cycles_per_opening": cycles_search},
-        "calibrated": {k: list(b) for k, b in CALIBRATED.items()},
+        "search": {"maxiter": maxiter, "popsize": popsize, "evaluations": int(de.nfev),
+                   "cost": float(de.fun), "space": "log10 of each parameter",
+                   "bounds_log10": dict(zip(CALIBRATED, bounds, strict=True)),
+                   "start": None if start is None else {k: getattr(start, k) for k in CALIBRATED}},
+        "calibrated": {k: list(typical_range(k)) for k in CALIBRATED},
         "targets": TARGETS,
         "residuals": report,
         "parameters_at_bounds": at_bounds,
-        "parameters_at_bounds_rule": "within 2 % of the search range of a bound",
+        "parameters_at_search_bounds": at_search_bounds,
+        "parameters_at_bounds_rule": "within 2 % of the log10 range (typical, or searched) of a bound",
         "requirements_met": requirements_met(report),
         "seconds": round(time.perf_counter() - t0, 1),
-    }
+    }  # fmt: skip
     return params
 
 
 def requirements_met(report):
-    """Which of the required targets 1-3 (and the aimed-for 4-6) a report meets."""
+    """Which of the required targets 1-7 a report of :func:`evaluate` meets (all seeds)."""
     c0, cs = TARGETS["eq34_coefficient"]
     i0, is_ = TARGETS["eq34_intercept"]
+    n0, ns = TARGETS["filling_samples"]
+    tlo, thi = TARGETS["tau_p_range"]
+    slo, shi = TARGETS["slope_80_range"]
+    pooled = report["pooled"]
+    seeds = report["per_seed"].values()
     return {
-        "1_eq34_coefficient": abs(report["eq34_coefficient"] - c0) <= cs,
-        "1_eq34_intercept": abs(report["eq34_intercept"] - i0) <= is_,
-        "1_eq34_r2": report["eq34_r2"] >= TARGETS["r2_min"],
-        "2_slopes_cover_cp": report["slope_min_MPa_per_s"] <= TARGETS["slope_low"]
-        and report["slope_max_MPa_per_s"] >= TARGETS["slope_high"],
-        "3_fills_within_8s": report["short_shots"] == 0
-        and report["fill_time_at_10pct_s"] <= TARGETS["fill_time_max_10pct"],
-        "4_tau_p_in_range": report["tau_p_in_range"],
-        "5_slope_80pct_above_5p19": report["slope_at_80pct_MPa_per_s"] > TARGETS["slope_high"],
-        "6_vn_within_30pct": abs(report["vn_relative_error"]) <= 0.30,
-    }
-
-
-def report_targets(params):
-    """Each calibration target with its achieved value (JSON-friendly)."""
-    t = static_targets(params, 5)
-    vn = dynamic_vn(params)
-    lo, hi = TARGETS["tau_p_range"]
-    return {
-        "eq34_coefficient": t["coefficient"],
-        "eq34_intercept": t["intercept"],
-        "eq34_r2": t["r2"],
-        "slope_min_MPa_per_s": t["slope_min"],
-        "slope_max_MPa_per_s": t["slope_max"],
-        "slope_at_80pct_MPa_per_s": t["by_opening"][80.0]["slope"],
-        "fill_time_at_10pct_s": t["by_opening"][10.0]["fill_time"],
-        "tau_p_by_opening_s": {str(u): b["tau_p"] for u, b in t["by_opening"].items()},
-        "tau_p_in_range": all(lo <= b["tau_p"] <= hi for b in t["by_opening"].values()),
-        "short_shots": t["short_shots"],
-        "vn_first_order_075_MPa2": vn,
-        "vn_relative_error": vn / TARGETS["vn_first_order_075"] - 1.0,
+        "1_eq34_coefficient": bool(abs(pooled["coefficient"] - c0) <= cs),
+        "1_eq34_intercept": bool(abs(pooled["intercept"] - i0) <= is_),
+        "1_eq34_r2": bool(pooled["r2"] >= TARGETS["r2_min"]),
+        "2_slopes_cover_cp": all(
+            f["slope_min_MPa_per_s"] <= TARGETS["slope_low"]
+            and f["slope_max_MPa_per_s"] >= TARGETS["slope_high"]
+            for f in seeds
+        ),
+        "3_fills_within_injection_time": all(
+            f["short_shots"] == 0 and f["fill_time_max_s"] <= TARGETS["injection_time"]
+            for f in seeds
+        ),
+        "4_filling_record_100_samples": all(abs(f["filling_samples"] - n0) <= ns for f in seeds),
+        "5_tau_p_in_range": all(
+            tlo <= b["tau_p_s"] <= thi for f in seeds for b in f["by_opening"].values()
+        ),
+        "6_slope_80pct_in_range": all(
+            slo <= f["by_opening"]["80.0"]["slope_MPa_per_s"] <= shi for f in seeds
+        ),
+        "7_parameters_plausible": not report["implausible_parameters"],
     }
 
 
@@ -274,12 +353,20 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description="Calibrate the virtual press (static facts only).")
     ap.add_argument("--output", default=str(DATA / "machine_params.json"))
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--maxiter", type=int, default=15)
-    ap.add_argument("--popsize", type=int, default=6)
+    ap.add_argument("--maxiter", type=int, default=40)
+    ap.add_argument("--popsize", type=int, default=8)
     ap.add_argument("--workers", type=int, default=1, help="processes for the global search")
+    ap.add_argument("--start", help="a previous calibration (JSON) to refine around")
+    ap.add_argument("--span", type=float, help="decades either side of --start to search")
     args = ap.parse_args(argv)
+    start = MachineParams.from_json(args.start) if args.start else None
     params = calibrate(
-        seed=args.seed, maxiter=args.maxiter, popsize=args.popsize, workers=args.workers
+        seed=args.seed,
+        maxiter=args.maxiter,
+        popsize=args.popsize,
+        workers=args.workers,
+        start=start,
+        span=args.span,
     )
     params.provenance["command"] = "python -m molding.calibration " + " ".join(argv or sys.argv[1:])
     params.to_json(args.output)
@@ -289,3 +376,58 @@ def main(argv=None):
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def targets_markdown(report):
+    """Markdown table of targets 1-7: required band, value per seed and pooled, met or not.
+
+    ``report`` is an :func:`evaluate` result (``provenance["residuals"]`` of a
+    calibrated press). Per seed: the seed's own eq (34) fit; the range of the
+    slopes, of the per-opening mean tau_p (with the largest per-cycle sd) and
+    the largest fill time; the filling record length; the mean slope at 80 %.
+    """
+    met = requirements_met(report)
+    per = [report["per_seed"][str(s)] for s in report["seeds"]]
+    pooled = report["pooled"]
+    c0, cs = TARGETS["eq34_coefficient"]
+    i0, is_ = TARGETS["eq34_intercept"]
+    n0, ns = TARGETS["filling_samples"]
+    tlo, thi = TARGETS["tau_p_range"]
+    slo, shi = TARGETS["slope_80_range"]
+
+    def by(f, key):
+        return [b[key] for b in f["by_opening"].values()]
+
+    rows = [
+        ("1 eq 34 coefficient (s)", f"{c0:g} ± {cs:g}", [f"{f['coefficient']:.3f}" for f in per],
+         f"{pooled['coefficient']:.3f}", met["1_eq34_coefficient"]),
+        ("1 eq 34 intercept (MPa)", f"{i0:g} ± {is_:g}", [f"{f['intercept']:.2f}" for f in per],
+         f"{pooled['intercept']:.2f}", met["1_eq34_intercept"]),
+        ("1 eq 34 R²", f"≥ {TARGETS['r2_min']:g}", [f"{f['r2']:.3f}" for f in per],
+         f"{pooled['r2']:.3f}", met["1_eq34_r2"]),
+        ("2 static slopes (MPa/s)", f"cover {TARGETS['slope_low']:g} - {TARGETS['slope_high']:g}",
+         [f"{f['slope_min_MPa_per_s']:.2f} - {f['slope_max_MPa_per_s']:.2f}" for f in per], "",
+         met["2_slopes_cover_cp"]),
+        ("3 largest fill time (s)", f"≤ {TARGETS['injection_time']:g}, no short shot",
+         [f"{f['fill_time_max_s']:.2f} ({f['short_shots']} short)" for f in per], "",
+         met["3_fills_within_injection_time"]),
+        ("4 Table 1 filling record (samples)", f"{n0} ± {ns}",
+         [str(f["filling_samples"]) for f in per], "", met["4_filling_record_100_samples"]),
+        ("5 τ_p, mean per opening (s; largest sd)", f"{tlo:g} - {thi:g} at every opening",
+         [f"{min(by(f, 'tau_p_s')):.3f} - {max(by(f, 'tau_p_s')):.3f} "
+          f"(sd ≤ {max(by(f, 'tau_p_sd_s')):.3f})" for f in per], "", met["5_tau_p_in_range"]),
+        ("6 mean slope at 80 % (MPa/s)", f"{slo:g} - {shi:g}",
+         [f"{f['by_opening']['80.0']['slope_MPa_per_s']:.2f}" for f in per], "",
+         met["6_slope_80pct_in_range"]),
+        ("7 parameters outside their typical range", "none",
+         ["", "", ""][: len(per)], ", ".join(report["implausible_parameters"]) or "none",
+         met["7_parameters_plausible"]),
+    ]  # fmt: skip
+    seeds = " | ".join(f"seed {s}" for s in report["seeds"])
+    lines = [f"| target | required | {seeds} | pooled | met |",
+             "|---|---|" + "---|" * len(per) + "---|---|"]  # fmt: skip
+    for name, req, vals, pool, ok in rows:
+        lines.append(
+            f"| {name} | {req} | {' | '.join(vals)} | {pool} | {'yes' if ok else '**no**'} |"
+        )
+    return "\n".join(lines) + "\n"

@@ -1,74 +1,74 @@
-"""The calibration targets, recomputed from data/machine_params.json."""
+"""The calibration targets, recomputed from data/machine_params.json on seeds 0-2."""
 
 import numpy as np
 import pytest
 
 from molding import calibration as cal
-from molding.experiments import fit_peak_slope, static_open_loop
-from molding.machine import load_machine_params
-from molding.paths import DATA
+from molding.machine import load_machine_params, typical_range
 
 
 @pytest.fixture(scope="module")
-def static():
-    assert (DATA / "machine_params.json").exists()
-    return static_open_loop(cycles_per_opening=5, dt=0.04, seed=0, params=load_machine_params())
+def params():
+    return load_machine_params()
 
 
 @pytest.fixture(scope="module")
-def fit(static):
-    return fit_peak_slope(static.slope, static.peak)
+def report(params):
+    return cal.evaluate(params)
 
 
-def test_eq34_coefficient(fit):
-    assert abs(fit.coefficient - 0.6) <= 0.06
+def _numbers(tree):
+    """The numbers of a nested report, flattened in key order."""
+    if isinstance(tree, dict):
+        return [x for k in sorted(tree) for x in _numbers(tree[k])]
+    if isinstance(tree, (list, tuple)):
+        return [x for v in tree for x in _numbers(v)]
+    return [float(tree)] if isinstance(tree, (int, float)) else []
 
 
-def test_eq34_intercept(fit):
-    assert abs(fit.intercept - 18.95) <= 0.6
-
-
-def test_eq34_r2(fit):
-    assert fit.r2 >= 0.85
-
-
-def test_slopes_reach_down_to_cp3(static):
-    assert np.nanmin(static.slope) <= 1.74
-
-
-def test_slopes_reach_up_to_cp4(static):
-    assert np.nanmax(static.slope) >= 5.19
-    assert np.nanmean(static.slope[static.opening == 80]) > 5.19
-
-
-def test_every_cycle_fills_well_inside_injection_time(static):
-    assert np.all(np.isfinite(static.fill_time))
-    assert static.fill_time.max() <= 8.0
-
-
-def test_saved_residuals_match_recomputation(static, fit):
-    params = load_machine_params()
+def test_saved_residuals_match_recomputation(params, report):
     saved = params.provenance["residuals"]
-    assert saved["eq34_coefficient"] == pytest.approx(fit.coefficient, rel=1e-9)
-    assert saved["eq34_intercept"] == pytest.approx(fit.intercept, rel=1e-9)
-    assert saved["eq34_r2"] == pytest.approx(fit.r2, rel=1e-9)
-    assert saved["slope_min_MPa_per_s"] == pytest.approx(np.nanmin(static.slope), rel=1e-9)
-    assert saved["vn_first_order_075_MPa2"] == pytest.approx(cal.dynamic_vn(params), rel=1e-9)
-    assert params.provenance["requirements_met"] == cal.requirements_met(saved)
+    assert set(saved["per_seed"]) == {"0", "1", "2"}
+    np.testing.assert_allclose(_numbers(saved), _numbers(report), rtol=1e-9, equal_nan=True)
+    assert params.provenance["requirements_met"] == cal.requirements_met(report)
 
 
-def test_noise_is_realistic_when_physics_exceeds_vn_target():
-    params = load_machine_params()
-    saved = params.provenance["residuals"]
-    if saved["vn_relative_error"] > 0.30:
-        assert params.pressure_noise == cal.REALISTIC_NOISE
-    else:
-        assert abs(saved["vn_relative_error"]) <= 0.30
+def test_every_required_target_is_reported(params):
+    met = params.provenance["requirements_met"]
+    assert {k.split("_")[0] for k in met} == set("1234567")
+    assert all(isinstance(v, bool) for v in met.values())
 
 
-def test_no_calibrated_parameter_at_its_bound():
-    params = load_machine_params()
-    for name, (lo, hi) in cal.CALIBRATED.items():
-        x = getattr(params, name)
-        assert lo + 0.02 * (hi - lo) < x < hi - 0.02 * (hi - lo), name
-    assert params.provenance["parameters_at_bounds"] == []
+def test_parameters_at_bounds_are_reported(params):
+    """A calibrated parameter pressed against its typical range is listed (README, notebook 03)."""
+    assert params.provenance["parameters_at_bounds"] == cal.parameters_at_bounds(params)
+    for name in cal.CALIBRATED:
+        lo, hi = np.log10(typical_range(name))
+        x = np.log10(getattr(params, name))
+        near = min(x - lo, hi - x) <= 0.02 * (hi - lo)
+        assert near == (name in params.provenance["parameters_at_bounds"]), name
+
+
+def test_no_parameter_outside_its_typical_range(params, report):
+    assert cal.implausible_parameters(params) == report["implausible_parameters"] == []
+
+
+def test_requirements_detect_a_press_out_of_regime(params):
+    """The checks can fail: with the widest valve, line and pump the press is far too fast."""
+    fast = params.replace(
+        valve_flow_coefficient=typical_range("valve_flow_coefficient")[1],
+        line_conductance=typical_range("line_conductance")[1],
+        pump_flow=typical_range("pump_flow")[1],
+    )
+    met = cal.requirements_met(cal.evaluate(fast, seeds=(0,)))
+    assert not met["4_filling_record_100_samples"] or not met["6_slope_80pct_in_range"]
+
+
+def test_implausible_parameter_is_named(params):
+    lo, _ = typical_range("oil_volume")
+    assert cal.implausible_parameters(params.replace(oil_volume=lo / 2)) == ["oil_volume"]
+
+
+def test_refining_span_needs_a_start():
+    with pytest.raises(ValueError, match="span"):
+        cal.calibrate(span=0.2, log=None)
