@@ -44,6 +44,8 @@ __all__ = [
     "summarize",
     "identification_campaign",
     "IDENT_KEYS",
+    "BURN_IN",
+    "CLOSED_LOOP_DURATION",
 ]
 
 #: Staircase of Table 2 as printed (10-60 %) and as the text says (10 -> 80 %).
@@ -423,6 +425,13 @@ def default_theta0(seed=0, params=None):
     return identify_arx(rec.p[sel], rec.u[sel], 1, 1, forgetting=1.0).theta
 
 
+#: Seconds simulated in every closed-loop run from injection start: the whole
+#: fill of every Table 3 experiment on the calibrated press (seeds 0-2, both
+#: controller forms) and at least one second of packing after switch-over
+#: (``tests/test_experiments.py`` checks it).
+CLOSED_LOOP_DURATION = 6.0
+
+
 def closed_loop_cycle(
     forgetting,
     u_min,
@@ -433,7 +442,7 @@ def closed_loop_cycle(
     seed=0,
     cycle=0,
     dt=0.02,
-    duration=4.0,
+    duration=CLOSED_LOOP_DURATION,
     u_start=10.0,
     start_fill=0.25,
     tau_p=0.16,
@@ -595,12 +604,17 @@ def tracking_metrics(res, max_lag=0.5):
     * ``u_tv`` (%/s): total variation of u per second (oscillation index);
     * ``peak`` (MPa, smoothed as :func:`peak_pressure`) and
       ``peak_error`` = peak - eq (34) target;
-    * ``n_samples`` in the window.
+    * ``n_samples`` in the window;
+    * ``takeover_s`` and ``switchover_s`` (s from injection start): the
+      first closed-loop instant and the first packing instant (NaN when the
+      run ends before switch-over: its ``duration`` is too short).
     """
     rec, s = res.record, res.settings
     sel = res.active & (res.phase == "filling")
     n = int(sel.sum())
     out = {"n_samples": n, "peak": peak_pressure(rec)}
+    for key, mask in (("takeover_s", res.active), ("switchover_s", res.phase == "packing")):
+        out[key] = float(res.t[mask][0]) if mask.any() else np.nan
     out["peak_error"] = out["peak"] - s["p_pp_target"]
     if n < 3:
         out.update(
@@ -633,25 +647,41 @@ def tracking_metrics(res, max_lag=0.5):
 ORDERS = {1: (1, 1), 2: (2, 2)}
 
 
-def identification_rows(record, lambdas=(0.75, 0.90, 0.95, 0.99), phases=("filling",), p0=1e4):
+#: Burn-in of the Table 4 scores (samples): fixed before any number was looked
+#: at, as 10 % of the record length Table 4 implies (N = 100) and 2.5 times the
+#: largest number of parameters (n = 4): the samples in which the estimator,
+#: started at theta0 = 0 with P0 = 10^4 I, has not yet seen enough data.
+BURN_IN = 10
+
+
+def identification_rows(
+    record, lambdas=(0.75, 0.90, 0.95, 0.99), phases=("filling",), p0=1e4, burn_in=BURN_IN
+):
     """Table 4 on one record: RLS fits of both model orders at each lambda.
 
     The estimator starts at the first sample in ``phases`` (the melt at the
-    gate sensor) with ``theta0 = 0`` and ``P0 = p0 I``. Two readings of
+    gate sensor) with ``theta0 = 0`` and ``P0 = p0 I``; the first error scored
+    is that of sample ``max(na, nb)`` of the record. Two readings of
     ``y_e(k, theta)`` in eq (35) are scored:
 
     * ``apriori``: the recursive one-step prediction ``phi^T(k) theta(k-1)``;
     * ``simulation``: the final model run open loop on the input
-      (NaN when the final model is unstable).
+      (NaN when the final model is unstable);
+
+    each over the whole record and, as ``*_burn``, without its first
+    ``burn_in`` errors (:data:`BURN_IN`; N of eq 35 is then the number of
+    errors kept).
 
     Returns
     -------
     rows : list of dict
         ``model_order, forgetting, vn_apriori, fpe_apriori, vn_simulation,
-        fpe_simulation, n_params, n_samples`` (MPa^2).
+        fpe_simulation, vn_apriori_burn, fpe_apriori_burn, vn_simulation_burn,
+        fpe_simulation_burn, n_params, n_samples`` (MPa^2).
     fits : dict
         ``{(order, lambda): ArxFit}``.
     """
+    burn_in = v.nonneg_int("burn_in", burn_in)
     sel = record.mask(*phases)
     y, u = record.p[sel], record.u[sel]
     rows, fits = [], {}
@@ -661,23 +691,26 @@ def identification_rows(record, lambdas=(0.75, 0.90, 0.95, 0.99), phases=("filli
             fits[(order, lam)] = fit
             try:
                 e_sim = simulation_errors(y, u, fit.a, fit.b)
-                vn_sim = loss_vn(e_sim)
-                fpe_sim = fpe(vn_sim, fit.n_params, fit.n_samples)
             except ValueError:
-                vn_sim = fpe_sim = float("nan")
-            rows.append(
-                {
-                    "model_order": order,
-                    "forgetting": float(lam),
-                    "vn_apriori": fit.vn,
-                    "fpe_apriori": fit.fpe,
-                    "vn_simulation": vn_sim,
-                    "fpe_simulation": fpe_sim,
-                    "n_params": fit.n_params,
-                    "n_samples": fit.n_samples,
-                }
-            )
+                e_sim = np.full(fit.n_samples, np.nan)
+            row = {"model_order": order, "forgetting": float(lam)}
+            for name, e in (("apriori", fit.prediction_errors), ("simulation", e_sim)):
+                for suffix, kept in (("", e), ("_burn", e[burn_in:])):
+                    row[f"vn_{name}{suffix}"], row[f"fpe_{name}{suffix}"] = _scores(
+                        kept, fit.n_params
+                    )
+            row.update(n_params=fit.n_params, n_samples=fit.n_samples)
+            rows.append(row)
     return rows, fits
+
+
+def _scores(errors, n_params):
+    """``(V_N, FPE)`` of eq (35) on ``errors``; NaNs when they are not finite
+    or too few for ``n_params``."""
+    if len(errors) <= n_params or not np.all(np.isfinite(errors)):
+        return float("nan"), float("nan")
+    vn = loss_vn(errors)
+    return vn, fpe(vn, n_params, len(errors))
 
 
 def closed_loop_campaign(n_cycles, seed=0, first_cycle=0, **settings):
@@ -711,7 +744,16 @@ def summarize(values):
     return float(x.mean()), float(x.std(ddof=1)) if len(x) > 1 else 0.0, int(len(x))
 
 
-IDENT_KEYS = ("vn_apriori", "fpe_apriori", "vn_simulation", "fpe_simulation")
+IDENT_KEYS = (
+    "vn_apriori",
+    "fpe_apriori",
+    "vn_simulation",
+    "fpe_simulation",
+    "vn_apriori_burn",
+    "fpe_apriori_burn",
+    "vn_simulation_burn",
+    "fpe_simulation_burn",
+)
 
 
 def identification_campaign(n_cycles, seed=0, lambdas=(0.75, 0.90, 0.95, 0.99), params=None):

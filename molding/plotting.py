@@ -124,6 +124,25 @@ def plot_theta_history(t, fits, labels, names=None, title=None):
     return fig
 
 
+def plot_prediction_errors(t, fits, labels, burn_in=0, title=None):
+    """Per-sample a-priori errors ``e(k)^2 / 2`` of several fits (log scale),
+    the terms whose mean is V_N of eq (35); a shaded band marks the burn-in."""
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    for fit, lab in zip(fits, labels, strict=True):
+        tk = t[-fit.n_samples :]
+        ax.semilogy(tk, np.maximum(0.5 * fit.prediction_errors**2, 1e-8), lw=1, label=lab)
+    if burn_in:
+        tk = t[-fits[0].n_samples :]
+        ax.axvspan(tk[0], tk[min(burn_in, len(tk) - 1)], color="0.85", label=f"burn-in ({burn_in})")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("e(k)²/2 (MPa²)")
+    ax.legend(ncol=3, fontsize=8)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
 def plot_static(result, openings=None):
     """Fig 4 style: nozzle and cavity pressure traces, first cycle of each opening."""
     fig, ax = plt.subplots(figsize=(7, 4.5))

@@ -84,9 +84,26 @@ def test_campaign_matches_single_cycles(params):
 
 def test_identification_campaign_rows(params):
     camp = ex.identification_campaign(1, lambdas=(0.75, 0.99), params=params)
-    assert camp["mean"].shape == (4, 4)
+    assert camp["mean"].shape == (4, len(ex.IDENT_KEYS)) == (4, 8)
     assert [r["model_order"] for r in camp["rows"]] == [1, 1, 2, 2]
     assert np.all(np.isfinite(camp["mean"][:, :2]))
+
+
+def test_burn_in_scores_drop_the_first_errors(params):
+    from molding.estimation import fpe, loss_vn
+
+    rec = ex.dynamic_open_loop(seed=0, params=params)
+    rows, fits = ex.identification_rows(rec, lambdas=(0.75,), burn_in=ex.BURN_IN)
+    for row in rows:
+        e = fits[(row["model_order"], 0.75)].prediction_errors
+        vn = loss_vn(e[ex.BURN_IN :])
+        assert row["vn_apriori_burn"] == pytest.approx(vn, rel=1e-12)
+        assert row["fpe_apriori_burn"] == pytest.approx(
+            fpe(vn, row["n_params"], len(e) - ex.BURN_IN), rel=1e-12
+        )
+        assert row["vn_apriori"] == pytest.approx(loss_vn(e), rel=1e-12)
+    with pytest.raises(ValueError, match="burn_in"):
+        ex.identification_rows(rec, burn_in=-1)
 
 
 def test_write_json_is_deterministic(tmp_path):
@@ -99,3 +116,14 @@ def test_write_json_is_deterministic(tmp_path):
         assert a == b and b"0.333333" in a and b"null" in a
     finally:
         paths.set_output(None)
+
+
+@pytest.mark.parametrize("experiment", ["CP-1", "CP-2", "CP-3", "CP-4"])
+def test_closed_loop_duration_covers_the_fill(params, experiment):
+    """Every Table 3 run switches over at least 1 s before CLOSED_LOOP_DURATION ends."""
+    for seed in (0, 1, 2):
+        for pole in (None, np.exp(-0.5)):
+            m = ex.closed_loop_cycle(
+                **ex.table3_settings(experiment), observer_pole=pole, seed=seed, params=params
+            ).metrics
+            assert m["takeover_s"] < m["switchover_s"] <= ex.CLOSED_LOOP_DURATION - 1.0
