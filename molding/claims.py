@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 
 from . import paths
+from .experiments import BURN_IN, CLOSED_LOOP_DURATION
 
 __all__ = [
     "evaluate_claims",
@@ -19,6 +20,8 @@ __all__ = [
     "load_results",
     "forced_saturation",
     "forced_saturation_row",
+    "claims_changes",
+    "story_markdown",
 ]
 
 REPRODUCED, PARTIAL, NOT = "reproduced", "partially", "not reproduced"
@@ -142,7 +145,8 @@ def evaluate_claims(res=None):
             f"({100 * frac:.0f} % of cycles in range); t1 range "
             f"{static['t1_range'][0]:.2f}-{static['t1_range'][1]:.2f}",
             v,
-            "reproduced only if every cycle is in range and 0.7 is inside our t1 range",
+            "reproduced only if every cycle is in range and 0.7 is inside our t1 range; the mean "
+            "tau_p per opening is a calibration target (the per-cycle range is not)",
         )
     )
     a = cl["comparisons"]["A"]
@@ -192,7 +196,9 @@ def evaluate_claims(res=None):
             f"u TV 90 - 80 = {cl['paired']['B_tv_90_minus_80'][0]:.1f} %/s; CP-4 saturated "
             f"{100 * sat4:.0f} % of filling samples",
             v,
-            "oscillation = total variation of u per second; 'most' = saturated < 50 %",
+            "oscillation = total variation of u per second; 'most' = saturated < 50 %; the second "
+            "half is not an independent prediction: the press was calibrated on the slope at 80 % "
+            "that the paper's CP-4 bound implies",
         )
     )
     c = cl["paired"]["C_sat_plain_minus_observer"]
@@ -250,7 +256,7 @@ def forced_saturation(n_cycles=200, u_maxes=(15.0, 20.0), seed=0, slope=5.19):
         for name, pole in (("plain", None), ("observer", pole_from_time_constant(0.04, 0.02))):
             b = run_closed_loop_batch(
                 n_cycles, 0.75, 0.7, 0.5, u_max, slope, observer_pole=pole, seed=seed,
-                duration=4.0, theta0=theta0, progress=False,
+                duration=CLOSED_LOOP_DURATION, theta0=theta0, progress=False,
             )  # fmt: skip
             sat[name] = b.metrics["saturated"]
         d = sat["plain"] - sat["observer"]
@@ -414,13 +420,20 @@ ERRATA = [
         "Table 4 and eq 35",
         "N not given",
         "the FPE/V_N ratios imply n/N = 0.020 (n = 2) and 0.040 (n = 4), i.e. N ~ 100 samples (2 s at 0.02 s)",
-        "we use the filling phase of our record; N is what the press gives",
+        "the press is calibrated to a filling record of 100 +- 25 samples (its V_N stays a prediction)",
     ),
     (
         "eq 35",
         "V_N called 'the minimum values of the summation of square error'",
         "defined as a mean (1/N) sum 1/2 e^2; y_e(k, theta) can be read as one-step prediction or simulation",
-        "both readings computed (notebook 02)",
+        "both readings computed (notebook 02), over the whole record and after a burn-in of "
+        f"{BURN_IN} samples fixed in advance",
+    ),
+    (
+        "text after Table 2, text on CP-4",
+        "tau_p 0.05-0.16 s; CP-4's controller at its 80 % bound at times",
+        "a press of that regime: slow packing, and a slope at 80 % a little above 5.19 MPa/s",
+        "both are calibration targets of the press (molding.calibration, targets 5 and 6)",
     ),
     (
         "text, CP-1",
@@ -448,6 +461,49 @@ ERRATA = [
         "theta0 = lambda-1 fit of the dynamic record, P0 = 100 I in closed loop (1e4 I in identification), STR after 25 % fill at 10 %, ramp from the measured pressure at take-over; definitions in molding.experiments",
     ),
 ]
+
+
+def claims_changes(before, after):
+    """Markdown table of each claim's verdict before and after a change of the press.
+
+    ``before`` and ``after`` are rows of :func:`evaluate_claims` (or of
+    ``claims.csv``); a claim present in only one is listed with a dash.
+    """
+    old = {r["id"]: r for r in before}
+    new = {r["id"]: r for r in after}
+    lines = [
+        "| id | verdict before | verdict now | changed | our figure before | our figure now |",
+        "|---|---|---|---|---|---|",
+    ]
+    for cid in list(old) + [c for c in new if c not in old]:
+        a, b = old.get(cid, {}), new.get(cid, {})
+        va, vb = a.get("verdict", "-"), b.get("verdict", "-")
+        lines.append(
+            f"| {cid} | {va} | {vb} | {'**yes**' if va != vb else 'no'} | "
+            f"{a.get('ours', '-')} | {b.get('ours', '-')} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def story_markdown(rows):
+    """The claims as prose: what reproduced, what partially, what did not, each
+    claim with our figure and the rule that decided (rendered from ``rows``)."""
+    heads = {
+        REPRODUCED: "What reproduced",
+        PARTIAL: "What reproduced only in part",
+        NOT: "What did not reproduce",
+    }
+    out = []
+    for verdict, head in heads.items():
+        group = [r for r in rows if r["verdict"] == verdict]
+        out.append(f"**{head}** ({len(group)} of {len(rows)} claims)." if group else "")
+        for r in group:
+            out.append(
+                f"- *{r['id']}*: the paper says {r['paper'][0].lower() + r['paper'][1:]} "
+                f"({r['source']}). On the press: {r['ours']}. Rule: {r['reason']}."
+            )
+        out.append("")
+    return "\n".join(line for line in out if line is not None).strip() + "\n"
 
 
 def errata_markdown():

@@ -9,7 +9,7 @@ undisplayed and call :func:`show_cycle` once by hand.
 from __future__ import annotations
 
 from .controllers import pole_from_time_constant
-from .experiments import closed_loop_cycle, default_theta0
+from .experiments import CLOSED_LOOP_DURATION, closed_loop_cycle, default_theta0
 from .plotting import plot_closed_loop
 
 __all__ = ["DEFAULTS", "explore_cycle", "explore_figure", "show_cycle", "build_explorer"]
@@ -20,7 +20,9 @@ DEFAULTS = {"forgetting": 0.75, "t1": 0.7, "tau_o": 0.04, "u_max": 90.0, "slope"
 _THETA0 = {}
 
 
-def explore_cycle(forgetting, t1, tau_o, u_max, slope, seed, cycle=0, u_min=0.5, duration=4.0):
+def explore_cycle(
+    forgetting, t1, tau_o, u_max, slope, seed, cycle=0, u_min=0.5, duration=CLOSED_LOOP_DURATION
+):
     """One closed-loop cycle: ``tau_o`` in s (0 for the plain STR), bounds in %, slope in MPa/s."""
     if seed not in _THETA0:
         _THETA0[seed] = default_theta0(seed)

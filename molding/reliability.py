@@ -18,7 +18,7 @@ import numpy as np
 
 from . import _validation as v
 from .estimation import RecursiveLeastSquares
-from .experiments import closed_loop_cycle, default_theta0, table3_settings
+from .experiments import CLOSED_LOOP_DURATION, closed_loop_cycle, default_theta0, table3_settings
 from .faults import (
     ConstantSetpoint,
     FaultyMachine,
@@ -38,14 +38,16 @@ __all__ = [
     "FORMS",
     "make_faults",
     "fault_cycle",
+    "scenario_span",
     "fault_table",
     "synthetic_rls",
     "closed_loop_safeguards",
 ]
 
 #: Fault scenarios (name -> (description, factory of fresh fault objects)).
-#: Spans in s from injection start; closed loop runs from about 0.46 s and
-#: switch-over comes at about 2.7 s for CP-2.
+#: Spans in s from injection start, inside the closed-loop fill of CP-2
+#: (after take-over, before switch-over: :func:`scenario_span`, checked by
+#: notebook 11 and ``tests/test_faults.py``).
 SCENARIOS = {
     "none": ("fault-free reference", lambda dt: []),
     "dropout": ("sensor returns NaN 1.0-1.4 s", lambda dt: [SensorDropout(1.0, 1.4)]),
@@ -101,6 +103,15 @@ def make_faults(scenario, dt=0.02):
     return SCENARIOS[scenario][1](dt)
 
 
+def scenario_span(scenario, dt=0.02):
+    """``(start, stop)`` in s from injection start of a scenario's faults
+    (``stop`` is inf for a permanent fault, both NaN for the fault-free one)."""
+    faults = make_faults(scenario, dt)
+    if not faults:
+        return math.nan, math.nan
+    return min(f.start for f in faults), max(f.stop for f in faults)
+
+
 def _fault_span(faults):
     if not faults:
         return math.nan, math.nan
@@ -131,7 +142,7 @@ def fault_cycle(
     experiment="CP-2",
     rls_options=None,
     band=0.5,
-    duration=3.2,
+    duration=CLOSED_LOOP_DURATION,
     reference=None,
 ):
     """One closed-loop cycle of ``experiment`` under a fault scenario, and its metrics.

@@ -12,7 +12,13 @@ import numpy as np
 from . import _validation as v
 from .batch import METRICS, progress_bar, run_closed_loop_batch
 from .controllers import pole_from_time_constant
-from .experiments import closed_loop_cycle, default_theta0, smoothed_peak, table3_settings
+from .experiments import (
+    CLOSED_LOOP_DURATION,
+    closed_loop_cycle,
+    default_theta0,
+    smoothed_peak,
+    table3_settings,
+)
 from .machine import InjectionMoldingMachine, load_machine_params, run_cycle
 from .rst import RSTController, pi_design, rst_design
 
@@ -47,7 +53,7 @@ def tuning_map(
     n_per_cell,
     experiment="CP-2",
     seed=0,
-    duration=4.0,
+    duration=CLOSED_LOOP_DURATION,
     dt=0.02,
     progress=None,
     **fixed,
@@ -119,7 +125,9 @@ def quality(p_end, dt):
     return smoothed_peak(p, 5), float(np.sum(p) * dt)
 
 
-def open_loop_campaign(n_cycles, opening, seed=0, duration=4.0, dt=0.02, progress=None):
+def open_loop_campaign(
+    n_cycles, opening, seed=0, duration=CLOSED_LOOP_DURATION, dt=0.02, progress=None
+):
     """Fixed valve opening (%) over cycles ``0 .. n_cycles-1``: per-cycle peak and integral."""
     n = v.nonneg_int("n_cycles", n_cycles, minimum=1)
     machine = InjectionMoldingMachine(load_machine_params(), dt=dt, seed=seed)
@@ -141,7 +149,7 @@ def controller_campaign(
     make_controller,
     experiment="CP-2",
     seed=0,
-    duration=4.0,
+    duration=CLOSED_LOOP_DURATION,
     dt=0.02,
     progress=None,
     desc="controller",
@@ -171,7 +179,13 @@ def controller_campaign(
 
 
 def monte_carlo(
-    n_cycles, seed=0, experiment="CP-2", opening=None, duration=4.0, dt=0.02, progress=None
+    n_cycles,
+    seed=0,
+    experiment="CP-2",
+    opening=None,
+    duration=CLOSED_LOOP_DURATION,
+    dt=0.02,
+    progress=None,
 ):
     """Cycle-to-cycle spread of the part-quality proxies under four strategies.
 
@@ -249,7 +263,14 @@ def simulate_arx_loop(controller, a, b, r, noise=None):
 
 
 def windup_runs(
-    theta0, experiment="CP-4", u_max=20.0, seed=0, cycle=0, duration=4.0, t1=0.7, dt=0.02
+    theta0,
+    experiment="CP-4",
+    u_max=20.0,
+    seed=0,
+    cycle=0,
+    duration=CLOSED_LOOP_DURATION,
+    t1=0.7,
+    dt=0.02,
 ):
     """CP run with a low valve bound so the valve saturates on the ramp.
 
@@ -284,7 +305,13 @@ def windup_runs(
 
 
 def filter_study(
-    configs, n_cycles, experiment="CP-2", observer_pole=None, seed=0, duration=4.0, progress=None
+    configs,
+    n_cycles,
+    experiment="CP-2",
+    observer_pole=None,
+    seed=0,
+    duration=CLOSED_LOOP_DURATION,
+    progress=None,
 ):
     """The STR with a measurement filter in the loop or only in the estimator.
 

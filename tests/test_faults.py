@@ -139,3 +139,23 @@ def test_fault_table_does_not_depend_on_workers():
     a, _ = rl.fault_table(1, scenarios=["none", "spikes"], workers=1)
     b, _ = rl.fault_table(1, scenarios=["none", "spikes"], workers=2)
     assert a == b
+
+
+def test_every_fault_span_sits_inside_the_closed_loop_fill_of_cp2():
+    """Faults start after the STR takes over and (if they end) end before switch-over."""
+    from molding.experiments import closed_loop_cycle, table3_settings
+
+    windows = [
+        closed_loop_cycle(**table3_settings("CP-2"), observer_pole=pole, seed=0, cycle=c).metrics
+        for pole in rl.FORMS.values()
+        for c in range(3)
+    ]
+    takeover = max(m["takeover_s"] for m in windows)
+    switchover = min(m["switchover_s"] for m in windows)
+    for name in rl.SCENARIOS:
+        if name == "none":
+            assert all(math.isnan(x) for x in rl.scenario_span(name))
+            continue
+        start, stop = rl.scenario_span(name)
+        assert takeover <= start < switchover, name
+        assert math.isinf(stop) or stop <= switchover, name

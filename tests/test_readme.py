@@ -1,5 +1,7 @@
 """The README's generated tables are the files in results/ (no stale numbers)."""
 
+import json
+
 from molding import readme
 
 
@@ -21,3 +23,26 @@ def test_a_stale_block_is_found(tmp_path):
     doc.write_text(readme.render(doc.read_text(), tmp_path))
     assert readme.stale(doc, tmp_path) == []
     assert doc.read_text().endswith("| a | 2 |\n<!-- /results/x.md -->\nmore\n")
+
+
+def test_prose_quotes_no_unsourced_number():
+    assert readme.unsourced_numbers() == []
+
+
+def test_a_planted_result_in_prose_is_caught(tmp_path):
+    (tmp_path / "data" / "paper").mkdir(parents=True)
+    (tmp_path / "data" / "paper" / "t.csv").write_text(
+        "lambda,V_N (MPa^2),coefficient (s)\n0.95,0.0230,0.6\n"
+    )
+    (tmp_path / "notebooks").mkdir()
+    nb = {
+        "cells": [
+            {"cell_type": "markdown", "source": ["V_N is 0.023 at 0.95, RMS 3.47 MPa"]},
+            {"cell_type": "code", "source": ["x = 9.99"]},
+        ]
+    }
+    (tmp_path / "notebooks" / "01-x.ipynb").write_text(json.dumps(nb))
+    (tmp_path / "README.md").write_text(
+        "eq 34: 0.6 s\n<!-- results/x.md -->\n7.77\n<!-- /results/x.md -->\n"
+    )
+    assert readme.unsourced_numbers(tmp_path) == [("01-x.ipynb cell 0", "3.47")]
