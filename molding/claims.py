@@ -22,6 +22,7 @@ __all__ = [
     "forced_saturation_row",
     "claims_changes",
     "story_markdown",
+    "why_markdown",
 ]
 
 REPRODUCED, PARTIAL, NOT = "reproduced", "partially", "not reproduced"
@@ -88,9 +89,13 @@ def evaluate_claims(res=None):
             "Table 4",
             f"V_N(1st, 0.75) = {ident['vn_first_order_075']:.3g} MPa^2; "
             f"2nd/1st = {ident['vn_ratio_second_to_first_075']:.2g} "
-            f"(paper {ident['paper_vn_ratio_second_to_first_075']:.2g})",
+            f"(paper {ident['paper_vn_ratio_second_to_first_075']:.2g}); after the "
+            f"{ident['burn_in_samples']}-sample burn-in V_N(1st, 0.75) = "
+            f"{ident['vn_first_order_075_burn']:.3g} MPa^2, ordering holds: "
+            f"{ident['apriori_burn']['first_below_second_all_lambda']}",
             v,
             why
+            + " over the whole filling record, the rule fixed before the burn-in was added"
             + f" (mean of {ident['n_cycles']} cycles; "
             + f"{100 * ident.get('simulation_unstable_fraction', 0.0):.0f} % of the final models "
             + "could not be simulated: unstable)",
@@ -113,7 +118,9 @@ def evaluate_claims(res=None):
             "C3",
             "First-order V_N grows with lambda (0.75 -> 0.99)",
             "Table 4",
-            f"a-priori: {pa['first_grows_with_lambda']}, simulation: {sim['first_grows_with_lambda']}",
+            f"a-priori: {pa['first_grows_with_lambda']}, simulation: {sim['first_grows_with_lambda']}"
+            f"; after burn-in: {ident['apriori_burn']['first_grows_with_lambda']}, "
+            f"{ident['simulation_burn']['first_grows_with_lambda']}",
             v,
             why,
         )
@@ -485,6 +492,11 @@ def claims_changes(before, after):
     return "\n".join(lines) + "\n"
 
 
+def _lower_first(text):
+    """``text`` with a capital first letter lowered, unless it starts a name ("CP-1")."""
+    return text[0].lower() + text[1:] if text[1:2].islower() else text
+
+
 def story_markdown(rows):
     """The claims as prose: what reproduced, what partially, what did not, each
     claim with our figure and the rule that decided (rendered from ``rows``)."""
@@ -499,11 +511,117 @@ def story_markdown(rows):
         out.append(f"**{head}** ({len(group)} of {len(rows)} claims)." if group else "")
         for r in group:
             out.append(
-                f"- *{r['id']}*: the paper says {r['paper'][0].lower() + r['paper'][1:]} "
+                f"- *{r['id']}*: the paper says {_lower_first(r['paper'])} "
                 f"({r['source']}). On the press: {r['ours']}. Rule: {r['reason']}."
             )
         out.append("")
     return "\n".join(line for line in out if line is not None).strip() + "\n"
+
+
+def why_markdown(res, fs, met):
+    """Why the verdicts came out as they did, in prose rendered from the numbers.
+
+    ``res`` is :func:`load_results`, ``fs`` :func:`forced_saturation` and
+    ``met`` the press's ``provenance["requirements_met"]`` (calibration
+    targets 1-7). Every number and every "holds / does not hold" is taken
+    from them, so the text follows a rerun on another press.
+    """
+    ident, static, cp = res["identification"], res["static"], res["cp_runs"]
+    paired = res["closed_loop"]["paired"]
+    whole = ident["apriori"]["first_below_second_all_lambda"]
+    burn = ident["apriori_burn"]["first_below_second_all_lambda"]
+    ident_text = (
+        f"**Identification (C1-C3).** Over the whole filling record (cycle 0: "
+        f"{ident['n_samples_filling_cycle0']} samples, the paper's record implies about 100) the "
+        f"a-priori V_N of the first-order model at lambda = 0.75 is "
+        f"{ident['vn_first_order_075']:.3g} MPa^2 against the paper's "
+        f"{ident['paper_vn_first_order_075']:.3g}: the estimator starts at theta0 = 0 with "
+        "P0 = 10^4 I, so its first predictions are made before it has seen the plant, and one of "
+        "them can be as large as the pressure itself (notebook 02 plots every term). After the "
+        f"{ident['burn_in_samples']}-sample burn-in it is {ident['vn_first_order_075_burn']:.3g} "
+        "MPa^2. "
+    )
+    if whole and not burn:
+        ident_text += (
+            "The first-order model is below the second at every lambda over the whole record but "
+            "not after the burn-in: the V_N ordering of C1 is made in the start-up samples, "
+            "where the model with four parameters to learn errs more; once both have started, "
+            "the second order predicts as well or better at some lambda. "
+        )
+    elif whole and burn:
+        ident_text += "The V_N ordering of C1 holds over the whole record and after the burn-in. "
+    else:
+        ident_text += "The first-order model is not below the second at every lambda. "
+    ident_text += (
+        "The paper's trend of V_N with lambda (C3) "
+        + ("appears" if ident["apriori"]["first_grows_with_lambda"] else "does not appear")
+        + " in the a-priori errors"
+        + (
+            ""
+            if ident["apriori"]["first_grows_with_lambda"]
+            == ident["apriori_burn"]["first_grows_with_lambda"]
+            else " (the burn-in changes it)"
+        )
+        + "; the paper does not say which reading of y_e in eq 35 it scored."
+    )
+    e = static["eq34"]
+    static_text = (
+        "**Static experiment (C4, C5).** Both are calibration targets, so agreement is by "
+        f"construction where it occurs. Seed 0's staircase gives p_pp = {e['intercept']:.2f} + "
+        f"{e['coefficient']:.3f} slope (R^2 = {e['r2']:.2f}); the calibration's target on the "
+        "fit pooled over seeds 0-2 is "
+        + ("met" if all(met[k] for k in met if k.startswith("1_")) else "not met in full")
+        + " (notebook 03)"
+        + (
+            "; its R^2 falls short because the press's line bends: the peak pressure levels off "
+            "at large openings, where the relief setting caps the pressure and the pump the flow. "
+            if not met["1_eq34_r2"]
+            else ". "
+        )
+        + "Every per-opening mean tau_p lies in the paper's 0.05-0.16 s "
+        + ("" if met["5_tau_p_in_range"] else "(not on every seed) ")
+        + f"but {100 * (1 - static['fraction_tau_in_paper_range']):.0f} % of single cycles fall "
+        "outside, which the rule of C5 counts."
+    )
+    sat4 = cp["CP-4"]["saturated"]
+    d = paired["C_sat_plain_minus_observer"]
+    control_text = (
+        "**Control (C6-C10).** Every CP ramp is followed "
+        + (
+            "within 20 % of its slope"
+            if all(
+                abs(r["realized_slope"] / r["settings"]["slope"] - 1) <= 0.2 for r in cp.values()
+            )
+            else "but not every one within 20 % of its slope"
+        )
+        + f" (CP-2 RMS error {cp['CP-2']['rms_error']:.2f} MPa). The differences the paper draws "
+        "between lambda = 0.95 and 0.75 and between the 90 % and 80 % bounds are judged by paired "
+        "differences over shared cycles against twice their standard error (C6-C8; each row "
+        "gives the direction and size on the press). "
+        f"In CP-4 the valve sits at a bound for {100 * sat4:.0f} % of the closed-loop fill, and in "
+        f"the paper's runs the paired plain - observer difference of the saturated fraction is "
+        f"{d[0]:+.3f} (standard error {d[1] / max(d[2], 1) ** 0.5:.3f})"
+        + (
+            ": with the valve so rarely at its bounds the observer has little to act on, so C9 "
+            "can hardly show in the paper's own runs. "
+            if sat4 < 0.1
+            else ". "
+        )
+        + "Where the bound is lowered (C9b) the plain STR's valve is saturated for "
+        + " and ".join(f"{100 * r['plain']:.0f} %" for r in fs.values())
+        + " of the fill and the observer form "
+        + (
+            "saturates significantly less at every bound"
+            + (
+                ": the paper's mechanism is there, only not in its own runs on this press."
+                if not _sig(d, +1)
+                else "."
+            )
+            if all(_sig(r["diff"], +1) for r in fs.values())
+            else "does not saturate significantly less at every bound."
+        )
+    )
+    return "\n\n".join([ident_text, static_text, control_text]) + "\n"
 
 
 def errata_markdown():

@@ -429,7 +429,7 @@ def default_theta0(seed=0, params=None):
 #: fill of every Table 3 experiment on the calibrated press (seeds 0-2, both
 #: controller forms) and at least one second of packing after switch-over
 #: (``tests/test_experiments.py`` checks it).
-CLOSED_LOOP_DURATION = 6.0
+CLOSED_LOOP_DURATION = 5.0
 
 
 def closed_loop_cycle(

@@ -301,7 +301,7 @@ class FaultyMachine:
     def step(self, u):
         """One interval with the faulty valve; return the faulty measurement (MPa)."""
         u = v.in_range("u", u, 0.0, 100.0)
-        t = self.machine.state.t
+        t = self._now()
         for f in self.faults:
             f.plant(t, self.machine)
             u = f.valve(t, u)
@@ -311,7 +311,13 @@ class FaultyMachine:
 
     def measure(self):
         """A new (faulty) reading of the cavity pressure (MPa)."""
-        return self._sensor(self.machine.state.t, self.machine.measure())
+        return self._sensor(self._now(), self.machine.measure())
+
+    def _now(self):
+        """The press time (s) rounded to 1 ns: the integrator accumulates its steps, so
+        the time after k intervals differs from k dt in the last bits, and a fault span
+        starting on a sample would otherwise begin a sample early or late."""
+        return round(self.machine.state.t, 9)
 
     def setpoint(self, t, r):
         """Pass the set-point ``r`` (MPa) at time ``t`` through the set-point faults."""

@@ -52,8 +52,8 @@ SCENARIOS = {
     "none": ("fault-free reference", lambda dt: []),
     "dropout": ("sensor returns NaN 1.0-1.4 s", lambda dt: [SensorDropout(1.0, 1.4)]),
     "spikes": (
-        "outliers of 5 MPa, 5 % of samples, 0.5-2.0 s",
-        lambda dt: [Spikes(5.0, 0.05, 0.5, 2.0)],
+        "outliers of 5 MPa, 5 % of samples, 1.0-2.0 s",
+        lambda dt: [Spikes(5.0, 0.05, 1.0, 2.0)],
     ),
     "stuck_sensor": ("sensor frozen 1.0-1.4 s", lambda dt: [StuckSensor(1.0, 1.4)]),
     "drift": (
@@ -62,8 +62,8 @@ SCENARIOS = {
     ),
     "stuck_valve": ("valve frozen 1.0-1.4 s", lambda dt: [StuckValve(1.0, 1.4)]),
     "slow_valve": (
-        "valve slew limited to 20 %/s from 0.5 s",
-        lambda dt: [RateLimitedValve(20.0, dt, 0.5)],
+        "valve slew limited to 20 %/s from 1.0 s",
+        lambda dt: [RateLimitedValve(20.0, dt, 1.0)],
     ),
     "viscosity_jump": (
         "all melt resistances x2 from 1.2 s",

@@ -17,7 +17,11 @@ def _results():
             "apriori": dict(order),
             "apriori_fpe": dict(order),
             "simulation": dict(order, first_grows_with_lambda=False),
+            "apriori_burn": dict(order, first_below_second_all_lambda=False),
+            "simulation_burn": dict(order),
+            "burn_in_samples": 10,
             "vn_first_order_075": 0.15,
+            "vn_first_order_075_burn": 0.12,
             "vn_ratio_second_to_first_075": 16.0,
             "paper_vn_ratio_second_to_first_075": 16.7,
             "n_cycles": 10,
@@ -93,3 +97,15 @@ def test_markdown_outputs():
     assert md.count("\n") == 12 and "| C10 |" in md
     err = claims.errata_markdown()
     assert "eq 30" in err and "eq 11" in err and err.count("\n|") >= len(claims.ERRATA)
+
+
+def test_claims_changes_and_story_follow_the_rows():
+    rows = claims.evaluate_claims(_results())
+    before = [dict(r, verdict="not reproduced") if r["id"] == "C2" else r for r in rows]
+    table = claims.claims_changes(before, rows)
+    changed = [line for line in table.splitlines() if "**yes**" in line]
+    assert len(changed) == 1 and changed[0].startswith("| C2 | not reproduced | reproduced |")
+    story = claims.story_markdown(rows)
+    for r in rows:
+        assert f"*{r['id']}*" in story
+    assert "ordering holds: False" in next(r["ours"] for r in rows if r["id"] == "C1")

@@ -147,7 +147,7 @@ def test_euler_reference_option_conserves_mass(params):
     m = InjectionMoldingMachine(params.replace(integrator="euler", substep=2.5e-4), seed=1)
     m.reset(0)
     m0 = m.melt_mass
-    rec = run_cycle(m, 60.0, duration=4.0)
+    rec = run_cycle(m, 60.0, duration=7.0)
     assert abs(m.melt_mass - m0) / m0 < 1e-9
     assert "holding" in set(rec.phase)
 
