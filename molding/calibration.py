@@ -194,17 +194,22 @@ def parameters_at_bounds(params, bounds=None):
     return out
 
 
+def _bands():
+    """The target bands of :data:`TARGETS`, unpacked: eq 34 coefficient and
+    intercept (centre, half-width), filling samples (centre, half-width),
+    tau_p and 80 % slope (low, high)."""
+    keys = ("eq34_coefficient", "eq34_intercept", "filling_samples", "tau_p_range",
+            "slope_80_range")  # fmt: skip
+    return tuple(x for k in keys for x in TARGETS[k])
+
+
 def _hinge(x):
     return max(x, 0.0) if np.isfinite(x) else 10.0
 
 
 def residuals(report):
     """Hinge residuals of every target (0 inside its band with a margin)."""
-    c0, cs = TARGETS["eq34_coefficient"]
-    i0, is_ = TARGETS["eq34_intercept"]
-    n0, ns = TARGETS["filling_samples"]
-    tlo, thi = TARGETS["tau_p_range"]
-    slo, shi = TARGETS["slope_80_range"]
+    c0, cs, i0, is_, n0, ns, tlo, thi, slo, shi = _bands()
     pooled = report["pooled"]
     r = [
         _hinge(abs(pooled["coefficient"] - c0) - 0.6 * cs) / cs,
@@ -318,11 +323,7 @@ def calibrate(
 
 def requirements_met(report):
     """Which of the required targets 1-7 a report of :func:`evaluate` meets (all seeds)."""
-    c0, cs = TARGETS["eq34_coefficient"]
-    i0, is_ = TARGETS["eq34_intercept"]
-    n0, ns = TARGETS["filling_samples"]
-    tlo, thi = TARGETS["tau_p_range"]
-    slo, shi = TARGETS["slope_80_range"]
+    c0, cs, i0, is_, n0, ns, tlo, thi, slo, shi = _bands()
     pooled = report["pooled"]
     seeds = report["per_seed"].values()
     return {
@@ -389,11 +390,7 @@ def targets_markdown(report):
     met = requirements_met(report)
     per = [report["per_seed"][str(s)] for s in report["seeds"]]
     pooled = report["pooled"]
-    c0, cs = TARGETS["eq34_coefficient"]
-    i0, is_ = TARGETS["eq34_intercept"]
-    n0, ns = TARGETS["filling_samples"]
-    tlo, thi = TARGETS["tau_p_range"]
-    slo, shi = TARGETS["slope_80_range"]
+    c0, cs, i0, is_, n0, ns, tlo, thi, slo, shi = _bands()
 
     def by(f, key):
         return [b[key] for b in f["by_opening"].values()]
