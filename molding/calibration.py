@@ -379,8 +379,12 @@ if __name__ == "__main__":
     sys.exit(main())
 
 
-def targets_markdown(report):
+def targets_markdown(report, at_bounds=None):
     """Markdown table of targets 1-7: required band, value per seed and pooled, met or not.
+
+    With ``at_bounds`` (names, e.g. ``provenance["parameters_at_bounds"]``) a
+    last, informative row lists the parameters inside but at an end of their
+    typical range.
 
     ``report`` is an :func:`evaluate` result (``provenance["residuals"]`` of a
     calibrated press). Per seed: the seed's own eq (34) fit; the range of the
@@ -426,5 +430,11 @@ def targets_markdown(report):
     for name, req, vals, pool, ok in rows:
         lines.append(
             f"| {name} | {req} | {' | '.join(vals)} | {pool} | {'yes' if ok else '**no**'} |"
+        )
+    if at_bounds is not None:
+        blank = " | ".join("" for _ in per)
+        lines.append(
+            f"| 7 parameters at an end of their typical range (inside) | - | {blank} | "
+            f"{', '.join(at_bounds) or 'none'} | - |"
         )
     return "\n".join(lines) + "\n"

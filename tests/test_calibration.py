@@ -72,3 +72,13 @@ def test_implausible_parameter_is_named(params):
 def test_refining_span_needs_a_start():
     with pytest.raises(ValueError, match="span"):
         cal.calibrate(span=0.2, log=None)
+
+
+def test_targets_table_marks_what_is_not_met(params, report):
+    table = cal.targets_markdown(report, params.provenance["parameters_at_bounds"])
+    rows = [line for line in table.splitlines() if line[2:3].isdigit()]
+    met = cal.requirements_met(report)
+    flagged = sum(line.endswith("| **no** |") for line in rows)
+    assert flagged == sum(not ok for ok in met.values())
+    assert rows[-1].startswith("| 7 parameters at an end")
+    assert (", ".join(params.provenance["parameters_at_bounds"]) or "none") in rows[-1]
