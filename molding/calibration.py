@@ -124,11 +124,7 @@ def seed_facts(params, seed):
     """
     res = static_open_loop(TEXT_OPENINGS, 5, dt=0.04, seed=seed, params=params)
     out = {"short_shots": int(np.sum(~np.isfinite(res.slope) | ~np.isfinite(res.fill_time)))}
-    try:
-        fit = fit_peak_slope(res.slope, res.peak)
-        out.update(coefficient=fit.coefficient, intercept=fit.intercept, r2=fit.r2)
-    except ValueError:
-        out.update(coefficient=np.nan, intercept=np.nan, r2=0.0)
+    out.update(_eq34(res.slope, res.peak))
     out["by_opening"] = {
         str(u): {
             "slope_MPa_per_s": _finite(np.nanmean, res.slope[sel]),
@@ -147,6 +143,16 @@ def seed_facts(params, seed):
     return out
 
 
+def _eq34(slope, peak):
+    """``coefficient``, ``intercept`` and ``r2`` of the eq (34) fit (NaN, NaN, 0
+    when too few cycles are finite to fit)."""
+    try:
+        fit = fit_peak_slope(slope, peak)
+    except ValueError:
+        return {"coefficient": np.nan, "intercept": np.nan, "r2": 0.0}
+    return {"coefficient": fit.coefficient, "intercept": fit.intercept, "r2": fit.r2}
+
+
 def _finite(reduce, x):
     """``reduce`` (a NaN-ignoring numpy reduction) of ``x``, NaN when nothing is finite."""
     return float(reduce(x)) if np.any(np.isfinite(x)) else np.nan
@@ -157,11 +163,7 @@ def evaluate(params, seeds=SEEDS):
     facts = {seed: seed_facts(params, seed) for seed in seeds}
     slope = np.concatenate([f.pop("slope") for f in facts.values()])
     peak = np.concatenate([f.pop("peak") for f in facts.values()])
-    try:
-        fit = fit_peak_slope(slope, peak)
-        pooled = {"coefficient": fit.coefficient, "intercept": fit.intercept, "r2": fit.r2}
-    except ValueError:
-        pooled = {"coefficient": np.nan, "intercept": np.nan, "r2": 0.0}
+    pooled = _eq34(slope, peak)
     pooled["n"] = int(np.sum(np.isfinite(slope) & np.isfinite(peak)))
     return {
         "seeds": list(seeds),
@@ -277,8 +279,8 @@ def calibrate(
         x0 = np.clip([np.log10(getattr(start, k)) for k in CALIBRATED], *np.array(bounds).T)
     t0 = time.perf_counter()
 
-    def progress(xk, convergence=0.0):
-        log(f"  {time.perf_counter() - t0:6.0f} s: best cost {_cost(xk, base):.4g}")
+    def progress(intermediate_result):
+        log(f"  {time.perf_counter() - t0:6.0f} s: best cost {intermediate_result.fun:.4g}")
 
     de = optimize.differential_evolution(
         _cost,

@@ -508,14 +508,16 @@ def story_markdown(rows):
     out = []
     for verdict, head in heads.items():
         group = [r for r in rows if r["verdict"] == verdict]
-        out.append(f"**{head}** ({len(group)} of {len(rows)} claims)." if group else "")
-        for r in group:
-            out.append(
-                f"- *{r['id']}*: the paper says {_lower_first(r['paper'])} "
-                f"({r['source']}). On the press: {r['ours']}. Rule: {r['reason']}."
-            )
+        if not group:
+            continue
+        out.append(f"**{head}** ({len(group)} of {len(rows)} claims).")
+        out += [
+            f"- *{r['id']}*: the paper says {_lower_first(r['paper'])} "
+            f"({r['source']}). On the press: {r['ours']}. Rule: {r['reason']}."
+            for r in group
+        ]
         out.append("")
-    return "\n".join(line for line in out if line is not None).strip() + "\n"
+    return "\n".join(out).strip() + "\n"
 
 
 def why_markdown(res, fs, met):

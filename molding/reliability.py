@@ -106,17 +106,18 @@ def make_faults(scenario, dt=0.02):
 def scenario_span(scenario, dt=0.02):
     """``(start, stop)`` in s from injection start of a scenario's faults
     (``stop`` is inf for a permanent fault, both NaN for the fault-free one)."""
-    faults = make_faults(scenario, dt)
+    return _span(make_faults(scenario, dt))
+
+
+def _span(faults):
     if not faults:
         return math.nan, math.nan
     return min(f.start for f in faults), max(f.stop for f in faults)
 
 
 def _fault_span(faults):
-    if not faults:
-        return math.nan, math.nan
-    start = min(f.start for f in faults)
-    stop = max(f.stop for f in faults)
+    """:func:`_span` with a permanent fault ending where it starts (for recovery)."""
+    start, stop = _span(faults)
     return start, stop if math.isfinite(stop) else start
 
 
