@@ -330,6 +330,22 @@ class SelfTuningRegulator:
                 f.reset()
         self._design()
 
+    def restore_estimate(self, theta, P):
+        """Set the estimate ``[a1, b1]`` and its covariance ``P`` (2 x 2) and redesign:
+        a supervisor rolls estimation back to an estimate from before a fault.
+
+        Raises
+        ------
+        ValueError
+            If ``theta`` is not 2 finite numbers or ``P`` not a finite 2 x 2 matrix.
+        """
+        theta = chk.finite_array("theta", theta)
+        P = np.array(P, dtype=float)
+        if theta.shape != (2,) or P.shape != (2, 2) or not np.isfinite(P).all():
+            raise ValueError("theta must be 2 finite numbers and P a finite 2 x 2 matrix")
+        self.rls._theta, self.rls._P = theta.copy(), P
+        self._design()
+
     def _design(self):
         a1, b1 = self.rls._theta
         alpha = math.nan if self.observer_pole is None else self.observer_pole
@@ -348,7 +364,7 @@ class SelfTuningRegulator:
             self._f, self._g = np.array([1.0, f1]), np.array([g0])
             self._h = h * np.array([1.0, -self.observer_pole])
 
-    def step(self, r, y, u_manual=None):
+    def step(self, r, y, u_manual=None, adapt=True):
         """Advance one sample and return the valve opening ``u(k)`` (%).
 
         Parameters
@@ -363,6 +379,11 @@ class SelfTuningRegulator:
             Open-loop (manual) opening in % (0-100). The estimator still
             learns, the controller state tracks this u (bumpless transfer) and
             it is returned unchanged.
+        adapt : bool, optional
+            False skips the estimator update (and the redesign) for this
+            sample: the control law runs on the current estimate. A
+            supervisor (:mod:`molding.supervision`) freezes estimation this way
+            on data it has flagged as bad.
 
         Returns
         -------
@@ -380,7 +401,7 @@ class SelfTuningRegulator:
             y_est = self._filters[0].step(y)
             if self.filter_mode == "loop":
                 y = y_est
-        if self._y_prev is not None:
+        if self._y_prev is not None and adapt:
             if self._filters is not None and self.filter_mode == "estimator":
                 self.rls.update(np.array([-self._yf_prev, self._uf_prev]), y_est)
             else:

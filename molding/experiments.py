@@ -7,6 +7,7 @@ This layer composes the press (:mod:`molding.machine`) with the algorithms
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,6 +38,8 @@ __all__ = [
     "ClosedLoopResult",
     "default_theta0",
     "closed_loop_cycle",
+    "str_controller",
+    "T1",
     "tracking_metrics",
     "ORDERS",
     "identification_rows",
@@ -425,6 +428,38 @@ def default_theta0(seed=0, params=None):
     return identify_arx(rec.p[sel], rec.u[sel], 1, 1, forgetting=1.0).theta
 
 
+#: The desired closed-loop pole t1 (eq 25) of every Table 3 run: the paper does
+#: not print it (``results/errata.md``).
+T1 = 0.7
+
+
+def str_controller(
+    forgetting,
+    u_min,
+    u_max,
+    t1=None,
+    observer_pole=None,
+    theta0=None,
+    p0=100.0,
+    rls_options=None,
+    str_options=None,
+):
+    """The STR of :func:`closed_loop_cycle` (same defaults), e.g. to wrap it in a
+    :class:`molding.supervision.Supervisor`; ``theta0`` default
+    :func:`default_theta0` of seed 0, ``t1`` default :data:`T1`)."""
+    return SelfTuningRegulator(
+        forgetting,
+        T1 if t1 is None else t1,
+        u_min,
+        u_max,
+        theta0=default_theta0() if theta0 is None else theta0,
+        p0=p0,
+        observer_pole=observer_pole,
+        rls_options=rls_options,
+        **(str_options or {}),
+    )
+
+
 #: Seconds simulated in every closed-loop run from injection start: the whole
 #: fill of every Table 3 experiment on the calibrated press (seeds 0-2, both
 #: controller forms) and at least one second of packing after switch-over
@@ -437,7 +472,7 @@ def closed_loop_cycle(
     u_min,
     u_max,
     slope,
-    t1=0.7,
+    t1=T1,
     observer_pole=None,
     seed=0,
     cycle=0,
@@ -491,7 +526,11 @@ def closed_loop_cycle(
         Any controller with ``step(r, y, u_manual=None) -> u``, ``v`` and
         ``theta`` (e.g. :class:`molding.rst.RSTController`) to run instead of
         the STR; ``forgetting``, ``t1``, ``observer_pole``, ``theta0`` and
-        ``p0`` are then unused. It is reset first if it has ``reset()``.
+        ``p0`` are then unused. It is reset first if it has ``reset()``. If it
+        has ``observe(t, p_n, filling)`` (a
+        :class:`molding.supervision.Supervisor`), that is called before every
+        step with the time, the last nozzle reading (MPa) and whether the
+        press is filling.
 
     Returns
     -------
@@ -508,16 +547,8 @@ def closed_loop_cycle(
     else:
         if theta0 is None:
             theta0 = default_theta0(seed, params)
-        ctl = SelfTuningRegulator(
-            forgetting,
-            t1,
-            u_min,
-            u_max,
-            theta0=theta0,
-            p0=p0,
-            observer_pole=observer_pole,
-            rls_options=rls_options,
-            **(str_options or {}),
+        ctl = str_controller(
+            forgetting, u_min, u_max, t1, observer_pole, theta0, p0, rls_options, str_options
         )
     if machine is None:
         machine = InjectionMoldingMachine(params, dt=dt, seed=seed)
@@ -540,6 +571,8 @@ def closed_loop_cycle(
             state["t_start"], state["p_of"] = t, y
         if state["t_f"] is None and st.phase in ("packing", "holding") and state["t_start"]:
             state["t_f"] = max(t - state["t_start"], machine.dt)
+        if hasattr(ctl, "observe"):  # a supervisor reads the nozzle transducer and the phase
+            ctl.observe(t, getattr(machine, "last_nozzle", math.nan), st.phase == "filling")
         if state["t_start"] is None:
             r[k] = y
             u = ctl.step(y, y, u_manual=u_start)

@@ -441,6 +441,13 @@ class InjectionMoldingMachine:
     seed : int, optional
         Seed of the cycle-to-cycle variation and of the sensor noise.
 
+    Attributes
+    ----------
+    last_nozzle : float
+        The last reading of :meth:`measure_nozzle` (MPa; NaN before the first
+        of the cycle): the second transducer a supervisor reads without
+        drawing a new noise sample.
+
     Examples
     --------
     >>> m = InjectionMoldingMachine(dt=0.02, seed=0)
@@ -493,6 +500,7 @@ class InjectionMoldingMachine:
         self.variation = self.cycle_variation(self.cycle)
         self._noise = np.random.default_rng([self.seed, self.cycle, 1])
         self._s, self._c = initial_state(self.params, self.variation)
+        self.last_nozzle = math.nan  # no nozzle reading yet this cycle
 
     # -- properties -----------------------------------------------------------
     @property
@@ -538,10 +546,11 @@ class InjectionMoldingMachine:
         return K.sensor(p, pr.pressure_noise, pr.quantisation, self._noise.normal())
 
     def measure_nozzle(self):
-        """Measured nozzle pressure (MPa)."""
+        """Measured nozzle pressure (MPa), also kept in :attr:`last_nozzle`."""
         pr = self.params
         p_n = pr.area_ratio * float(self._s[K.PH])
-        return K.sensor(p_n, pr.nozzle_noise, pr.quantisation, self._noise.normal())
+        self.last_nozzle = K.sensor(p_n, pr.nozzle_noise, pr.quantisation, self._noise.normal())
+        return self.last_nozzle
 
 
 def params_vector(params):

@@ -17,8 +17,16 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from . import _validation as v
+from .batch import run_closed_loop_batch
 from .estimation import RecursiveLeastSquares
-from .experiments import CLOSED_LOOP_DURATION, closed_loop_cycle, default_theta0, table3_settings
+from .experiments import (
+    CLOSED_LOOP_DURATION,
+    T1,
+    closed_loop_cycle,
+    default_theta0,
+    str_controller,
+    table3_settings,
+)
 from .faults import (
     ConstantSetpoint,
     FaultyMachine,
@@ -31,6 +39,7 @@ from .faults import (
     StuckValve,
 )
 from .machine import InjectionMoldingMachine, load_machine_params
+from .supervision import MONITOR, Supervisor, thresholds_from_statistics
 
 __all__ = [
     "SCENARIOS",
@@ -42,6 +51,13 @@ __all__ = [
     "fault_table",
     "synthetic_rls",
     "closed_loop_safeguards",
+    "TRAINING_FIRST_CYCLE",
+    "RMS_BOUND",
+    "supervisor",
+    "train_thresholds",
+    "supervision_table",
+    "false_alarm_study",
+    "alarm_records",
 ]
 
 #: Fault scenarios (name -> (description, factory of fresh fault objects)).
@@ -78,6 +94,14 @@ SCENARIOS = {
         lambda dt: [ConstantSetpoint(1.0, 2.0)],
     ),
 }
+
+#: First cycle of the fault-free cycles the supervision thresholds are learnt
+#: on (:func:`train_thresholds`): disjoint from the cycles the fault table and
+#: the false-alarm study evaluate (0, 1, ...).
+TRAINING_FIRST_CYCLE = 10_000
+#: The bound on the supervised true-pressure RMS error, as a multiple of the
+#: fault-free run's.
+RMS_BOUND = 3.0
 
 #: The two controller forms: plain STR (eq 26-27) and observer form (eqs 28-31).
 FORMS = {"plain": None, "observer": math.exp(-0.5)}
@@ -127,6 +151,13 @@ def _true_pressure_at_k(res):
     return np.concatenate([[0.0], p[:-1]])
 
 
+def _true_rms(res):
+    """RMS of true cavity pressure minus set-point over the closed-loop fill (MPa)."""
+    fill = res.active & (res.phase == "filling")
+    err = _true_pressure_at_k(res) - res.r
+    return float(np.sqrt(np.mean(err[fill] ** 2))) if fill.any() else math.nan
+
+
 def _max_eig(cov):
     """Largest eigenvalue of each 2 x 2 symmetric matrix (NaN-propagating)."""
     tr = cov[:, 0, 0] + cov[:, 1, 1]
@@ -145,6 +176,7 @@ def fault_cycle(
     band=0.5,
     duration=CLOSED_LOOP_DURATION,
     reference=None,
+    thresholds=None,
 ):
     """One closed-loop cycle of ``experiment`` under a fault scenario, and its metrics.
 
@@ -170,6 +202,9 @@ def fault_cycle(
     reference : dict, optional
         The fault-free result of the same cycle (from this function), for the
         excursion and RMS comparisons.
+    thresholds : Thresholds, optional
+        Run the STR under a :class:`molding.supervision.Supervisor` with these
+        thresholds (:func:`supervisor`); default unsupervised.
 
     Returns
     -------
@@ -181,7 +216,10 @@ def fault_cycle(
         loop), ``recovery_time`` (s after the fault ends, NaN if not within
         the band by the end of filling), ``rms_error`` (true p vs r over the
         closed-loop fill, MPa) and the arrays ``theta``, ``true_p``, ``r``,
-        ``u``, ``t``, ``active``.
+        ``u``, ``t``, ``active``. Supervised, also ``alarms`` (the alarm
+        records), ``n_alarms`` and ``delay_samples`` (samples from the fault's
+        start to the first alarm at or after it; NaN if none: a missed
+        detection, or no fault).
     """
     settings = table3_settings(experiment)
     faults = make_faults(scenario)
@@ -194,6 +232,9 @@ def fault_cycle(
     try:
         params = load_machine_params()
         press = FaultyMachine(InjectionMoldingMachine(params, seed=seed), faults)
+        ctl = None
+        if thresholds is not None:
+            ctl = supervisor(experiment, observer_pole, theta0, thresholds, seed, rls_options)
         res = closed_loop_cycle(
             **settings,
             observer_pole=observer_pole,
@@ -204,6 +245,7 @@ def fault_cycle(
             machine=press,
             duration=duration,
             rls_options=rls_options,
+            controller=ctl,
         )
     except Exception as exc:  # counted, never hidden: the table must show 0
         out["exception"] = f"{type(exc).__name__}: {exc}"
@@ -217,7 +259,7 @@ def fault_cycle(
     finite = np.isfinite(res.theta).all(axis=1) & np.isfinite(res.P).all(axis=(1, 2))
     out["nonfinite"] = int(np.sum(~finite))
     out["p_norm_peak"] = float(np.nanmax(_max_eig(res.P)))
-    out["rms_error"] = float(np.sqrt(np.mean(err[fill] ** 2))) if fill.any() else math.nan
+    out["rms_error"] = _true_rms(res)
     out.update(theta=res.theta, true_p=true_p, r=res.r, u=res.u, t=res.t, active=act)
     if reference is not None and "theta" in reference:
         dev = np.abs(res.theta - reference["theta"])[act | reference["active"]]
@@ -226,9 +268,34 @@ def fault_cycle(
     else:
         out["theta_excursion"] = math.nan
         tol = band
-    _, end = _fault_span(faults)
+    start, end = _fault_span(faults)
     out["recovery_time"] = _recovery(res.t, err, fill, end, tol)
+    if ctl is not None:
+        alarms = [{k: val for k, val in a.items() if k != "k"} for a in ctl.alarms]
+        late = [a["t"] for a in alarms if a["t"] >= start - 1e-9]
+        out["alarms"] = alarms
+        out["n_alarms"] = len(alarms)
+        out["delay_samples"] = round((late[0] - start) / press.dt) if late else math.nan
     return out
+
+
+def supervisor(
+    experiment="CP-2", observer_pole=None, theta0=None, thresholds=MONITOR, seed=0, rls_options=None
+):
+    """A :class:`~molding.supervision.Supervisor` around the STR of ``experiment``
+    (Table 3 settings, the closed loop's defaults; ``theta0`` default
+    :func:`~molding.experiments.default_theta0` of ``seed``)."""
+    st = table3_settings(experiment)
+    theta0 = default_theta0(seed) if theta0 is None else theta0
+    ctl = str_controller(
+        st["forgetting"],
+        st["u_min"],
+        st["u_max"],
+        observer_pole=observer_pole,
+        theta0=theta0,
+        rls_options=rls_options,
+    )
+    return Supervisor(ctl, thresholds)
 
 
 def _recovery(t, err, fill, end, tol):
@@ -248,22 +315,37 @@ def _recovery(t, err, fill, end, tol):
 
 
 def _run(job):
-    """All scenarios of one (form, cycle), sharing the fault-free reference run."""
-    scenarios, pole, seed, cycle, theta0, experiment, rls_options = job
+    """All scenarios of one (form, cycle), sharing the unsupervised fault-free reference."""
+    scenarios, pole, seed, cycle, theta0, experiment, rls_options, thresholds = job
     ref = fault_cycle("none", pole, seed, cycle, theta0, experiment, rls_options)
     rows = []
     for scenario in scenarios:
-        if scenario == "none":
+        if scenario == "none" and thresholds is None:
             row = dict(ref, theta_excursion=0.0)
         else:
             row = fault_cycle(
-                scenario, pole, seed, cycle, theta0, experiment, rls_options, reference=ref
-            )
+                scenario, pole, seed, cycle, theta0, experiment, rls_options, reference=ref,
+                thresholds=thresholds,
+            )  # fmt: skip
         row["rms_reference"] = ref.get("rms_error", math.nan)
         for key in ("theta", "true_p", "r", "u", "t", "active"):
             row.pop(key, None)
         rows.append(row)
     return rows
+
+
+def _map(fn, jobs, workers, progress):
+    """``[fn(job) for job in jobs]``, in ``workers`` processes (same result for any number)."""
+    if workers == 1:
+        it, pool = map(fn, jobs), None
+    else:
+        pool = ProcessPoolExecutor(workers)
+        it = pool.map(fn, jobs)
+    try:
+        return list(progress(it, total=len(jobs)) if progress else it)
+    finally:
+        if pool is not None:
+            pool.shutdown()
 
 
 def fault_table(
@@ -274,6 +356,7 @@ def fault_table(
     rls_options=None,
     workers=1,
     progress=None,
+    thresholds=None,
 ):
     """The fault table: every scenario x controller form over ``n_cycles`` cycles.
 
@@ -281,8 +364,13 @@ def fault_table(
     ``cycles``, ``exceptions``, ``u_out_of_bounds``, ``nonfinite`` (sums, to
     be 0), ``p_norm_peak`` (max), ``theta_excursion`` (median and max),
     ``recovery_time`` (median of the recovered cycles, s), ``not_recovered``
-    (count), ``rms_error`` and ``rms_reference`` (mean, MPa) and
-    ``rms_ratio``; and the per-cycle rows.
+    (count), ``rms_error`` and ``rms_reference`` (mean, MPa; the reference is
+    the unsupervised fault-free run of the same cycle) and ``rms_ratio``; and
+    the per-cycle rows. With ``thresholds`` (a Thresholds, or a dict form ->
+    Thresholds as :func:`train_thresholds` returns) every run is supervised
+    (:func:`supervisor`) and the rows add ``detected`` and ``missed``
+    (cycles with and without an alarm from the fault's start on),
+    ``delay_median_samples`` and ``alarms_per_cycle``.
 
     ``workers`` > 1 runs the cycles in that many processes; the result does
     not depend on it. ``progress`` is an optional wrapper of an iterable
@@ -295,23 +383,11 @@ def fault_table(
         make_faults(s)
     theta0 = default_theta0(seed)
     jobs = [
-        (scenarios, pole, seed, c, theta0, experiment, rls_options)
-        for pole in FORMS.values()
+        (scenarios, pole, seed, c, theta0, experiment, rls_options, _for_form(thresholds, form))
+        for form, pole in FORMS.items()
         for c in range(n_cycles)
     ]
-    if workers == 1:
-        it = map(_run, jobs)
-        pool = None
-    else:
-        pool = ProcessPoolExecutor(workers)
-        it = pool.map(_run, jobs)
-    try:
-        per_cycle = [
-            row for rows in (progress(it, total=len(jobs)) if progress else it) for row in rows
-        ]
-    finally:
-        if pool is not None:
-            pool.shutdown()
+    per_cycle = [row for rows in _map(_run, jobs, workers, progress) for row in rows]
     rows = [
         _summary(s, form, [r for r in per_cycle if r["scenario"] == s and r["form"] == form])
         for s in scenarios
@@ -333,7 +409,7 @@ def _summary(scenario, form, runs):
 
     rec = col("recovery_time")
     rms, ref = stat(np.mean, "rms_error"), stat(np.mean, "rms_reference")
-    return {
+    row = {
         "scenario": scenario,
         "description": SCENARIOS[scenario][0],
         "form": form,
@@ -350,6 +426,183 @@ def _summary(scenario, form, runs):
         "rms_reference_MPa": ref,
         "rms_ratio": rms / ref if ref > 0 else math.nan,
     }
+    if ok and "alarms" in ok[0]:
+        delay = col("delay_samples")
+        row["detected"] = int(np.isfinite(delay).sum()) if scenario != "none" else 0
+        row["missed"] = int((~np.isfinite(delay)).sum()) if scenario != "none" else 0
+        row["delay_median_samples"] = stat(np.median, "delay_samples")
+        row["alarms_per_cycle"] = float(col("n_alarms").mean())
+    return row
+
+
+# -- supervision ----------------------------------------------------------------------------------
+
+
+def _supervised_cycle(job):
+    """A fault-free supervised cycle: ``(history as arrays, alarm records, true RMS)``."""
+    pole, seed, cycle, theta0, experiment, thresholds = job
+    ctl = supervisor(experiment, pole, theta0, thresholds, seed)
+    res = closed_loop_cycle(
+        **table3_settings(experiment), observer_pole=pole, seed=seed, cycle=cycle,
+        theta0=theta0, controller=ctl,
+    )  # fmt: skip
+    history = {k: np.asarray(val) for k, val in ctl.history.items()}
+    return history, [{k: a[k] for k in a if k != "k"} for a in ctl.alarms], _true_rms(res)
+
+
+def _fault_free_jobs(n_cycles, seed, experiment, first_cycle, thresholds):
+    theta0 = default_theta0(seed)
+    return [
+        (pole, seed, first_cycle + c, theta0, experiment, _for_form(thresholds, form))
+        for form, pole in FORMS.items()
+        for c in range(n_cycles)
+    ]
+
+
+def _for_form(thresholds, form):
+    """The thresholds of controller form ``form`` (a Thresholds, a per-form dict or None)."""
+    return thresholds[form] if isinstance(thresholds, dict) else thresholds
+
+
+def train_thresholds(
+    n_cycles=100,
+    seed=0,
+    experiment="CP-2",
+    first_cycle=TRAINING_FIRST_CYCLE,
+    workers=1,
+    progress=None,
+):
+    """Supervision thresholds per controller form from ``n_cycles`` fault-free cycles each.
+
+    Runs the supervised STR of ``experiment`` in record-only mode
+    (:data:`~molding.supervision.MONITOR`) on cycles ``first_cycle ...`` of
+    the press seed ``seed`` and applies
+    :func:`~molding.supervision.thresholds_from_statistics` to each form's
+    cycles (the statistics depend on the controller).
+
+    Returns
+    -------
+    dict
+        Form (a key of :data:`FORMS`) -> Thresholds.
+    """
+    n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
+    workers = v.nonneg_int("workers", workers, minimum=1)
+    first_cycle = v.nonneg_int("first_cycle", first_cycle)
+    jobs = _fault_free_jobs(n_cycles, seed, experiment, first_cycle, MONITOR)
+    runs = _map(_supervised_cycle, jobs, workers, progress)
+    return {
+        form: thresholds_from_statistics(h for h, _, _ in runs[i * n_cycles : (i + 1) * n_cycles])
+        for i, form in enumerate(FORMS)
+    }
+
+
+def supervision_table(unsupervised, supervised):
+    """Unsupervised and supervised fault-table rows side by side.
+
+    Parameters
+    ----------
+    unsupervised, supervised : list of dict
+        The summary rows of :func:`fault_table` without and with
+        ``thresholds``, same scenarios and forms.
+
+    Returns
+    -------
+    list of dict
+        Per (scenario, form): ``rms_ratio_unsupervised``,
+        ``rms_ratio_supervised`` (both against the unsupervised fault-free
+        run), ``within_bound`` (supervised ratio <= :data:`RMS_BOUND`), the
+        detection columns and the supervised safety counts (``exceptions``,
+        ``u_out_of_bounds``, ``nonfinite``).
+    """
+    plain = {(r["scenario"], r["form"]): r for r in unsupervised}
+    rows = []
+    for r in supervised:
+        u = plain[(r["scenario"], r["form"])]
+        rows.append(
+            {
+                "scenario": r["scenario"],
+                "form": r["form"],
+                "cycles": r["cycles"],
+                "rms_ratio_unsupervised": u["rms_ratio"],
+                "rms_ratio_supervised": r["rms_ratio"],
+                "within_bound": bool(r["rms_ratio"] <= RMS_BOUND),
+                "detected": r["detected"],
+                "missed": r["missed"],
+                "delay_median_samples": r["delay_median_samples"],
+                "alarms_per_cycle": r["alarms_per_cycle"],
+                "exceptions": r["exceptions"],
+                "u_out_of_bounds": r["u_out_of_bounds"],
+                "nonfinite": r["nonfinite"],
+            }
+        )
+    return rows
+
+
+def alarm_records(per_cycle):
+    """The alarm records of supervised per-cycle rows of :func:`fault_table`, one
+    dict per alarm with its scenario, form and cycle."""
+    return [
+        {"scenario": r["scenario"], "form": r["form"], "cycle": r["cycle"], **a}
+        for r in per_cycle
+        for a in r.get("alarms", [])
+    ]
+
+
+def false_alarm_study(
+    n_cycles, thresholds, seed=0, experiment="CP-2", workers=1, progress=None, first_cycle=0
+):
+    """False alarms and the cost of supervision over ``n_cycles`` fault-free cycles per form.
+
+    The unsupervised cycles run on the batch engine
+    (:func:`molding.batch.run_closed_loop_batch`), the supervised ones one at
+    a time (the supervisor is Python).
+
+    Returns
+    -------
+    list of dict
+        Per form: ``cycles``, ``cycles_with_alarm``, ``alarm_rate`` (their
+        fraction), ``alarms_per_cycle``, ``rms_unsupervised_MPa`` and
+        ``rms_supervised_MPa`` (mean true-pressure RMS error over the
+        closed-loop fill), ``rms_sd_MPa`` (the per-cycle spread, unsupervised),
+        ``rms_difference_MPa`` (mean supervised minus unsupervised) and
+        ``detectors`` (alarm counts per detector, ``name:count`` joined by
+        spaces).
+    """
+    n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
+    workers = v.nonneg_int("workers", workers, minimum=1)
+    settings = table3_settings(experiment)
+    jobs = _fault_free_jobs(n_cycles, seed, experiment, first_cycle, thresholds)
+    runs = _map(_supervised_cycle, jobs, workers, progress)
+    rows = []
+    for i, (form, pole) in enumerate(FORMS.items()):
+        batch = run_closed_loop_batch(
+            n_cycles, **settings, t1=T1, observer_pole=pole, seed=seed,
+            duration=CLOSED_LOOP_DURATION, cycles=np.arange(first_cycle, first_cycle + n_cycles),
+            theta0=jobs[0][3], metrics=False, progress=False,
+        )  # fmt: skip
+        plain = np.array([_true_rms(batch.result(c)) for c in range(n_cycles)])
+        mine = runs[i * n_cycles : (i + 1) * n_cycles]
+        sup = np.array([rms for _, _, rms in mine])
+        alarms = [a for _, recs, _ in mine for a in recs]
+        counts = {}
+        for a in alarms:
+            counts[a["detector"]] = counts.get(a["detector"], 0) + 1
+        with_alarm = sum(bool(recs) for _, recs, _ in mine)
+        rows.append(
+            {
+                "form": form,
+                "cycles": n_cycles,
+                "cycles_with_alarm": with_alarm,
+                "alarm_rate": with_alarm / n_cycles,
+                "alarms_per_cycle": len(alarms) / n_cycles,
+                "rms_unsupervised_MPa": float(plain.mean()),
+                "rms_supervised_MPa": float(sup.mean()),
+                "rms_sd_MPa": float(plain.std(ddof=1)) if n_cycles > 1 else 0.0,
+                "rms_difference_MPa": float((sup - plain).mean()),
+                "detectors": " ".join(f"{k}:{counts[k]}" for k in sorted(counts)),
+            }
+        )
+    return rows
 
 
 # -- safeguard comparison -------------------------------------------------------------------------
