@@ -230,6 +230,22 @@ def plot_step_and_pz(systems, labels, t_end=1.0):
     return fig
 
 
+def _run_grid(n):
+    """Figure with pressure (top) and valve (bottom) panels for ``n`` runs."""
+    fig, axes = plt.subplots(2, n, sharex=True, sharey="row", figsize=(2.6 * n + 1, 4.8))
+    return fig, np.asarray(axes).reshape(2, n)
+
+
+def _finish_run_grid(fig, axes):
+    for ax in axes[1]:
+        ax.set_xlabel("time (s)")
+    axes[0, 0].set_ylabel("pressure (MPa)")
+    axes[1, 0].set_ylabel("valve opening u (%)")
+    axes[0, 0].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    return fig
+
+
 def plot_fault_runs(runs, reference=None, spans=None):
     """True cavity pressure, set-point and valve opening of fault runs, one column each.
 
@@ -237,9 +253,7 @@ def plot_fault_runs(runs, reference=None, spans=None):
     run (drawn thin in every panel); ``spans``: ``{name: (start, stop)}``
     shaded (s).
     """
-    n = len(runs)
-    fig, axes = plt.subplots(2, n, sharex=True, sharey="row", figsize=(2.6 * n + 1, 4.8))
-    axes = np.asarray(axes).reshape(2, n)
+    fig, axes = _run_grid(len(runs))
     for j, (name, run) in enumerate(runs.items()):
         ax1, ax2 = axes[:, j]
         act = run["active"]
@@ -253,12 +267,36 @@ def plot_fault_runs(runs, reference=None, spans=None):
             if spans and name in spans:
                 ax.axvspan(*spans[name], color="r", alpha=0.12)
         ax1.set_title(name, fontsize=9)
-        ax2.set_xlabel("time (s)")
-    axes[0, 0].set_ylabel("pressure (MPa)")
-    axes[1, 0].set_ylabel("valve opening u (%)")
-    axes[0, 0].legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
-    return fig
+    return _finish_run_grid(fig, axes)
+
+
+def plot_supervised_runs(runs, spans=None):
+    """Unsupervised against supervised fault runs, one column per scenario.
+
+    ``runs``: ``{name: (unsupervised, supervised)}`` results of
+    :func:`molding.reliability.fault_cycle` (the supervised one with its
+    ``alarms``); ``spans``: ``{name: (start, stop)}`` of the fault, shaded red
+    (s). The supervised run's alarms are shaded orange, from onset to
+    clearing.
+    """
+    fig, axes = _run_grid(len(runs))
+    for j, (name, (plain, sup)) in enumerate(runs.items()):
+        ax1, ax2 = axes[:, j]
+        act = sup["active"]
+        ax1.plot(plain["t"], plain["true_p"], color="C0", lw=0.9, label="true p, unsupervised")
+        ax1.plot(sup["t"], sup["true_p"], color="C1", lw=0.9, label="true p, supervised")
+        ax1.plot(sup["t"][act], sup["r"][act], "k--", lw=0.8, label="set-point")
+        ax2.step(plain["t"], plain["u"], where="post", color="C0", lw=0.9)
+        ax2.step(sup["t"], sup["u"], where="post", color="C1", lw=0.9)
+        end = float(sup["t"][-1])
+        for ax in (ax1, ax2):
+            if spans and name in spans:
+                ax.axvspan(*spans[name], color="r", alpha=0.10)
+            for a in sup["alarms"]:
+                stop = a["cleared"] if math.isfinite(a["cleared"]) else end
+                ax.axvspan(a["t"], max(stop, a["t"] + 0.01), color="orange", alpha=0.25)
+        ax1.set_title(name, fontsize=9)
+    return _finish_run_grid(fig, axes)
 
 
 def plot_safeguard_traces(traces, key, ylabel, log=False, title=None):

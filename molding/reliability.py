@@ -58,6 +58,7 @@ __all__ = [
     "supervision_table",
     "false_alarm_study",
     "alarm_records",
+    "supervision_markdown",
 ]
 
 #: Fault scenarios (name -> (description, factory of fresh fault objects)).
@@ -546,6 +547,42 @@ def alarm_records(per_cycle):
         for r in per_cycle
         for a in r.get("alarms", [])
     ]
+
+
+def supervision_markdown(table, false_alarms):
+    """Markdown of the supervised fault table beside the unsupervised one, and of the
+    false-alarm study (``results/supervision.md``, shown in the README)."""
+
+    def num(x, fmt):
+        return "–" if not math.isfinite(x) else format(x, fmt)
+
+    lines = [
+        "| scenario | form | RMS × unsupervised | RMS × supervised | "
+        f"≤ {RMS_BOUND:g}× | detected / missed | delay (samples, median) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in table:
+        if r["scenario"] == "none":
+            continue
+        lines.append(
+            f"| {r['scenario']} | {r['form']} | {r['rms_ratio_unsupervised']:.2f} | "
+            f"{r['rms_ratio_supervised']:.2f} | {'yes' if r['within_bound'] else '**no**'} | "
+            f"{r['detected']} / {r['missed']} | {num(r['delay_median_samples'], '.0f')} |"
+        )
+    lines += [
+        "",
+        "| fault-free | cycles | cycles with an alarm | alarms per cycle | "
+        "RMS unsupervised (MPa) | RMS supervised (MPa) | per-cycle sd (MPa) | detectors |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in false_alarms:
+        lines.append(
+            f"| {r['form']} | {r['cycles']} | {r['cycles_with_alarm']} "
+            f"({100 * r['alarm_rate']:.1f} %) | {r['alarms_per_cycle']:.3f} | "
+            f"{r['rms_unsupervised_MPa']:.4f} | {r['rms_supervised_MPa']:.4f} | "
+            f"{r['rms_sd_MPa']:.4f} | {r['detectors'] or '–'} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def false_alarm_study(

@@ -51,10 +51,12 @@ Each alarm is attributed to a cause, and the cause sets the response
 * ``sensor`` (``dropout``, ``above_nozzle``, ``stuck``, ``relation``): the
   reading is replaced by the virtual reading ``p_n - d`` on the relation
   frozen at its last good value, and estimation is rolled back to its value
-  ``window`` samples before the alarm (it learnt from the bad data until the
-  detection) and frozen;
-* ``valve``: estimation rolled back and frozen (the valve did not apply the
-  opening the estimator sees);
+  ``chi2_window`` samples before the alarm (these detectors fire within a
+  few samples of the fault; the estimator learnt from the bad data until
+  then) and frozen;
+* ``valve``: estimation rolled back ``window`` samples (the valve detector
+  needs the command to swing, long after the fault began) and frozen: the
+  valve did not apply the opening the estimator sees;
 * ``relation change``: a ``relation`` alarm that outlasts ``max_virtual``
   samples: the frozen relation is taken to be stale, relearnt, and the
   reading trusted again;
@@ -264,9 +266,11 @@ class Supervisor:
         Alarm thresholds (default :data:`MONITOR`: record only).
     window : int, optional
         Samples (>= 2) over which the nozzle -> cavity drop ``d`` is learnt
-        (median), and the rollback of the estimate (default 10 = 0.2 s).
+        (median), and the rollback of the estimate on a valve alarm (default
+        10 = 0.2 s).
     chi2_window : int, optional
-        Samples (>= 1) of the windowed prediction-error statistics (default 4).
+        Samples (>= 1) of the windowed statistics, and the rollback of the
+        estimate on a sensor alarm (default 4).
     clear_samples : int, optional
         Samples (>= 1) a statistic must stay below its threshold before its
         alarm clears (default 5 = 0.1 s at 20 ms).
@@ -308,8 +312,8 @@ class Supervisor:
         ``mode``, ``y_used`` (the reading handed to the STR, MPa) and each
         detector's statistic.
     mode : str
-        ``"normal"``, ``"frozen"`` (estimation frozen) or ``"virtual
-        sensor"`` (also the reading replaced).
+        ``"normal"``, ``"frozen"`` (estimation frozen) or ``"virtual sensor"``
+        (also the reading replaced).
     """
 
     def __init__(
@@ -492,8 +496,10 @@ class Supervisor:
         sensor_bad = "sensor" in causes
         freeze = sensor_bad or "valve" in causes
         if freeze and self.mode == "normal" and self._estimates:
-            # roll back to the estimate of `window` samples ago, before the bad data
-            self.controller.restore_estimate(*self._estimates[0])
+            # roll back to the estimate from before the bad data: a sensor fault is flagged
+            # within a few samples, a valve fault only once the command has swung
+            back = min(self.chi2_window if sensor_bad else self.window, len(self._estimates))
+            self.controller.restore_estimate(*self._estimates[-back])
         y_used = y
         if sensor_bad:
             y_used = p_n - float(np.median(self._drops)) if self._drops else math.nan
