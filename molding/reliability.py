@@ -549,25 +549,34 @@ def alarm_records(per_cycle):
     ]
 
 
-def supervision_markdown(table, false_alarms):
-    """Markdown of the supervised fault table beside the unsupervised one, and of the
+def supervision_markdown(table, false_alarms, held_out=None, held_out_seed=None):
+    """Markdown of the supervised fault table beside the unsupervised one (and, if
+    given, the supervised ratios of the same table on another press seed), and of the
     false-alarm study (``results/supervision.md``, shown in the README)."""
 
     def num(x, fmt):
         return "–" if not math.isfinite(x) else format(x, fmt)
 
+    held = {(r["scenario"], r["form"]): r for r in held_out or []}
+    extra = f" seed {held_out_seed}: unsupervised → supervised |" if held else ""
     lines = [
         "| scenario | form | RMS × unsupervised | RMS × supervised | "
-        f"≤ {RMS_BOUND:g}× | detected / missed | delay (samples, median) |",
-        "|---|---|---|---|---|---|---|",
+        f"≤ {RMS_BOUND:g}× | detected / missed | delay (samples, median) |" + extra,
+        "|---|---|---|---|---|---|---|" + ("---|" if held else ""),
     ]
     for r in table:
         if r["scenario"] == "none":
             continue
+        h = held.get((r["scenario"], r["form"]))
         lines.append(
             f"| {r['scenario']} | {r['form']} | {r['rms_ratio_unsupervised']:.2f} | "
             f"{r['rms_ratio_supervised']:.2f} | {'yes' if r['within_bound'] else '**no**'} | "
             f"{r['detected']} / {r['missed']} | {num(r['delay_median_samples'], '.0f')} |"
+            + (
+                f" {h['rms_ratio_unsupervised']:.2f} → {h['rms_ratio_supervised']:.2f} |"
+                if h
+                else (" – |" if held else "")
+            )
         )
     lines += [
         "",

@@ -18,6 +18,7 @@ from molding import models as MD
 from molding import paper as PA
 from molding import reliability as RL
 from molding import setpoint as S
+from molding import supervision as SV
 
 NAN, INF = float("nan"), float("inf")
 GOOD_Y = np.linspace(0.0, 10.0, 50)
@@ -130,6 +131,12 @@ CATALOGUE = [
     ("param_range", "gate_share", lambda: M.MachineParams(gate_share=1.5), ValueError, r"gate_share must be in \(0.0, 1.0\]"),
     ("param_range", "replace", lambda: M.MachineParams().replace(pressure_noise=-0.1), ValueError, r"pressure_noise must be in \[0.0, inf\]"),
     ("param_range", "slope", lambda: X.closed_loop_cycle(0.75, 0.5, 90.0, -3.1, theta0=[-0.9, 0.05]), ValueError, "slope must be > 0"),
+    # 18. supervision: detector parameters and thresholds
+    ("supervision", "threshold", lambda: SV.Thresholds(relation=-1.0), ValueError, r"relation must be a threshold in \[0, inf\]"),
+    ("supervision", "window", lambda: SV.Supervisor(str_(), window=1), ValueError, "window must be an integer >= 2"),
+    ("supervision", "nozzle_move", lambda: SV.Supervisor(str_(), nozzle_move=0.0), ValueError, "nozzle_move must be > 0"),
+    ("supervision", "margin", lambda: SV.thresholds_from_statistics([{}], margin=0.5), ValueError, r"margin must be in \[1.0, inf\)"),
+    ("supervision", "train_cycles", lambda: RL.train_thresholds(0), ValueError, "n_cycles must be an integer >= 1"),
 ]
 # fmt: on
 

@@ -246,3 +246,16 @@ def test_false_alarm_study_counts_and_compares():
         assert r["cycles"] == 4 and 0 <= r["cycles_with_alarm"] <= 4
         if r["cycles_with_alarm"] == 0:  # no alarm: the supervised run is the plain one
             assert abs(r["rms_difference_MPa"]) < 1e-9
+
+
+def test_supervised_table_does_not_depend_on_workers_and_renders():
+    thr = {form: S.Thresholds(relation=0.8, stuck=2.5) for form in rl.FORMS}
+    a, pa = rl.fault_table(1, scenarios=["none", "drift"], workers=1, thresholds=thr)
+    b, pb = rl.fault_table(1, scenarios=["none", "drift"], workers=2, thresholds=thr)
+    assert a == b and rl.alarm_records(pa) == rl.alarm_records(pb)
+    u, _ = rl.fault_table(1, scenarios=["none", "drift"], workers=1)
+    table = rl.supervision_table(u, a)
+    md = rl.supervision_markdown(table, [], held_out=table, held_out_seed=1)
+    assert md.count("| drift |") == 2 and "seed 1" in md
+    drift = next(r for r in table if r["scenario"] == "drift" and r["form"] == "plain")
+    assert f"{drift['rms_ratio_supervised']:.2f}" in md
