@@ -428,9 +428,9 @@ def default_theta0(seed=0, params=None):
     return identify_arx(rec.p[sel], rec.u[sel], 1, 1, forgetting=1.0).theta
 
 
-#: The desired closed-loop pole t1 (eq 25) of every Table 3 run: the paper does
-#: not print it (``results/errata.md``).
-T1 = 0.7
+#: The desired closed-loop pole t1 (eq 25) of every Table 3 run, as the paper
+#: chose it (``data/paper/constants.csv``).
+T1 = paper.constant("t1")
 
 
 def str_controller(
