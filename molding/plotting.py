@@ -270,14 +270,14 @@ def plot_fault_runs(runs, reference=None, spans=None):
     return _finish_run_grid(fig, axes)
 
 
-def plot_supervised_runs(runs, spans=None):
+def plot_supervised_runs(runs, spans=None, xlim=None):
     """Unsupervised against supervised fault runs, one column per scenario.
 
     ``runs``: ``{name: (unsupervised, supervised)}`` results of
     :func:`molding.reliability.fault_cycle` (the supervised one with its
     ``alarms``); ``spans``: ``{name: (start, stop)}`` of the fault, shaded red
     (s). The supervised run's alarms are shaded orange, from onset to
-    clearing.
+    clearing. ``xlim``: the time window shown (s), default the whole run.
     """
     fig, axes = _run_grid(len(runs))
     for j, (name, (plain, sup)) in enumerate(runs.items()):
@@ -295,6 +295,8 @@ def plot_supervised_runs(runs, spans=None):
             for a in sup["alarms"]:
                 stop = a["cleared"] if math.isfinite(a["cleared"]) else end
                 ax.axvspan(a["t"], max(stop, a["t"] + 0.01), color="orange", alpha=0.25)
+        if xlim is not None:
+            ax1.set_xlim(*xlim)
         ax1.set_title(name, fontsize=9)
     return _finish_run_grid(fig, axes)
 

@@ -101,6 +101,7 @@ Examples
 from __future__ import annotations
 
 import math
+import statistics
 from collections import deque
 from dataclasses import asdict, dataclass, fields
 
@@ -245,6 +246,11 @@ def thresholds_from_statistics(history, margin=MARGIN, quantile=QUANTILE):
             peaks.append(x.max() if x.size else 0.0)
         out[name] = margin * float(np.quantile(peaks, quantile, method="higher"))
     return Thresholds(**out)
+
+
+def _span(x):
+    """``max(x) - min(x)`` of a non-empty sequence."""
+    return max(x) - min(x)
 
 
 def _normalised_error2(rls, phi, y):
@@ -404,12 +410,13 @@ class Supervisor:
         ok = math.isfinite(y) and math.isfinite(p_n)
         prev = self._prev
         self._pn.append(p_n)
-        self._steady = bool(np.isfinite(self._pn).all() and np.ptp(self._pn) <= self.nozzle_steady)
+        pn_span = _span(self._pn) if all(map(math.isfinite, self._pn)) else math.nan
+        self._steady = pn_span <= self.nozzle_steady
         # the flow moved -- by a valve step, a set-point step, or by itself (the nozzle
         # moved under a still valve: the melt path changed) -- and with it the drop
         u_recent = list(self._u)[-self.chi2_window :]
-        u_span = np.ptp(u_recent) if len(u_recent) > 1 else 0.0
-        u_still = len(self._u) == self.window and np.ptp(self._u) <= self.valve_steady
+        u_span = _span(u_recent) if len(u_recent) > 1 else 0.0
+        u_still = len(self._u) == self.window and _span(self._u) <= self.valve_steady
         r_step = prev is not None and closed and abs(r - prev[3]) > self.thresholds.relation
         if u_span > self.valve_jump or r_step or (not self._steady and u_still):
             self._learnt_since_move = 0
@@ -419,14 +426,13 @@ class Supervisor:
                 # no evidence either way while the nozzle swings or until the relation
                 # has relearnt `window` samples after a flow move (NaN holds the alarm state)
                 valid = self._steady and self._learnt_since_move >= self.window
-                d = float(np.median(self._drops))
-                s["relation"] = abs(y - (p_n - d)) if valid else math.nan
+                s["relation"] = abs(y - (p_n - self._drop())) if valid else math.nan
         if prev is not None and ok and y == prev[0]:
             self._run_equal += 1
             self._run_pn.append(p_n)
         else:
             self._run_equal, self._run_pn = 0, [p_n] if ok else []
-        if self._run_equal and np.ptp(self._run_pn) >= self.nozzle_move:
+        if self._run_equal and _span(self._run_pn) >= self.nozzle_move:
             s["stuck"] = float(self._run_equal)
         if prev is not None and closed and r == prev[3]:
             self._run_r += 1
@@ -435,11 +441,14 @@ class Supervisor:
         s["excitation"] = float(self._run_r)
         if prev is not None and ok and math.isfinite(prev[0]):
             self._e2.append(_normalised_error2(self.controller.rls, [-prev[0], prev[1]], y))
-            s["innovation"] = float(np.mean(self._e2))
-        if len(self._u) >= self.chi2_window and np.isfinite(self._pn).all():
-            u_recent = list(self._u)[-self.chi2_window :]
-            s["valve"] = float(np.ptp(u_recent) / max(np.ptp(self._pn), self.nozzle_move))
+            s["innovation"] = sum(self._e2) / len(self._e2)
+        if len(u_recent) >= self.chi2_window and math.isfinite(pn_span):
+            s["valve"] = u_span / max(pn_span, self.nozzle_move)
         return s
+
+    def _drop(self):
+        """The learnt nozzle -> cavity drop ``d`` (MPa): the median of the window."""
+        return statistics.median(self._drops)
 
     def _update_alarms(self, t, stats):
         for name in DETECTORS:
@@ -502,7 +511,7 @@ class Supervisor:
             self.controller.restore_estimate(*self._estimates[-back])
         y_used = y
         if sensor_bad:
-            y_used = p_n - float(np.median(self._drops)) if self._drops else math.nan
+            y_used = p_n - self._drop() if self._drops else math.nan
         self.mode = "virtual sensor" if sensor_bad else "frozen" if freeze else "normal"
         u = self.controller.step(r, y_used, u_manual, adapt=not freeze)
         if filling and self._steady and not sensor_bad and math.isfinite(y):
