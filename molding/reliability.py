@@ -219,7 +219,7 @@ def fault_cycle(
         closed-loop fill, MPa) and the arrays ``theta``, ``true_p``, ``r``,
         ``u``, ``t``, ``active``. Supervised, also ``alarms`` (the alarm
         records), ``n_alarms`` and ``delay_samples`` (samples from the fault's
-        start to the first alarm at or after it; NaN if none: a missed
+        start to the first alarm raised while it acts; NaN if none: a missed
         detection, or no fault).
     """
     settings = table3_settings(experiment)
@@ -269,11 +269,12 @@ def fault_cycle(
     else:
         out["theta_excursion"] = math.nan
         tol = band
-    start, end = _fault_span(faults)
+    _, end = _fault_span(faults)
     out["recovery_time"] = _recovery(res.t, err, fill, end, tol)
     if ctl is not None:
+        start, stop = _span(faults)
         alarms = [{k: val for k, val in a.items() if k != "k"} for a in ctl.alarms]
-        late = [a["t"] for a in alarms if a["t"] >= start - 1e-9]
+        late = [a["t"] for a in alarms if start - 1e-9 <= a["t"] < stop - 1e-9]
         out["alarms"] = alarms
         out["n_alarms"] = len(alarms)
         out["delay_samples"] = round((late[0] - start) / press.dt) if late else math.nan
@@ -370,7 +371,7 @@ def fault_table(
     the per-cycle rows. With ``thresholds`` (a Thresholds, or a dict form ->
     Thresholds as :func:`train_thresholds` returns) every run is supervised
     (:func:`supervisor`) and the rows add ``detected`` and ``missed``
-    (cycles with and without an alarm from the fault's start on),
+    (cycles with and without an alarm raised while the fault acts),
     ``delay_median_samples`` and ``alarms_per_cycle``.
 
     ``workers`` > 1 runs the cycles in that many processes; the result does
