@@ -103,7 +103,7 @@ from __future__ import annotations
 import math
 import statistics
 from collections import deque
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -191,10 +191,6 @@ class Thresholds:
             if not isinstance(value, (int, float)) or math.isnan(value) or value < 0:
                 raise ValueError(f"{f.name} must be a threshold in [0, inf], got {value!r}")
 
-    def to_dict(self):
-        """The thresholds as a dict (``inf`` kept as a float)."""
-        return asdict(self)
-
 
 #: Record every statistic, raise nothing but dropouts (the training mode).
 MONITOR = Thresholds()
@@ -236,7 +232,9 @@ def thresholds_from_statistics(history, margin=MARGIN, quantile=QUANTILE):
     if not history:
         raise ValueError("history must hold at least one fault-free cycle")
     out = {}
-    for name in DETECTORS[1:]:
+    for name in DETECTORS:
+        if name == "dropout":  # keeps its fixed threshold
+            continue
         peaks = []
         for h in history:
             x = np.asarray(h[name], float)[np.asarray(h["supervised"], bool)]
