@@ -323,33 +323,55 @@ def calibrate(
     return params
 
 
-def requirements_met(report):
-    """Which of the required targets 1-7 a report of :func:`evaluate` meets (all seeds)."""
+def _miss(x, lo, hi):
+    """How far ``x`` lies outside ``[lo, hi]`` (0 inside, inf when ``x`` is not finite)."""
+    return max(lo - x, x - hi, 0.0) if np.isfinite(x) else np.inf
+
+
+def shortfalls(report):
+    """By how much a report of :func:`evaluate` misses each required target 1-7 (0 = met).
+
+    In the target's own unit, the worst seed: eq (34) coefficient (s) and
+    intercept (MPa) outside their bands, R^2 below its floor; the slopes'
+    gap to covering the CP set-points (MPa/s); short shots (count) plus the
+    largest fill time past the injection time (s); filling-record samples
+    outside 100 +- 25; the worst per-opening mean tau_p outside 0.05-0.16 s;
+    the 80 % slope outside 5.5-10 MPa/s; the number of implausible parameters.
+    Non-finite values count as an infinite miss.
+    """
     c0, cs, i0, is_, n0, ns, tlo, thi, slo, shi = _bands()
     pooled = report["pooled"]
-    seeds = report["per_seed"].values()
+    seeds = list(report["per_seed"].values())
     return {
-        "1_eq34_coefficient": bool(abs(pooled["coefficient"] - c0) <= cs),
-        "1_eq34_intercept": bool(abs(pooled["intercept"] - i0) <= is_),
-        "1_eq34_r2": bool(pooled["r2"] >= TARGETS["r2_min"]),
-        "2_slopes_cover_cp": all(
-            f["slope_min_MPa_per_s"] <= TARGETS["slope_low"]
-            and f["slope_max_MPa_per_s"] >= TARGETS["slope_high"]
+        "1_eq34_coefficient": _miss(pooled["coefficient"], c0 - cs, c0 + cs),
+        "1_eq34_intercept": _miss(pooled["intercept"], i0 - is_, i0 + is_),
+        "1_eq34_r2": _miss(pooled["r2"], TARGETS["r2_min"], np.inf),
+        "2_slopes_cover_cp": max(
+            max(_miss(f["slope_min_MPa_per_s"], -np.inf, TARGETS["slope_low"]),
+                _miss(f["slope_max_MPa_per_s"], TARGETS["slope_high"], np.inf))
             for f in seeds
         ),
-        "3_fills_within_injection_time": all(
-            f["short_shots"] == 0 and f["fill_time_max_s"] <= TARGETS["injection_time"]
+        "3_fills_within_injection_time": max(
+            f["short_shots"] + _miss(f["fill_time_max_s"], -np.inf, TARGETS["injection_time"])
             for f in seeds
         ),
-        "4_filling_record_100_samples": all(abs(f["filling_samples"] - n0) <= ns for f in seeds),
-        "5_tau_p_in_range": all(
-            tlo <= b["tau_p_s"] <= thi for f in seeds for b in f["by_opening"].values()
+        "4_filling_record_100_samples": max(
+            _miss(f["filling_samples"], n0 - ns, n0 + ns) for f in seeds
         ),
-        "6_slope_80pct_in_range": all(
-            slo <= f["by_opening"]["80.0"]["slope_MPa_per_s"] <= shi for f in seeds
+        "5_tau_p_in_range": max(
+            _miss(b["tau_p_s"], tlo, thi) for f in seeds for b in f["by_opening"].values()
         ),
-        "7_parameters_plausible": not report["implausible_parameters"],
-    }
+        "6_slope_80pct_in_range": max(
+            _miss(f["by_opening"]["80.0"]["slope_MPa_per_s"], slo, shi) for f in seeds
+        ),
+        "7_parameters_plausible": float(len(report["implausible_parameters"])),
+    }  # fmt: skip
+
+
+def requirements_met(report):
+    """Which of the required targets 1-7 a report of :func:`evaluate` meets (all seeds):
+    those whose :func:`shortfalls` entry is 0."""
+    return {k: bool(miss == 0) for k, miss in shortfalls(report).items()}
 
 
 def main(argv=None):

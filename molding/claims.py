@@ -243,11 +243,11 @@ def evaluate_claims(res=None):
     return rows
 
 
-def forced_saturation(n_cycles=200, u_maxes=(15.0, 20.0), seed=0, slope=5.19):
+def forced_saturation(n_cycles=200, u_maxes=(15.0, 20.0), seed=0, slope=5.19, params=None):
     """C9 where the valve does saturate: the CP-4 ramp with lowered bounds, plain vs observer.
 
     Paired over the same seeded cycles (batch engine, lambda 0.75, t1 0.7,
-    tau_o 0.04 s). Returns ``{u_max: {"plain", "observer", "diff": (mean, sd, n)}}``
+    tau_o 0.04 s) of ``params`` (default: the calibrated press). Returns ``{u_max: {"plain", "observer", "diff": (mean, sd, n)}}``
     of the saturated fraction of the closed-loop fill.
     """
     import numpy as np
@@ -256,14 +256,14 @@ def forced_saturation(n_cycles=200, u_maxes=(15.0, 20.0), seed=0, slope=5.19):
     from .controllers import pole_from_time_constant
     from .experiments import default_theta0
 
-    theta0 = default_theta0(seed)
+    theta0 = default_theta0(seed, params)
     out = {}
     for u_max in u_maxes:
         sat = {}
         for name, pole in (("plain", None), ("observer", pole_from_time_constant(0.04, 0.02))):
             b = run_closed_loop_batch(
                 n_cycles, 0.75, 0.7, 0.5, u_max, slope, observer_pole=pole, seed=seed,
-                duration=CLOSED_LOOP_DURATION, theta0=theta0, progress=False,
+                duration=CLOSED_LOOP_DURATION, theta0=theta0, progress=False, params=params,
             )  # fmt: skip
             sat[name] = b.metrics["saturated"]
         d = sat["plain"] - sat["observer"]

@@ -6,8 +6,12 @@
 
 from __future__ import annotations
 
+import json
+import math
 import os
 from pathlib import Path
+
+import numpy as np
 
 #: Repository root (the folder holding ``pyproject.toml``).
 ROOT = Path(__file__).resolve().parent.parent
@@ -74,3 +78,26 @@ def atomic_write_text(path, text: str) -> Path:
         tmp.unlink(missing_ok=True)
         raise
     return path
+
+
+def _clean(x, digits):
+    if isinstance(x, dict):
+        return {str(k): _clean(v, digits) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v, digits) for v in x]
+    if isinstance(x, np.ndarray):
+        return _clean(x.tolist(), digits)
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    if isinstance(x, (float, np.floating)):
+        x = float(x)
+        return None if not math.isfinite(x) else float(f"{x:.{digits}g}")
+    return x
+
+
+def json_text(obj, digits=6) -> str:
+    """``obj`` as sorted, indented JSON: numpy values as Python ones, floats to ``digits``
+    significant digits, non-finite floats as ``null``."""
+    return json.dumps(_clean(obj, digits), indent=1, sort_keys=True) + "\n"

@@ -7,7 +7,6 @@ so that a rerun of ``make reproduce`` is bit-identical.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 
@@ -40,27 +39,9 @@ def save_figure(fig, name):
     return png
 
 
-def _clean(x, digits):
-    if isinstance(x, dict):
-        return {str(k): _clean(v, digits) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v, digits) for v in x]
-    if isinstance(x, np.ndarray):
-        return _clean(x.tolist(), digits)
-    if isinstance(x, (bool, np.bool_)):
-        return bool(x)
-    if isinstance(x, (int, np.integer)):
-        return int(x)
-    if isinstance(x, (float, np.floating)):
-        x = float(x)
-        return None if not math.isfinite(x) else float(f"{x:.{digits}g}")
-    return x
-
-
 def write_json(name, obj, digits=6):
     """Write ``results/<name>`` as sorted JSON, floats to ``digits`` significant digits."""
-    text = json.dumps(_clean(obj, digits), indent=1, sort_keys=True) + "\n"
-    return paths.atomic_write_text(paths.results(name), text)
+    return paths.atomic_write_text(paths.results(name), paths.json_text(obj, digits))
 
 
 def write_csv(name, columns, digits=6):
