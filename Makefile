@@ -7,7 +7,7 @@ NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]-*.ipynb))
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
 .PHONY: setup setup-browser reproduce check-reproducible test unit notebooks-test nbval lint lab \
-	test-browser browser-if-present bench clean
+	test-browser browser-if-present bench ensemble clean
 
 setup: $(STAMP)
 
@@ -26,10 +26,11 @@ reproduce: $(STAMP)
 	$(BIN)/python -m molding.readme
 
 ## Run reproduce twice, each from a clean state (generated results/ and figures/ removed;
-## results/bench.* and results/integrator_accuracy.* belong to `make bench`), and fail listing
-## the hashes that differ.
-OUTPUTS = find results figures notebooks -type f ! -name 'bench.*' ! -name 'integrator_accuracy.*' | sort | xargs sha256sum
-CLEAN_OUTPUTS = find results figures -type f ! -name 'bench.*' ! -name 'integrator_accuracy.*' -delete
+## results/bench.* and results/integrator_accuracy.* belong to `make bench`, results/ensemble/
+## to `make ensemble`), and fail listing the hashes that differ.
+KEEP = ! -name 'bench.*' ! -name 'integrator_accuracy.*' ! -path 'results/ensemble/*'
+OUTPUTS = find results figures notebooks -type f $(KEEP) | sort | xargs sha256sum
+CLEAN_OUTPUTS = find results figures -type f $(KEEP) -delete
 
 check-reproducible: $(STAMP)
 	$(CLEAN_OUTPUTS)
@@ -88,6 +89,12 @@ ROOT_FLAG := $(if $(filter 0,$(shell id -u)),--allow-root,)
 lab: $(STAMP)
 	@echo "make lab: open the http://127.0.0.1:...?token=... URL that JupyterLab prints below"
 	$(BIN)/jupyter lab --ip 127.0.0.1 --no-browser $(ROOT_FLAG) $(LAB_ARGS) notebooks
+
+## The ensemble of presses (data/presses/, results/ensemble/) on a Dask LocalCluster, one worker
+## per core; resumable. ENSEMBLE_ARGS e.g. `--scheduler tcp://host:8786` or `--k 4`.
+ENSEMBLE_ARGS ?=
+ensemble: $(STAMP)
+	$(BIN)/python -m molding.ensemble $(ENSEMBLE_ARGS)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench.py

@@ -14,7 +14,14 @@ one run, best of several repeats after a warm-up (numba compiles on first use):
 * the wall time of ``python -m molding.calibration`` (the search it runs by
   default) and of a full ``make reproduce`` (both into temporary folders, so
   the committed outputs are untouched);
-* the accuracy of the integrations (:func:`molding.accuracy.integrator_accuracy`).
+* the accuracy of the integrations (:func:`molding.accuracy.integrator_accuracy`);
+* the ensemble engine (:func:`molding.ensemble.run`): the same task set (4
+  calibrations of a small budget, then the claim evaluations of the reference
+  and of the admissible presses at the quick cycle counts) on a LocalCluster
+  of 1 and of 2 workers, side by side, and whether the outputs are identical.
+
+``python benchmarks/bench.py ensemble`` runs only the last one and updates its
+rows in ``results/bench.json`` / ``bench.md``, keeping the others.
 """
 
 from __future__ import annotations
@@ -64,6 +71,59 @@ def baseline_tree(tmp):
     return path if done.returncode == 0 else None
 
 
+#: The task set of the ensemble benchmark.
+ENSEMBLE_TASKS = {"k": 4, "maxiter": 2, "popsize": 1, "span": 0.1}
+
+
+def ensemble_speed(record):
+    """Time :data:`ENSEMBLE_TASKS` on 1 and 2 LocalCluster workers; record both and the ratio."""
+    from molding import ensemble
+
+    walls, outputs = {}, {}
+    for n in (1, 2):
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            ensemble.run(**ENSEMBLE_TASKS, presses=Path(tmp) / "p", results=Path(tmp) / "r",
+                         budget=ensemble.QUICK["budget"], workers=n, log=lambda _: None)  # fmt: skip
+            walls[n] = time.perf_counter() - t0
+            outputs[n] = {f.relative_to(tmp).as_posix(): f.read_bytes()
+                          for f in sorted(Path(tmp).rglob("*.json"))}  # fmt: skip
+    tasks = (
+        f"{ENSEMBLE_TASKS['k']} calibrations (maxiter {ENSEMBLE_TASKS['maxiter']}) + evaluations"
+    )
+    for n in (1, 2):
+        record(f"ensemble_wall [{n} worker{'s' if n > 1 else ''}]", walls[n], "s", "", tasks)
+    same = "outputs identical" if outputs[1] == outputs[2] else "OUTPUTS DIFFER"
+    record("ensemble speed-up 2 vs 1 workers", walls[1] / walls[2], "x", "reference",
+           f"{same}; cluster start-up included")  # fmt: skip
+
+
+def _write(out, rows):
+    text = json.dumps(out, indent=1, sort_keys=True) + "\n"
+    paths.atomic_write_text(paths.results("bench.json"), text)
+    lines = ["| benchmark | measured | unit | target | note |", "|---|---|---|---|---|"]
+    lines += [f"| {n} | {val:.4g} | {unit} | {t} | {note} |" for n, val, unit, t, note in rows]
+    paths.atomic_write_text(paths.results("bench.md"), "\n".join(lines) + "\n")
+
+
+def _recorder(out, rows):
+    def record(name, value, unit, target, note=""):
+        out[name] = {"value": round(value, 4), "unit": unit, "target": target, "note": note}
+        rows[:] = [r for r in rows if r[0] != name] + [(name, value, unit, target, note)]
+        print(f"{name:40s} {value:12.4g} {unit:18s} target {target}  {note}", flush=True)
+
+    return record
+
+
+def only_ensemble():
+    """Rerun the ensemble benchmark alone, keeping the other rows of the saved bench."""
+    out = json.loads(paths.results("bench.json").read_text(encoding="utf-8"))
+    rows = [(k, v["value"], v["unit"], v["target"], v["note"]) for k, v in out.items()
+            if isinstance(v, dict) and "value" in v]  # fmt: skip
+    ensemble_speed(_recorder(out, rows))
+    _write(out, rows)
+
+
 def main():
     params = load_machine_params()
     out = {
@@ -76,11 +136,7 @@ def main():
         "baseline_commit": BASELINE,
     }
     rows = []
-
-    def record(name, value, unit, target, note=""):
-        out[name] = {"value": round(value, 4), "unit": unit, "target": target, "note": note}
-        rows.append((name, value, unit, target, note))
-        print(f"{name:40s} {value:12.4g} {unit:18s} target {target}  {note}", flush=True)
+    record = _recorder(out, rows)
 
     with tempfile.TemporaryDirectory() as tmp:
         base_tree = baseline_tree(tmp)
@@ -174,12 +230,9 @@ def main():
         f"results/integrator_accuracy.md ({time.perf_counter() - t0:.0f} s)",
     )  # fmt: skip
 
-    text = json.dumps(out, indent=1, sort_keys=True) + "\n"
-    paths.atomic_write_text(paths.results("bench.json"), text)
-    lines = ["| benchmark | measured | unit | target | note |", "|---|---|---|---|---|"]
-    lines += [f"| {n} | {val:.4g} | {unit} | {t} | {note} |" for n, val, unit, t, note in rows]
-    paths.atomic_write_text(paths.results("bench.md"), "\n".join(lines) + "\n")
+    ensemble_speed(record)
+    _write(out, rows)
 
 
 if __name__ == "__main__":
-    main()
+    only_ensemble() if sys.argv[1:] == ["ensemble"] else main()

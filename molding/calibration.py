@@ -235,13 +235,47 @@ def residuals(report):
     return np.array(r)
 
 
-def _cost(x, base):
-    r = residuals(evaluate(_with(base, x)))
+def _cost(x, base, allowed=None):
+    report = evaluate(_with(base, x))
+    r = residuals(report) if allowed is None else excess(shortfalls(report), allowed)
     return float(r @ r)
 
 
+#: The unit each target's shortfall is measured in by :func:`excess` (its band's
+#: half-width, or the scale :func:`residuals` uses).
+SHORTFALL_SCALES = {
+    "1_eq34_coefficient": TARGETS["eq34_coefficient"][1],
+    "1_eq34_intercept": TARGETS["eq34_intercept"][1],
+    "1_eq34_r2": 0.05,
+    "2_slopes_cover_cp": 0.3,
+    "3_fills_within_injection_time": 1.0,
+    "4_filling_record_100_samples": 10.0,
+    "5_tau_p_in_range": 0.01,
+    "6_slope_80pct_in_range": 0.5,
+    "7_parameters_plausible": 1.0,
+}
+
+
+def excess(miss, allowed):
+    """Scaled excess of each :func:`shortfalls` entry over an ``allowed`` one (0 where
+    ``miss <= allowed``; a non-finite miss counts as 100 units)."""
+    return np.array([
+        min(max(miss[k] - allowed[k], 0.0) / scale, 100.0) for k, scale in SHORTFALL_SCALES.items()
+    ])  # fmt: skip
+
+
 def calibrate(
-    seed=0, maxiter=40, popsize=8, base=None, workers=1, log=print, start=None, span=None
+    seed=0,
+    maxiter=40,
+    popsize=8,
+    base=None,
+    workers=1,
+    log=print,
+    start=None,
+    span=None,
+    include_start=True,
+    allowed=None,
+    stop_at=None,
 ):
     """Run the whole calibration and return the calibrated :class:`MachineParams`.
 
@@ -263,6 +297,16 @@ def calibrate(
         with ``span`` (decades), narrow the search ranges around it.
     span : float, optional
         Half-width in decades of a refining search around ``start``.
+    include_start : bool
+        Whether ``start`` joins the first population (False: only the search
+        box is centred on it, the population is the seed's own Sobol draw).
+    allowed : dict, optional
+        :func:`shortfalls` a press may have at no cost: the search then
+        minimises the :func:`excess` over them (zero for every press at least
+        as good), instead of the hinge :func:`residuals`.
+    stop_at : float, optional
+        Halt the search after the first generation whose best cost is at or
+        below this (e.g. 0 with ``allowed``: the first press found as good).
 
     Returns
     -------
@@ -275,17 +319,19 @@ def calibrate(
         raise ValueError(f"span must be > 0 decades and needs a start press, got span={span!r}")
     bounds = search_bounds(start, span)
     x0 = None
-    if start is not None:
+    if start is not None and include_start:
         x0 = np.clip([np.log10(getattr(start, k)) for k in CALIBRATED], *np.array(bounds).T)
     t0 = time.perf_counter()
 
     def progress(intermediate_result):
-        log(f"  {time.perf_counter() - t0:6.0f} s: best cost {intermediate_result.fun:.4g}")
+        if log:
+            log(f"  {time.perf_counter() - t0:6.0f} s: best cost {intermediate_result.fun:.4g}")
+        return stop_at is not None and intermediate_result.fun <= stop_at
 
     de = optimize.differential_evolution(
         _cost,
         bounds,
-        args=(base,),
+        args=(base, allowed),
         seed=seed,
         maxiter=maxiter,
         popsize=popsize,
@@ -295,8 +341,9 @@ def calibrate(
         x0=x0,
         updating="deferred",
         workers=workers,
-        callback=progress if log else None,
+        callback=progress if log or stop_at is not None else None,
     )
+    log = log or (lambda _: None)
     log(
         f"global search: cost {de.fun:.4g} after {de.nfev} evaluations ({time.perf_counter() - t0:.0f} s)"
     )
@@ -309,6 +356,9 @@ def calibrate(
         "seed": seed,
         "search": {"maxiter": maxiter, "popsize": popsize, "evaluations": int(de.nfev),
                    "cost": float(de.fun), "space": "log10 of each parameter",
+                   "objective": "hinge residuals" if allowed is None else
+                   {"excess over the allowed shortfalls": allowed},
+                   "stop_at": stop_at,
                    "bounds_log10": dict(zip(CALIBRATED, bounds, strict=True)),
                    "start": None if start is None else {k: getattr(start, k) for k in CALIBRATED}},
         "calibrated": {k: list(typical_range(k)) for k in CALIBRATED},

@@ -297,17 +297,12 @@ def forced_saturation_row(fs):
 
 
 def claims_markdown(rows):
-    """The claims table as Markdown."""
-    lines = [
-        "| id | paper | source | ours | verdict | reason |",
-        "|---|---|---|---|---|---|",
-    ]
+    """The claims table as Markdown (with the ``robust`` column when the rows have one)."""
+    keys = ["id", "paper", "source", "ours", "verdict", "reason"]
+    keys += ["robust"] if rows and "robust" in rows[0] else []
+    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
     for r in rows:
-        lines.append(
-            "| "
-            + " | ".join(str(r[k]) for k in ("id", "paper", "source", "ours", "verdict", "reason"))
-            + " |"
-        )
+        lines.append("| " + " | ".join(str(r[k]) for k in keys) + " |")
     return "\n".join(lines) + "\n"
 
 

@@ -112,7 +112,9 @@ def identification_summary(camp, seed=0, lambdas=(0.75, 0.90, 0.95, 0.99)):
         their ``_burn`` versions): whether first order stays below second for
         every lambda, first order grows and second order falls with lambda;
         V_N of first order at lambda 0.75 (MPa^2) and the paper's, the second-
-        to-first ratio, the filling record length and the paper's implied N.
+        to-first ratio, the filling record length and the paper's implied N;
+        the mean a-priori V_N and FPE of every row (first order by lambda,
+        then second order; MPa^2).
     """
     keys = list(experiments.IDENT_KEYS)
     mean, vals = camp["mean"], camp["values"]
@@ -155,6 +157,8 @@ def identification_summary(camp, seed=0, lambdas=(0.75, 0.90, 0.95, 0.99)):
         "n_samples_filling_cycle0": int(camp["record"].mask("filling").sum()),
         "paper_implied_N": [float(x) for x in n_par / np.asarray(ratio)],
         "simulation_unstable_fraction": float(np.isnan(vals[:, :, 2]).mean()),
+        "apriori_vn_MPa2": mean[:, keys.index("vn_apriori")],
+        "apriori_fpe_MPa2": mean[:, keys.index("fpe_apriori")],
     }
 
 

@@ -1,0 +1,188 @@
+"""The ensemble of presses: per-press claim evaluation, admissibility, and the Dask runs
+(bit-identical for 1 and 2 workers, resumable, a killed worker survived), on the tiny budget
+of ``python -m molding.ensemble --quick``."""
+
+import json
+import math
+import os
+import shutil
+import signal
+import threading
+import time
+
+import pytest
+
+from molding import calibration, claims, ensemble, paths, summaries
+from molding.machine import load_machine_params
+
+Q = ensemble.QUICK
+RUN = {k: Q[k] for k in ("k", "maxiter", "popsize", "span")}
+
+
+def test_press_results_equal_the_notebook_summaries():
+    # the package path of the ensemble and the notebook path of results/ give the same summaries
+    res = summaries.press_results()
+    for name, summary in res.items():
+        saved = json.loads(paths.results(f"{name}.json").read_text(encoding="utf-8"))
+        assert summary == saved, name
+    assert [r["verdict"] for r in claims.evaluate_claims(res)] == [
+        r["verdict"] for r in claims.evaluate_claims()
+    ]
+
+
+def test_admissibility_rules():
+    ref = calibration.shortfalls(load_machine_params().provenance["residuals"])
+    zero = dict.fromkeys(ref, 0.0)
+    assert ensemble.admissibility(zero, ref) == (ensemble.STRICT, [])
+    assert ensemble.admissibility(ref, ref) == (ensemble.AS_REFERENCE, [])
+    worse = {**ref, "1_eq34_r2": ref["1_eq34_r2"] + 0.01, "5_tau_p_in_range": math.inf}
+    rule, why = ensemble.admissibility(worse, ref)
+    assert rule is None and [w.split(":")[0] for w in why] == ["1_eq34_r2", "5_tau_p_in_range"]
+    with pytest.raises(ValueError, match="shortfalls must name"):
+        ensemble.admissibility({"1_eq34_r2": 0.0}, ref)
+    # shortfalls are 0 exactly where the requirement is met
+    met = calibration.requirements_met(load_machine_params().provenance["residuals"])
+    assert {k: v == 0 for k, v in ref.items()} == met
+
+
+def test_excess_is_zero_on_the_admissible_set():
+    ref = calibration.shortfalls(load_machine_params().provenance["residuals"])
+    assert not calibration.excess(ref, ref).any()
+    worse = {**ref, "6_slope_80pct_in_range": 0.25}
+    e = calibration.excess(worse, ref)
+    assert e.tolist().count(0.0) == len(ref) - 1 and e.max() == pytest.approx(0.5)
+    assert calibration.excess({**ref, "1_eq34_r2": math.inf}, ref).max() == 100.0
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        ({"k": 0}, "k must be an integer >= 1"),
+        ({"maxiter": 1.5}, "maxiter must be an integer"),
+        ({"popsize": True}, "popsize must be an integer"),
+        ({"span": 0.0}, r"span must be in \(0, 3\]"),
+        ({"span": float("nan")}, "span must be"),
+    ],
+)
+def test_task_specs_reject_bad_input(kw, match):
+    with pytest.raises(ValueError, match=match):
+        ensemble.task_specs(**kw)
+
+
+def test_task_specs_are_seeded_per_task():
+    specs = ensemble.task_specs(3)
+    assert [s["seed"] for s in specs] == [1, 2, 3]
+    assert ensemble.task_specs(2) == specs[:2]  # growing K keeps the ids and seeds
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=":0") as lc, Client(lc) as client:  # fmt: skip
+        yield client
+
+
+def _files(root):
+    return {p.relative_to(root).as_posix(): p.read_bytes()
+            for p in sorted(root.rglob("*.json"))}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def two_workers(tmp_path_factory, cluster):
+    root = tmp_path_factory.mktemp("ens2")
+    lines = []
+    status = ensemble.run(**RUN, presses=root / "presses", results=root / "results",
+                          budget=Q["budget"], client=cluster, log=lines.append)  # fmt: skip
+    return root, status, lines
+
+
+def test_ensemble_saves_presses_with_provenance(two_workers):
+    root, status, lines = two_workers
+    assert set(status) == {"reference", "s01", "s02"}
+    assert any(line.startswith("Dask dashboard: http") for line in lines)
+    assert any("2/" in line and "[" in line for line in lines)  # the progress bar
+    for member in ("s01", "s02"):
+        pv = json.loads((root / "presses" / f"{member}.json").read_text())["provenance"]
+        assert pv["ensemble"]["id"] == member and pv["ensemble"]["seed"] == int(member[1:])
+        assert pv["command"] == "python -m molding.ensemble"
+        assert set(pv["shortfalls"]) == set(calibration.SHORTFALL_SCALES)
+        assert (pv["admissible"] is None) == bool(pv["not_admissible_because"])
+        assert status[member] == pv["admissible"]
+    ev = json.loads((root / "results" / "reference.json").read_text())
+    assert ev["budget"] == Q["budget"] and len(ensemble.member_claims(ev)) == 11
+    assert set(ensemble.claim_numbers(ev)) == set(ensemble.CLAIM_QUANTITIES)
+
+
+def test_ensemble_is_bit_identical_on_one_worker(tmp_path, two_workers):
+    from distributed import Client, LocalCluster
+
+    root2, _, _ = two_workers
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address=":0") as lc, Client(lc) as client:  # fmt: skip
+        ensemble.run(**RUN, presses=tmp_path / "presses", results=tmp_path / "results",
+                     budget=Q["budget"], client=client, log=lambda _: None)  # fmt: skip
+    assert _files(tmp_path) == _files(root2)
+
+
+def test_ensemble_resumes_and_skips_what_is_done(tmp_path, two_workers, cluster):
+    root2, _, _ = two_workers
+    shutil.copytree(root2, tmp_path, dirs_exist_ok=True)
+    lines = []
+    ensemble.run(**RUN, presses=tmp_path / "presses", results=tmp_path / "results",
+                 budget=Q["budget"], client=cluster, log=lines.append)  # fmt: skip
+    assert not [line for line in lines if line.startswith("[")]  # nothing recomputed
+    # a run killed after one press was saved: only the missing press is computed again
+    (tmp_path / "presses" / "s02.json").unlink()
+    (tmp_path / "results" / "reference.json").unlink()
+    lines = []
+    ensemble.run(**RUN, presses=tmp_path / "presses", results=tmp_path / "results",
+                 budget=Q["budget"], client=cluster, log=lines.append)  # fmt: skip
+    bars = [line for line in lines if line.startswith("[")]
+    assert any("s02" in b for b in bars) and any("reference" in b for b in bars)
+    assert not any("s01" in b for b in bars)
+    assert _files(tmp_path) == _files(root2)
+
+
+def test_ensemble_survives_a_killed_worker(tmp_path, two_workers, cluster):
+    root2, _, _ = two_workers
+    pids = cluster.run(os.getpid)
+    killed = []
+
+    def kill_when_busy():
+        for _ in range(600):
+            busy = [w for w, tasks in cluster.processing().items() if tasks]
+            if busy:
+                time.sleep(1.0)  # mid-task
+                os.kill(pids[busy[0]], signal.SIGKILL)
+                killed.append(busy[0])
+                return
+            time.sleep(0.05)
+
+    t = threading.Thread(target=kill_when_busy)
+    t.start()
+    ensemble.run(**RUN, presses=tmp_path / "presses", results=tmp_path / "results",
+                 budget=Q["budget"], client=cluster, log=lambda _: None)  # fmt: skip
+    t.join()
+    assert killed
+    assert _files(tmp_path) == _files(root2)
+
+
+def test_robustness_summary_and_column():
+    table = {"claim": ["C1", "C1", "C4", "C4"], "press": ["reference", "a"] * 2,
+             "value": [1.2, 0.9, 0.86, 0.87],
+             "verdict": ["reproduced", "not reproduced", "partially", "partially"]}  # fmt: skip
+    s = ensemble.robustness_summary(table)
+    assert s["C1"]["robust"] is False and s["C1"]["not reproduced"] == 1
+    assert s["C4"]["robust"] is True and (s["C4"]["value_min"], s["C4"]["value_max"]) == (
+        0.86,
+        0.87,
+    )
+    rows = [{"id": "C1", "verdict": "reproduced"}, {"id": "C4", "verdict": "partially"},
+            {"id": "C5", "verdict": "reproduced"}]  # fmt: skip
+    assert ensemble.robust_column(rows, s) == [
+        "no (1 reproduced, 0 partially, 1 not, of 2)",
+        "yes (2 presses)",
+        "not assessed",
+    ]
