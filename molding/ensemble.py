@@ -74,6 +74,7 @@ __all__ = [
     "SPAN",
     "QUICK",
     "PRESSES",
+    "EVALUATIONS",
     "REFERENCE_ID",
     "task_specs",
     "admissibility",
@@ -107,6 +108,9 @@ FULL_BUDGET = {"n_ident": summaries.N_IDENT, "cycles_per_opening": summaries.CYC
                "n_closed": summaries.N_CLOSED, "n_forced": 200}  # fmt: skip
 #: Where the presses are saved.
 PRESSES = paths.DATA / "presses"
+#: Where the claim evaluations are saved (``make ensemble``'s; a notebook run with another
+#: output folder still reads these).
+EVALUATIONS = paths.ROOT / "results" / "ensemble"
 #: The member id of ``data/machine_params.json``.
 REFERENCE_ID = "reference"
 STRICT, AS_REFERENCE = "strict", "as good as the reference"
@@ -258,7 +262,7 @@ def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=PRESSES, resul
 
     specs = task_specs(k, maxiter, popsize, span)
     presses = Path(presses)
-    results = Path(results) if results is not None else paths.results("ensemble")
+    results = Path(EVALUATIONS if results is None else results)
     ref_text = load_machine_params(reference).to_json()
     own = client is None
     cluster = None
@@ -333,7 +337,7 @@ def load_members(presses=PRESSES, results=None):
     admissible presses whose evaluation names the saved press's hash (a stale
     or orphaned evaluation is left out).
     """
-    results = Path(results) if results is not None else paths.results("ensemble")
+    results = Path(EVALUATIONS if results is None else results)
     texts = {REFERENCE_ID: load_machine_params().to_json()}
     out_p = {}
     for f in sorted(Path(presses).glob("*.json")):
@@ -351,21 +355,22 @@ def load_members(presses=PRESSES, results=None):
     return out_p, ev
 
 
-#: The number each claim's verdict turns on: ``{id: (quantity, threshold)}``; the verdict
-#: rule of :func:`molding.claims.evaluate_claims` compares the quantity with the threshold
-#: (z = paired mean difference over its standard error; a verdict needs z > 2).
+#: The number each claim's verdict turns on: ``{id: (quantity, rule, lines)}``. The rule
+#: of :func:`molding.claims.evaluate_claims` compares the quantity with ``lines`` (one
+#: threshold, or a band); z is a paired mean difference over its standard error (a paired
+#: claim needs z > 2). Where a verdict has two conditions, the quantity is the first.
 CLAIM_QUANTITIES = {
-    "C1": ("smallest V_N(2nd)/V_N(1st) over lambda, a-priori", 1.0),
-    "C2": ("smallest FPE(2nd)/FPE(1st) over lambda, a-priori", 1.0),
-    "C3": ("smallest rise of V_N(1st) between lambdas, a-priori (MPa^2)", 0.0),
-    "C4": ("eq 34 R^2 on the static staircase", 0.85),
-    "C5": ("fraction of cycles with tau_p in 0.05-0.16 s", 1.0),
-    "C6": ("z of the lag difference lambda 0.95 - 0.75 (CP-1 vs CP-2)", 2.0),
-    "C7": ("z of the RMS difference lambda 0.95 - 0.75 at 1.74 MPa/s", 2.0),
-    "C8": ("z of the u total-variation difference u_max 90 - 80 %", 2.0),
-    "C9": ("z of the saturated-fraction difference plain - observer", 2.0),
-    "C9b": ("smallest z of plain - observer saturation over the lowered bounds", 2.0),
-    "C10": ("worst relative slope error of CP-1..4", 0.2),
+    "C1": ("smallest V_N(2nd)/V_N(1st) over lambda, a-priori", "> 1", (1.0,)),
+    "C2": ("smallest FPE(2nd)/FPE(1st) over lambda, a-priori", "> 1", (1.0,)),
+    "C3": ("smallest rise of V_N(1st) between lambdas, a-priori (MPa^2)", "> 0", (0.0,)),
+    "C4": ("eq 34 coefficient on the static staircase (s)", "0.54 .. 0.66", (0.54, 0.66)),
+    "C5": ("fraction of cycles with tau_p in 0.05-0.16 s", "= 1", (1.0,)),
+    "C6": ("z of the lag difference lambda 0.95 - 0.75 at 3.1 MPa/s", "> 2", (2.0,)),
+    "C7": ("z of the RMS difference lambda 0.95 - 0.75 at 1.74 MPa/s", "> 2", (2.0,)),
+    "C8": ("z of the u total-variation difference u_max 90 - 80 %", "> 2", (2.0,)),
+    "C9": ("z of the saturated-fraction difference plain - observer", "> 2", (2.0,)),
+    "C9b": ("smallest z of plain - observer saturation over the lowered bounds", "> 2", (2.0,)),
+    "C10": ("worst relative slope error of CP-1..4", "<= 0.2", (0.2,)),
 }
 
 
@@ -386,11 +391,12 @@ def _orders(vn, fpe):
 
 
 def paper_quantities():
-    """C1-C3's quantities on Table 4 as printed (the other claims are qualitative)."""
+    """The quantities the paper prints: C1-C3 on Table 4, C4's eq 34 coefficient, C5's
+    "all tau_p in 0.05-0.16 s" (the other claims are qualitative)."""
     from . import paper
 
     t4 = paper.table4()
-    return _orders(t4["vn_MPa2"], t4["fpe_MPa2"])
+    return {**_orders(t4["vn_MPa2"], t4["fpe_MPa2"]), "C4": 0.6, "C5": 1.0}
 
 
 def claim_numbers(evaluation):
@@ -406,7 +412,7 @@ def claim_numbers(evaluation):
         return math.inf if s is None else abs(s - want) / want
 
     out.update({
-        "C4": res["static"]["eq34"]["r2"],
+        "C4": res["static"]["eq34"]["coefficient"],
         "C5": res["static"]["fraction_tau_in_paper_range"],
         "C6": _z(pa["A_lag_095_minus_075"]),
         "C7": _z(pa["D_rms_095_minus_075"]),
@@ -420,16 +426,16 @@ def claim_numbers(evaluation):
 
 def verdict_table(evaluations):
     """``verdict_robustness.csv`` columns, one row per claim x press: claim, press,
-    quantity, value, threshold, paper_value (NaN where the paper prints none), verdict."""
+    quantity, value, rule, paper_value (NaN where the paper prints none), verdict."""
     paper_q = paper_quantities()
-    cols = {k: [] for k in ("claim", "press", "quantity", "value", "threshold", "paper_value",
+    cols = {k: [] for k in ("claim", "press", "quantity", "value", "rule", "paper_value",
                             "verdict")}  # fmt: skip
     verdicts = {m: {r["id"]: r["verdict"] for r in member_claims(ev)}
                 for m, ev in evaluations.items()}  # fmt: skip
     numbers = {m: claim_numbers(ev) for m, ev in evaluations.items()}
-    for cid, (quantity, threshold) in CLAIM_QUANTITIES.items():
+    for cid, (quantity, rule, _) in CLAIM_QUANTITIES.items():
         for member in evaluations:
-            row = (cid, member, quantity, numbers[member][cid], threshold,
+            row = (cid, member, quantity, numbers[member][cid], rule,
                    paper_q.get(cid, math.nan), verdicts[member][cid])  # fmt: skip
             for col, x in zip(cols, row, strict=True):
                 cols[col].append(x)
@@ -466,14 +472,14 @@ def robustness_markdown(summary, presses):
         f"({sum(1 for p in presses.values() if p['admissible'] == STRICT)} strictly); "
         f"verdicts on the reference and the admissible ones.",
         "",
-        "| claim | quantity | threshold | reference verdict | reproduced | partially | not | "
+        "| claim | quantity | rule | reference verdict | reproduced | partially | not | "
         "quantity across presses | robust |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for cid, s in summary.items():
-        quantity, threshold = CLAIM_QUANTITIES[cid]
+        quantity, rule, _ = CLAIM_QUANTITIES[cid]
         lines.append(
-            f"| {cid} | {quantity} | {threshold:g} | {s['reference_verdict']} | "
+            f"| {cid} | {quantity} | {rule} | {s['reference_verdict']} | "
             f"{s[claims.REPRODUCED]} | {s[claims.PARTIAL]} | {s[claims.NOT]} | "
             f"{s['value_min']:.3g} .. {s['value_max']:.3g} | {'yes' if s['robust'] else '**no**'} |"
         )

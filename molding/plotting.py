@@ -396,3 +396,54 @@ def plot_traces(t, runs, r=None, u_max=None, title=None):
         ax1.set_title(title, fontsize=10)
     fig.tight_layout()
     return fig
+
+
+#: Marker colour of each verdict.
+VERDICT_COLOURS = {
+    "reproduced": "tab:green",
+    "partially": "tab:orange",
+    "not reproduced": "tab:red",
+}
+
+
+def plot_verdict_robustness(table, lines, reference="reference"):
+    """Each claim's quantity across the presses of the ensemble (one panel per claim).
+
+    ``table`` holds the columns of :func:`molding.ensemble.verdict_table`,
+    ``lines`` maps each claim to its threshold(s) (``CLAIM_QUANTITIES``).
+    Points are coloured by verdict, the reference press is ringed, the dashed
+    lines are the verdict threshold or band and the black diamond the paper's
+    value (where it prints one).
+    """
+    claims_ = list(dict.fromkeys(table["claim"]))
+    ncol = 4
+    nrow = -(-len(claims_) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(10.0, 2.3 * nrow))
+    axes = np.atleast_1d(axes).ravel()
+    for ax, cid in zip(axes, claims_, strict=False):
+        idx = [i for i, c in enumerate(table["claim"]) if c == cid]
+        for j, i in enumerate(idx):
+            x = table["value"][i]
+            x = np.nan if x is None else x
+            ax.scatter([x], [j], color=VERDICT_COLOURS[table["verdict"][i]], s=22, zorder=3)
+            if table["press"][i] == reference:
+                ax.scatter([x], [j], facecolors="none", edgecolors="k", s=70, zorder=4)
+        for x in lines[cid]:
+            ax.axvline(x, color="0.3", ls="--", lw=1)
+        paper_v = table["paper_value"][idx[0]]
+        if paper_v is not None and math.isfinite(paper_v):
+            ax.scatter([paper_v], [-1], marker="D", color="k", s=25, zorder=3)
+        ax.set_title(cid, fontsize=9, loc="left")
+        ax.set_ylim(-1.5, len(idx) - 0.5)
+        ax.set_yticks([])
+        ax.tick_params(labelsize=7)
+    for ax in axes[len(claims_) :]:
+        ax.axis("off")
+    handles = [plt.Line2D([], [], ls="", marker="o", color=c, label=v)
+               for v, c in VERDICT_COLOURS.items()]  # fmt: skip
+    handles += [plt.Line2D([], [], ls="", marker="D", color="k", label="the paper's value"),
+                plt.Line2D([], [], ls="--", color="0.3", label="verdict threshold"),
+                plt.Line2D([], [], ls="", marker="o", mfc="none", mec="k", label="reference press")]  # fmt: skip
+    axes[-1].legend(handles=handles, loc="center", fontsize=8, frameon=False)
+    fig.tight_layout()
+    return fig

@@ -9,7 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from molding import calibration as CA
 from molding import controllers as C
+from molding import ensemble as EN
 from molding import estimation as E
 from molding import experiments as X
 from molding import faults as F
@@ -137,6 +139,11 @@ CATALOGUE = [
     ("supervision", "nozzle_move", lambda: SV.Supervisor(str_(), nozzle_move=0.0), ValueError, "nozzle_move must be > 0"),
     ("supervision", "margin", lambda: SV.thresholds_from_statistics([{}], margin=0.5), ValueError, r"margin must be in \[1.0, inf\)"),
     ("supervision", "train_cycles", lambda: RL.train_thresholds(0), ValueError, "n_cycles must be an integer >= 1"),
+    # 19. ensemble and calibration searches
+    ("ensemble", "k", lambda: EN.task_specs(k=0), ValueError, "k must be an integer >= 1"),
+    ("ensemble", "span", lambda: EN.task_specs(span=5.0), ValueError, r"span must be in \(0, 3\] decades"),
+    ("ensemble", "shortfalls", lambda: EN.admissibility({}, {"1_eq34_r2": 0.0}), ValueError, "shortfalls must name the targets"),
+    ("ensemble", "calibration_span", lambda: CA.calibrate(span=-1.0, start=M.MachineParams()), ValueError, "span must be > 0 decades"),
 ]
 # fmt: on
 

@@ -115,14 +115,14 @@ def test_ensemble_saves_presses_with_provenance(two_workers):
     assert set(ensemble.claim_numbers(ev)) == set(ensemble.CLAIM_QUANTITIES)
 
 
-def test_ensemble_is_bit_identical_on_one_worker(tmp_path, two_workers):
-    from distributed import Client, LocalCluster
-
+def test_ensemble_is_bit_identical_on_one_worker(tmp_path, two_workers, capsys):
+    # the command line, on a LocalCluster of its own with one worker
     root2, _, _ = two_workers
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                      dashboard_address=":0") as lc, Client(lc) as client:  # fmt: skip
-        ensemble.run(**RUN, presses=tmp_path / "presses", results=tmp_path / "results",
-                     budget=Q["budget"], client=client, log=lambda _: None)  # fmt: skip
+    args = ["--quick", "--workers", "1", "--presses", str(tmp_path / "presses"),
+            "--results", str(tmp_path / "results")]  # fmt: skip
+    assert ensemble.main(args) == 0
+    out = capsys.readouterr().out
+    assert "Dask dashboard: http" in out and "presses admissible (reference included)" in out
     assert _files(tmp_path) == _files(root2)
 
 
