@@ -69,14 +69,19 @@ browser-if-present:
 	echo "!!! Install it with 'make setup-browser' (apt-get install chromium), then run 'make test-browser'."; echo; fi
 
 unit: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q tests molding
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n $(JOBS) --dist loadfile tests molding
 
 notebooks-test: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m molding.run_notebooks --quick --output-dir $(VENV)/nbtest $(NOTEBOOKS)
 
+## nbval on one worker per core (pytest-xdist; a notebook stays whole on one worker), the
+## longest notebook first so that it does not run alone at the end.
+JOBS := $(shell nproc 2>/dev/null || echo 1)
+LONGEST := $(wildcard notebooks/13-*.ipynb)
+NBVAL_ORDER := $(LONGEST) $(filter-out $(LONGEST),$(NOTEBOOKS))
 nbval: $(STAMP)
 	@if [ -n "$(NOTEBOOKS)" ]; then \
-	  MOLDING_HEADLESS=1 MPLBACKEND=Agg $(BIN)/python -m pytest -q -p no:cacheprovider --nbval-lax --nbval-current-env --nbval-cell-timeout=900 $(NOTEBOOKS); \
+	  MOLDING_HEADLESS=1 MPLBACKEND=Agg $(BIN)/python -m pytest -q -p no:cacheprovider -n $(JOBS) --dist loadfile --nbval-lax --nbval-current-env --nbval-cell-timeout=900 $(NBVAL_ORDER); \
 	else echo "nbval: no notebooks yet"; fi
 
 lint: $(STAMP)
