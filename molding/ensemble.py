@@ -91,6 +91,7 @@ __all__ = [
     "robust_column",
     "robustness_markdown",
     "saved_robustness",
+    "parameter_spread",
 ]
 
 #: Calibrations of the default ensemble.
@@ -499,6 +500,25 @@ def saved_robustness(presses=PRESSES, results=None):
         return members, None, None
     table = verdict_table(evaluations)
     return members, table, robustness_summary(table)
+
+
+def parameter_spread(presses=PRESSES, reference=None):
+    """``{parameter: (lowest, highest)}`` of log10(admissible press / reference) over the
+    calibrated parameters of the saved admissible presses (decades; the search box is
+    ``+-span``)."""
+    ref = load_machine_params(reference)
+    rows = []
+    for f in sorted(Path(presses).glob("*.json")):
+        p = MachineParams.from_json(f)
+        if p.provenance.get("admissible"):
+            rows.append(
+                [math.log10(getattr(p, k) / getattr(ref, k)) for k in calibration.CALIBRATED]
+            )
+    if not rows:
+        return {}
+    a = np.array(rows)
+    return {k: (float(lo), float(hi))
+            for k, lo, hi in zip(calibration.CALIBRATED, a.min(0), a.max(0), strict=True)}  # fmt: skip
 
 
 def robust_column(rows, summary):

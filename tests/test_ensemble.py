@@ -186,3 +186,9 @@ def test_robustness_summary_and_column():
         "yes (2 presses)",
         "not assessed",
     ]
+
+
+def test_saved_presses_stay_in_their_search_box():
+    spread = ensemble.parameter_spread()
+    assert set(spread) == set(calibration.CALIBRATED)
+    assert all(-ensemble.SPAN <= lo <= hi <= ensemble.SPAN for lo, hi in spread.values())
