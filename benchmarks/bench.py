@@ -118,8 +118,10 @@ def _recorder(out, rows):
 def only_ensemble():
     """Rerun the ensemble benchmark alone, keeping the other rows of the saved bench."""
     out = json.loads(paths.results("bench.json").read_text(encoding="utf-8"))
-    rows = [(k, v["value"], v["unit"], v["target"], v["note"]) for k, v in out.items()
-            if isinstance(v, dict) and "value" in v]  # fmt: skip
+    order = [line.split(" | ")[0].lstrip("| ")
+             for line in paths.results("bench.md").read_text(encoding="utf-8").splitlines()[2:]]  # fmt: skip
+    rows = [(k, out[k]["value"], out[k]["unit"], out[k]["target"], out[k]["note"])
+            for k in order if k in out]  # fmt: skip
     ensemble_speed(_recorder(out, rows))
     _write(out, rows)
 
