@@ -5,6 +5,7 @@ Usage::
     python -m molding.ensemble [--k 12] [--maxiter N] [--popsize N] [--span DECADES]
                                [--workers N | --scheduler tcp://host:port]
                                [--presses data/presses] [--results results/ensemble]
+                               [--quick]    # the tiny ensemble of the tests
 
 Every verdict of ``results/claims.csv`` rests on one calibrated press
 (``data/machine_params.json``, the *reference*). The real press is unknown
@@ -12,9 +13,14 @@ and other parameter sets meet the paper's static facts about as well, so this
 module asks whether a verdict survives a change of press:
 
 1. **Calibrations** (one task per search seed 1..K): the search of
-   :func:`molding.calibration.calibrate` (same targets, same cost, same
-   typical ranges) in a box of ``span`` decades around the reference, with a
-   Sobol start of its own seed. The press offers one structure (no
+   :func:`molding.calibration.calibrate` (same targets, same typical ranges)
+   in a box of ``span`` decades around the reference, from a Sobol start of
+   its own seed. Its cost is the :func:`molding.calibration.excess` of each
+   target's shortfall over the reference's, zero exactly on the admissible
+   set below, and it stops at the first generation that reaches zero (the
+   hinge cost of ``python -m molding.calibration`` trades one target against
+   another, and a press that meets the slope range but misses the eq 34
+   coefficient is no better than the reference). The press offers one structure (no
    structural variants), so the search seed is the only thing that differs
    between tasks. Each press is saved at once, atomically, as
    ``data/presses/<id>.json`` with its provenance (seed, variant, command,
