@@ -237,4 +237,7 @@ def main():
 
 
 if __name__ == "__main__":
-    only_ensemble() if sys.argv[1:] == ["ensemble"] else main()
+    if sys.argv[1:] == ["ensemble"]:
+        only_ensemble()
+    else:
+        main()

@@ -322,10 +322,10 @@ def calibrate(
     if start is not None and include_start:
         x0 = np.clip([np.log10(getattr(start, k)) for k in CALIBRATED], *np.array(bounds).T)
     t0 = time.perf_counter()
+    log = log or (lambda _: None)
 
     def progress(intermediate_result):
-        if log:
-            log(f"  {time.perf_counter() - t0:6.0f} s: best cost {intermediate_result.fun:.4g}")
+        log(f"  {time.perf_counter() - t0:6.0f} s: best cost {intermediate_result.fun:.4g}")
         return stop_at is not None and intermediate_result.fun <= stop_at
 
     de = optimize.differential_evolution(
@@ -341,9 +341,8 @@ def calibrate(
         x0=x0,
         updating="deferred",
         workers=workers,
-        callback=progress if log or stop_at is not None else None,
+        callback=progress,
     )
-    log = log or (lambda _: None)
     log(
         f"global search: cost {de.fun:.4g} after {de.nfev} evaluations ({time.perf_counter() - t0:.0f} s)"
     )

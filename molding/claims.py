@@ -8,6 +8,7 @@ unspecified choice found while replicating, with the choice made.
 from __future__ import annotations
 
 import json
+import math
 
 from . import paths
 from .experiments import BURN_IN, CLOSED_LOOP_DURATION
@@ -23,6 +24,7 @@ __all__ = [
     "claims_changes",
     "story_markdown",
     "why_markdown",
+    "z_score",
 ]
 
 REPRODUCED, PARTIAL, NOT = "reproduced", "partially", "not reproduced"
@@ -50,13 +52,19 @@ def _row(cid, statement, source, ours, verdict, reason):
     }
 
 
-def _sig(mean_sd_n, sign=+1):
-    """Paired mean difference clearly of the given sign (|mean| > 2 standard errors)."""
+def z_score(mean_sd_n):
+    """A paired mean difference over its standard error, from ``(mean, sd, n)`` (NaN when
+    ``n < 2`` or the mean is missing; +-inf for a nonzero mean with zero spread)."""
     mu, sd, n = mean_sd_n
     if mu is None or n is None or n < 2:
-        return False
+        return math.nan
     se = (sd or 0.0) / n**0.5
-    return sign * mu > 2 * se
+    return mu / se if se > 0 else math.copysign(math.inf, mu) if mu else 0.0
+
+
+def _sig(mean_sd_n, sign=+1):
+    """Paired mean difference clearly of the given sign (|mean| > 2 standard errors)."""
+    return sign * z_score(mean_sd_n) > 2
 
 
 def evaluate_claims(res=None):

@@ -381,14 +381,6 @@ CLAIM_QUANTITIES = {
 }
 
 
-def _z(mean_sd_n):
-    mu, sd, n = mean_sd_n
-    if mu is None or n is None or n < 2:
-        return math.nan
-    se = (sd or 0.0) / n**0.5
-    return mu / se if se > 0 else math.copysign(math.inf, mu) if mu else 0.0
-
-
 def _orders(vn, fpe):
     """C1-C3's quantities from per-row means (rows: first order by lambda, then second)."""
     vn, fpe = np.asarray(vn, float), np.asarray(fpe, float)
@@ -421,11 +413,11 @@ def claim_numbers(evaluation):
     out.update({
         "C4": res["static"]["eq34"]["coefficient"],
         "C5": res["static"]["fraction_tau_in_paper_range"],
-        "C6": _z(pa["A_lag_095_minus_075"]),
-        "C7": _z(pa["D_rms_095_minus_075"]),
-        "C8": _z(pa["B_tv_90_minus_80"]),
-        "C9": _z(pa["C_sat_plain_minus_observer"]),
-        "C9b": min(_z(r["diff"]) for r in fs.values()),
+        "C6": claims.z_score(pa["A_lag_095_minus_075"]),
+        "C7": claims.z_score(pa["D_rms_095_minus_075"]),
+        "C8": claims.z_score(pa["B_tv_90_minus_80"]),
+        "C9": claims.z_score(pa["C_sat_plain_minus_observer"]),
+        "C9b": min(claims.z_score(r["diff"]) for r in fs.values()),
         "C10": max(slope_error(r) for r in cp.values()),
     })  # fmt: skip
     return {k: float(out[k]) for k in CLAIM_QUANTITIES}

@@ -424,14 +424,13 @@ def plot_verdict_robustness(table, lines, reference="reference"):
         idx = [i for i, c in enumerate(table["claim"]) if c == cid]
         for j, i in enumerate(idx):
             x = table["value"][i]
-            x = np.nan if x is None else x
             ax.scatter([x], [j], color=VERDICT_COLOURS[table["verdict"][i]], s=22, zorder=3)
             if table["press"][i] == reference:
                 ax.scatter([x], [j], facecolors="none", edgecolors="k", s=70, zorder=4)
         for x in lines[cid]:
             ax.axvline(x, color="0.3", ls="--", lw=1)
         paper_v = table["paper_value"][idx[0]]
-        if paper_v is not None and math.isfinite(paper_v):
+        if math.isfinite(paper_v):
             ax.scatter([paper_v], [-1], marker="D", color="k", s=25, zorder=3)
         ax.set_title(cid, fontsize=9, loc="left")
         ax.set_ylim(-1.5, len(idx) - 0.5)

@@ -48,7 +48,7 @@ OBSERVER_TIME_CONSTANT = 0.04
 N_IDENT, CYCLES_PER_OPENING, N_CLOSED = 10, 5, 20
 
 #: The paired comparisons of notebook 04: ``{comparison: [(arm, settings), (arm, settings)]}``
-#: (``observer_pole`` True means the paper's observer, None the plain STR).
+#: (``observer`` True means the paper's observer, False the plain STR).
 COMPARISON_ARMS = {
     "A": [("lambda=0.95", dict(forgetting=0.95, u_max=90.0, slope=3.1, observer=True)),
           ("lambda=0.75", dict(forgetting=0.75, u_max=90.0, slope=3.1, observer=True))],
