@@ -23,17 +23,20 @@ COND_MAX = 1e12
 
 
 @njit
-def rls_update(th, P, phi, y, lam, trace_max):
+def rls_update(th, P, phi, y, lam, trace_max, work):
     """One RLS update (eq 19) of ``th`` (n,) and ``P`` (n, n) in place; returns e(k).
 
     With the trace ceiling of :class:`molding.estimation.RecursiveLeastSquares`
-    (P scaled down to ``trace_max`` when its trace exceeds it).
+    (P scaled down to ``trace_max`` when its trace exceeds it). ``work`` is
+    scratch space of shape (2, n) (no allocation per sample).
     """
     n = th.shape[0]
-    pphi = np.zeros(n)
+    pphi, gain = work[0], work[1]
     for i in range(n):
+        acc = 0.0
         for j in range(n):
-            pphi[i] += P[i, j] * phi[j]
+            acc += P[i, j] * phi[j]
+        pphi[i] = acc
     r = 0.0
     pred = 0.0
     for i in range(n):
@@ -41,18 +44,17 @@ def rls_update(th, P, phi, y, lam, trace_max):
         pred += phi[i] * th[i]
     den = lam + r
     err = y - pred
-    gain = pphi / den
     for i in range(n):
+        gain[i] = pphi[i] / den
         th[i] = th[i] + gain[i] * err
-    Pn = np.empty((n, n))
-    for i in range(n):
-        for j in range(n):
-            Pn[i, j] = (P[i, j] - gain[i] * pphi[j]) / lam
+    # (P - gain pphi^T) / lam, symmetrised: each pair (i, j), (j, i) from both halves
     tr = 0.0
     for i in range(n):
-        tr += Pn[i, i]
-        for j in range(n):
-            P[i, j] = 0.5 * (Pn[i, j] + Pn[j, i])
+        for j in range(i, n):
+            a = (P[i, j] - gain[i] * pphi[j]) / lam
+            b = (P[j, i] - gain[j] * pphi[i]) / lam
+            P[i, j] = P[j, i] = 0.5 * (a + b)
+        tr += P[i, i]
     if tr > trace_max:
         P *= trace_max / tr
     return err
@@ -61,8 +63,9 @@ def rls_update(th, P, phi, y, lam, trace_max):
 @njit
 def rls_run(th, P, phis, targets, lam, trace_max, history, errors):
     """:func:`rls_update` over the rows of ``phis``, recording estimates and a-priori errors."""
+    work = np.empty((2, th.shape[0]))
     for k in range(phis.shape[0]):
-        errors[k] = rls_update(th, P, phis[k], targets[k], lam, trace_max)
+        errors[k] = rls_update(th, P, phis[k], targets[k], lam, trace_max, work)
         history[k] = th
 
 

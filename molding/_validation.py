@@ -7,13 +7,22 @@ input never turns silently into NaN further down.
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
 
+#: Types converted without the general checks (the per-sample hot path).
+PLAIN_REALS = (float, int, np.float64)
+
 
 def finite_scalar(name: str, value) -> float:
     """Return ``value`` as a finite float or raise ``ValueError``."""
+    if type(value) in PLAIN_REALS:
+        x = float(value)
+        if math.isfinite(x):
+            return x
+        raise ValueError(f"{name} must be finite, got {x}")
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (numbers.Real, np.ndarray)):
         raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
     arr = np.asarray(value, dtype=float)

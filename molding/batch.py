@@ -58,6 +58,7 @@ def _kernel(
         P[0, 0] = P[1, 1] = p0
         design = np.zeros(3)
         phi = np.zeros(2)
+        work = np.empty((2, 2))
         SK.str_design(th[0], th[1], t1[i], alpha[i], b1_min, design)
         y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[i, 0])
         Y[i, 0] = y
@@ -87,7 +88,7 @@ def _kernel(
                 r = SK.setpoint(t - t_start, p_of, slope[i], min(tf, 1e6), p_pp[i], tau_p)
             if have_prev:
                 phi[0], phi[1] = -y_prev, u_prev
-                SK.rls_update(th, P, phi, y, lam[i], trace_max)
+                SK.rls_update(th, P, phi, y, lam[i], trace_max, work)
                 SK.str_design(th[0], th[1], t1[i], alpha[i], b1_min, design)
             vk = SK.str_output(design, alpha[i], r, y, v_prev, r_prev, u_prev)
             if manual:

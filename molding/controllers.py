@@ -171,6 +171,11 @@ def saturate(v, u_min, u_max):
     (90.0, 0.5)
     """
     lo, hi = chk.valve_bounds(u_min, u_max)
+    if type(v) in chk.PLAIN_REALS:  # one sample (the control loop)
+        x = float(v)
+        if not math.isfinite(x):
+            raise ValueError("v must be finite")
+        return float(min(max(x, lo), hi))
     arr = np.asarray(v, dtype=float)
     if not np.all(np.isfinite(arr)):
         raise ValueError("v must be finite")

@@ -198,6 +198,7 @@ class RecursiveLeastSquares:
         self.dead_zone = opt(v.in_range, "dead_zone", dead_zone, 0.0, np.inf)
         self.outlier_threshold = opt(v.positive, "outlier_threshold", outlier_threshold)
         # no safeguard beyond the trace ceiling: the compiled kernel (molding._kernels)
+        self._work = np.empty((2, self.n_params))  # its scratch space
         self._plain = not self.directional and (
             all(
                 x is None
@@ -290,7 +291,9 @@ class RecursiveLeastSquares:
             return float("nan")
         if self._plain:  # no safeguard beyond the ceiling: the kernel shared with molding.batch
             self.n_updates += 1
-            return rls_update(self._theta, self._P, phi, y, self.forgetting, self.trace_max)
+            return rls_update(
+                self._theta, self._P, phi, y, self.forgetting, self.trace_max, self._work
+            )
         err = float(y - phi @ self._theta)
         if self.dead_zone is not None and abs(err) <= self.dead_zone:
             self.n_dead += 1

@@ -473,6 +473,7 @@ class InjectionMoldingMachine:
         if not isinstance(params, MachineParams):
             raise TypeError("params must be a MachineParams")
         self._params = params
+        self._state = None
         self._prm = params_vector(params)
         self.n_sub = max(1, int(math.ceil(self.dt / params.substep - 1e-9)))
         self.method = INTEGRATORS.index(params.integrator)
@@ -500,6 +501,7 @@ class InjectionMoldingMachine:
         self.variation = self.cycle_variation(self.cycle)
         self._noise = np.random.default_rng([self.seed, self.cycle, 1])
         self._s, self._c = initial_state(self.params, self.variation)
+        self._state = None
         self.last_nozzle = math.nan  # no nozzle reading yet this cycle
 
     # -- properties -----------------------------------------------------------
@@ -517,6 +519,11 @@ class InjectionMoldingMachine:
     @property
     def state(self):
         """The true state as a :class:`MachineState`."""
+        if self._state is None:  # built once per interval (the loop reads it often)
+            self._state = self._build_state()
+        return self._state
+
+    def _build_state(self):
         pr, s = self.params, self._s
         fill = min(max((s[K.VF] - pr.runner_volume) / pr.cavity_volume, 0.0), 1.0)
         return MachineState(
@@ -536,6 +543,7 @@ class InjectionMoldingMachine:
     def step(self, u):
         """Hold the opening ``u`` (%) for one interval; return the measured p (MPa)."""
         u = v.in_range("u", u, 0.0, 100.0)
+        self._state = None
         K.step(self._s, self._c, self._prm, u, self.dt, self.n_sub, self.method)
         return self.measure()
 
@@ -708,6 +716,7 @@ def _run_compiled(machine, u):
     draws = machine._noise.normal(size=2 * n + 1)[1:]
     out = np.empty((7, n))
     codes = np.empty(n, dtype=np.int64)
+    machine._state = None
     K.open_loop(
         machine._s, machine._c, machine._prm, u, machine.dt, machine.n_sub, machine.method,
         draws, pr.pressure_noise, pr.nozzle_noise, pr.quantisation, out, codes,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import _validation as v
@@ -20,6 +22,8 @@ EQ34_COEFFICIENT = 0.6
 
 
 def _time(t):
+    if type(t) in v.PLAIN_REALS and math.isfinite(t):
+        return float(t)
     arr = np.asarray(t, dtype=float)
     if not np.all(np.isfinite(arr)):
         raise ValueError("t must be finite (s)")
@@ -170,4 +174,6 @@ def cavity_setpoint(t, p_of, slope, t_f, p_pp, tau_p):
     p_ef = p_of + v.finite_scalar("slope", slope) * t_f
     fill = filling_setpoint(t, p_of, slope)
     pack = packing_setpoint(np.maximum(t - t_f, 0.0), p_ef, p_pp, tau_p)
+    if type(t) is float:  # one sample (the control loop): no array round trip
+        return fill if t <= t_f else pack
     return _out(np.where(t <= t_f, fill, pack))

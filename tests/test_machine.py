@@ -81,6 +81,23 @@ def test_zero_order_hold_and_valve_lag(params):
     np.testing.assert_array_equal(rec.u, np.r_[np.full(5, 20.0), np.full(5, 60.0)])
 
 
+def test_state_is_read_once_per_interval_and_never_stale(params):
+    m = InjectionMoldingMachine(params, dt=0.02, seed=0)
+    m.reset(0)
+    assert m.state is m.state  # built once until the press moves
+    m.step(50.0)
+    after_step = m.state
+    assert after_step.t == pytest.approx(0.02) and after_step.valve > 0
+    run_cycle(m, 50.0, duration=0.2)  # the compiled path moves the press too
+    assert m.state.t == pytest.approx(0.22)
+    before = m.state.p_n
+    m.params = params.replace(area_ratio=2 * params.area_ratio)  # a fault may swap them
+    assert m.state.p_n == pytest.approx(2 * before)
+    assert m.state.p_n == pytest.approx(m.params.area_ratio * m.state.p_h)
+    m.reset(1)
+    assert m.state.t == 0.0 and m.state.cycle == 1
+
+
 def test_policies_number_array_callable_agree(params):
     def run(policy):
         m = InjectionMoldingMachine(params, dt=0.04, seed=0)

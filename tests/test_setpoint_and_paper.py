@@ -18,6 +18,26 @@ def test_eq34_round_trip_and_table3_slopes():
     assert setpoint.peak_for_slope(3.1) == pytest.approx(20.81)
 
 
+def test_one_sample_paths_equal_the_array_paths():
+    """The control loop's scalar shortcuts give the array results bit for bit."""
+    from molding.controllers import saturate
+
+    t = np.array([0.0, 0.7, 1.5, 1.5000001, 3.0])
+    ramp = setpoint.cavity_setpoint(t, 0.5, 3.1, 1.5, 21.0, 0.16)
+    one = [setpoint.cavity_setpoint(float(x), 0.5, 3.1, 1.5, 21.0, 0.16) for x in t]
+    assert all(type(x) is float for x in one)
+    np.testing.assert_array_equal(one, ramp)
+    v = np.array([-3.0, 0.5, 42.0, 90.0, 120.0])
+    np.testing.assert_array_equal(
+        [saturate(float(x), 0.5, 90.0) for x in v], saturate(v, 0.5, 90.0)
+    )
+    for bad in (np.nan, np.inf):
+        with pytest.raises(ValueError, match="v must be finite"):
+            saturate(bad, 0.5, 90.0)
+        with pytest.raises(ValueError, match="t must be finite"):
+            setpoint.cavity_setpoint(bad, 0.5, 3.1, 1.5, 21.0, 0.16)
+
+
 def test_cavity_setpoint_is_continuous_at_switch_over():
     t_f = 1.5
     eps = 1e-9
