@@ -286,6 +286,7 @@ class SelfTuningRegulator:
         )
         self.b1_min = chk.positive("b1_min", b1_min)
         self._design_vec = np.zeros(3)  # h, g0, f1
+        self._designed = False
         if filter_mode not in ("loop", "estimator"):
             raise ValueError(f"filter_mode must be 'loop' or 'estimator', got {filter_mode!r}")
         self.filter_mode = filter_mode
@@ -318,7 +319,10 @@ class SelfTuningRegulator:
     @property
     def polynomials(self):
         """Current controller polynomials ``(F, G, H)`` of eq (21)/(28)."""
-        return self._f.copy(), self._g.copy(), self._h.copy()
+        h, g0, f1 = (float(x) for x in self._design_vec)
+        if self.observer_pole is None:
+            return np.array([1.0]), np.array([g0]), np.array([h])
+        return np.array([1.0, f1]), np.array([g0]), h * np.array([1.0, -self.observer_pole])
 
     def reset(self):
         """Restart: RLS to ``theta0``/``p0``, no past samples, controller redesigned."""
@@ -357,17 +361,12 @@ class SelfTuningRegulator:
         # closed forms of eq (26) and of F A + z^-1 B G = T A_o (checked against
         # solve_diophantine in the tests), shared with the batch engine
         if not str_design(a1, b1, self.t1, alpha, self.b1_min, self._design_vec):
-            if hasattr(self, "_f"):
+            if self._designed:
                 return  # a1 ~ 0 makes A and z^-1 B share a root: keep the last design
             raise ValueError(
                 "theta0 gives a singular observer design (a1 ~ 0: A and z^-1 B share a root)"
             )
-        h, g0, f1 = self._design_vec
-        if self.observer_pole is None:
-            self._f, self._g, self._h = np.array([1.0]), np.array([g0]), np.array([h])
-        else:
-            self._f, self._g = np.array([1.0, f1]), np.array([g0])
-            self._h = h * np.array([1.0, -self.observer_pole])
+        self._designed = True
 
     def step(self, r, y, u_manual=None, adapt=True):
         """Advance one sample and return the valve opening ``u(k)`` (%).
@@ -412,15 +411,16 @@ class SelfTuningRegulator:
             else:
                 self.rls.update(np.array([-self._y_prev, self._u_prev]), y)
             self._design()
+        h, g0, f1 = self._design_vec
         if self.observer_pole is None:
-            vk = self._h[0] * r - self._g[0] * y
+            vk = h * r - g0 * y
         else:
             alpha = self.observer_pole
             vk = (
                 alpha * self._v_prev
-                + self._h[0] * (r - alpha * self._r_prev)
-                - self._g[0] * y
-                - (alpha + self._f[1]) * self._u_prev
+                + h * (r - alpha * self._r_prev)
+                - g0 * y
+                - (alpha + f1) * self._u_prev
             )
         self.v = float(vk)
         uk = u_manual if u_manual is not None else saturate(vk, self.u_min, self.u_max)

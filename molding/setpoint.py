@@ -31,7 +31,7 @@ def _time(t):
 
 
 def _out(x):
-    return float(x) if np.ndim(x) == 0 else x
+    return float(x) if type(x) is float or np.ndim(x) == 0 else x
 
 
 def filling_setpoint(t, p_of, slope):
