@@ -5,10 +5,10 @@ every cell rendered) on the committed notebooks, drives Debian's Chromium throug
 Playwright, and stops the server and its kernels whatever happens. Checks:
 
 * every notebook opens without console or page errors, shows as many images as its
-  file holds, renders every formula (no raw ``$...$`` left) and is not marked modified;
+  file holds, renders every formula (no raw ``$...$`` left), is not marked modified
+  once its kernel is idle, and saved unchanged leaves ``git status`` clean;
 * ``10-explore``: "Run All" on a fresh kernel shows six sliders, and moving one with
-  the keyboard redraws the figure and changes the metrics line within a few seconds;
-* a committed notebook opened and saved unchanged leaves ``git status`` clean.
+  the keyboard redraws the figure and changes the metrics line within a few seconds.
 
 Screenshots go to ``.venv/browser/`` (ignored by git); the path is printed.
 """
@@ -133,21 +133,24 @@ def page(browser):
 
 
 def open_notebook(page, lab, name):
+    """Open ``name`` on a fresh workspace and wait until its kernel is idle."""
     base, token = lab
     page.goto(f"{base}/lab/tree/{name}?token={token}&reset")  # no tabs from an earlier test
     page.wait_for_selector(".jp-NotebookPanel .jp-Cell", timeout=60_000)
-    page.wait_for_selector(".jp-Notebook-ExecutionIndicator, .jp-KernelStatus", timeout=60_000)
     accept_kernel_dialog(page)
 
 
-def accept_kernel_dialog(page, wait=3.0):
-    """Accept JupyterLab's "Select Kernel" dialog (the notebook's own kernel) if it shows."""
-    button = page.locator(".jp-Dialog .jp-mod-accept")
-    try:
-        button.wait_for(timeout=wait * 1000)
-    except Exception:  # no dialog
-        return
-    button.click()
+IDLE = ".jp-NotebookPanel:visible .jp-Notebook-ExecutionIndicator[data-status='idle']"
+DIALOG = ".jp-Dialog .jp-mod-accept"
+
+
+def accept_kernel_dialog(page):
+    """Wait for the kernel to be idle, accepting JupyterLab's "Select Kernel" dialog (the
+    notebook's own kernel) if it shows first."""
+    page.wait_for_selector(f"{IDLE}, {DIALOG}", timeout=90_000)
+    if page.locator(DIALOG).count():
+        page.locator(DIALOG).click()
+        page.wait_for_selector(IDLE, timeout=90_000)
 
 
 def images_in_file(path):
@@ -182,35 +185,32 @@ def test_notebook_renders(page, lab, path):
     page.screenshot(path=str(SHOTS / f"{path.stem}.png"))
     assert n_img == want, f"{n_img} images shown, {want} in the file"
     assert not raw, f"formulas left unrendered: {[RAW_MATH.search(t).group(0) for t in raw][:3]}"
-    time.sleep(2)  # give JupyterLab the time it would take to mark the document modified
-    assert page.locator(".lm-TabBar-tab.jp-mod-current.jp-mod-dirty").count() == 0
+    time.sleep(1)  # the kernel is idle: give JupyterLab the time to mark the document modified
+    assert page.locator(DIRTY).count() == 0
     assert not page.errors, page.errors
+    # saved unchanged, the committed file stays as it is
+    assert git_status(path) == "", f"{path.name} must be committed before this test"
+    page.locator(".jp-NotebookPanel:visible .jp-Cell").first.click()
+    with page.expect_response(
+        lambda r: "/api/contents/" in r.url and r.request.method == "PUT", timeout=20_000
+    ) as saved:
+        page.keyboard.press("Control+s")
+    assert saved.value.ok, f"saving {path.name} failed: HTTP {saved.value.status}"
+    assert git_status(path) == "", f"saving {path.name} unchanged rewrote it:\n{git_status(path)}"
 
 
-def git_status():
+DIRTY = ".lm-TabBar-tab.jp-mod-current.jp-mod-dirty"
+
+
+def git_status(path):
     out = subprocess.run(
-        ["git", "status", "--porcelain", "notebooks"], cwd=ROOT, capture_output=True, text=True
+        ["git", "status", "--porcelain", str(path)], cwd=ROOT, capture_output=True, text=True
     )
     return out.stdout.strip()
 
 
-def test_open_and_save_unchanged_leaves_the_tree_clean(page, lab):
-    assert git_status() == "", "the tree must be clean before this test"
-    for path in NOTEBOOKS:
-        open_notebook(page, lab, path.name)
-        page.locator(".jp-NotebookPanel:visible .jp-Cell").first.click()
-        page.keyboard.press("Control+s")
-        page.wait_for_function(
-            "() => !document.querySelector('.lm-TabBar-tab.jp-mod-current.jp-mod-dirty')",
-            timeout=20_000,
-        )
-        time.sleep(1)
-        assert git_status() == "", f"saving {path.name} unchanged rewrote it:\n{git_status()}"
-
-
 def test_explore_run_all_gives_working_sliders(page, lab):
     open_notebook(page, lab, "10-explore.ipynb")
-    page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']", timeout=90_000)
     page.locator(".lm-MenuBar-itemLabel", has_text=re.compile(r"^Run$")).click()
     page.locator(".lm-Menu-itemLabel", has_text=re.compile(r"^Run All Cells$")).click()
     accept_kernel_dialog(page)
