@@ -29,6 +29,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -96,6 +97,73 @@ def ensemble_speed(record):
     same = "outputs identical" if outputs[1] == outputs[2] else "OUTPUTS DIFFER"
     record("ensemble speed-up 2 vs 1 workers", walls[1] / walls[2], "x", "reference",
            f"{same}; cluster start-up included")  # fmt: skip
+
+
+#: One cell with the imports of the heaviest notebook: what every notebook pays before its work.
+STARTUP_CELL = "from molding import experiments, paths, plotting, reliability, studies, supervision"
+
+
+def reproduce_profile(record, env):
+    """Where ``make reproduce``'s seconds go: its wall time, each notebook's, a kernel that
+    only imports the package, and the numba on-disk cache against the steady state."""
+    import nbformat
+
+    with tempfile.TemporaryDirectory() as tmp:
+        notebooks = sorted(str(p) for p in (ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
+        timings = Path(tmp) / "timings.json"
+        t0 = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "molding.run_notebooks", "--output-dir", str(Path(tmp) / "out"),
+             "--timings", str(timings), *notebooks],
+            check=True, cwd=ROOT, stdout=subprocess.DEVNULL, env=env,
+        )  # fmt: skip
+        wall = time.perf_counter() - t0
+        record(
+            "make_reproduce_wall", wall, "s", "<= 60 s", f"{len(notebooks)} notebooks, 2 at a time"
+        )
+        seconds = json.loads(timings.read_text())
+        for name, sec in sorted(seconds.items(), key=lambda kv: -kv[1]):
+            record(f"reproduce [{name.removesuffix('.ipynb')}]", sec, "s", "",
+                   f"{100 * sec / sum(seconds.values()):.0f} % of the notebook-seconds")  # fmt: skip
+        nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(STARTUP_CELL)])
+        nb.metadata["kernelspec"] = {
+            "name": "python3",
+            "display_name": "Python 3",
+            "language": "python",
+        }
+        nbformat.write(nb, Path(tmp) / "00-startup.ipynb")
+        t0 = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "molding.run_notebooks", str(Path(tmp) / "00-startup.ipynb")],
+            check=True, cwd=ROOT, stdout=subprocess.DEVNULL, env=env,
+        )  # fmt: skip
+        record("notebook_startup", time.perf_counter() - t0, "s", "",
+               "papermill + kernel start + the package's imports, no work")  # fmt: skip
+    warm = first_cycle(ROOT, env)
+    with tempfile.TemporaryDirectory() as tmp:  # a copy of the package: no numba cache yet
+        shutil.copytree(
+            ROOT / "molding", Path(tmp) / "molding", ignore=shutil.ignore_patterns("__pycache__")
+        )
+        shutil.copytree(ROOT / "data", Path(tmp) / "data")
+        cold = first_cycle(Path(tmp), env)
+    record("numba_first_cycle [cold]", 1e3 * cold[0], "ms", "",
+           "first 13 s cycle in a fresh process, the kernels compiled (a fresh clone)")  # fmt: skip
+    record("numba_first_cycle [cached]", 1e3 * warm[0], "ms", "",
+           f"the same with the on-disk cache; the next cycle {1e3 * warm[1]:.2f} ms")  # fmt: skip
+
+
+def first_cycle(tree, env):
+    """Seconds of the first and of the second 13 s open-loop cycle in a new process on ``tree``."""
+    code = (
+        "import time\n"
+        "from molding.machine import InjectionMoldingMachine, run_cycle\n"
+        "m = InjectionMoldingMachine(); t0 = time.perf_counter(); run_cycle(m, 40.0)\n"
+        "t1 = time.perf_counter(); m.reset(0); run_cycle(m, 40.0)\n"
+        "print(t1 - t0, time.perf_counter() - t1)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], check=True, cwd=tree,
+                         env=dict(env, PYTHONPATH=str(tree)), capture_output=True, text=True)  # fmt: skip
+    return tuple(float(x) for x in out.stdout.split())
 
 
 def _write(out, rows):
@@ -209,17 +277,7 @@ def main():
             "calibration_wall", time.perf_counter() - t0, "s", "<= 180 s",
             "python -m molding.calibration --workers 2 (default search)",
         )  # fmt: skip
-    with tempfile.TemporaryDirectory() as tmp:
-        notebooks = sorted(str(p) for p in (ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
-        t0 = time.perf_counter()
-        subprocess.run(
-            [sys.executable, "-m", "molding.run_notebooks", "--output-dir", tmp, *notebooks],
-            check=True, cwd=ROOT, stdout=subprocess.DEVNULL, env=env,
-        )  # fmt: skip
-        record(
-            "make_reproduce_wall", time.perf_counter() - t0, "s", "<= 60 s",
-            f"{len(notebooks)} notebooks",
-        )  # fmt: skip
+    reproduce_profile(record, env)
 
     t0 = time.perf_counter()
     table = integrator_accuracy(params)

@@ -2,7 +2,8 @@
 
 Usage::
 
-    python -m molding.run_notebooks [--quick] [--output-dir DIR] notebooks/01-*.ipynb ...
+    python -m molding.run_notebooks [--quick] [--output-dir DIR] [--timings FILE]
+                                    notebooks/01-*.ipynb ...
 
 Without ``--output-dir`` the executed notebooks are written back in place (as
 ``make reproduce`` does); ``--quick`` passes ``quick=True`` to each notebook's
@@ -33,7 +34,7 @@ from pathlib import Path
 
 from .paths import HEADLESS_ENV
 
-#: s; the longest full-run notebook takes under 40 s, so a cell past this is hung, not slow.
+#: s; far above the longest cell of a full run, so a cell past this is hung, not slow.
 CELL_TIMEOUT = 900
 VOLATILE_CELL_KEYS = ("execution", "papermill")
 #: The kernelspec display name of ipykernel's python3 kernel (JupyterLab rewrites it on open).
@@ -71,8 +72,9 @@ def strip_volatile(path: Path) -> None:
     )
 
 
-def run_one(nb: Path, output_dir, params, timeout) -> None:
-    """Execute one notebook with papermill (in place, or into ``output_dir``) and strip it."""
+def run_one(nb: Path, output_dir, params, timeout) -> float:
+    """Execute one notebook with papermill (in place, or into ``output_dir``) and strip it;
+    return its wall time (s)."""
     import papermill as pm
 
     out = nb if output_dir is None else output_dir / nb.name
@@ -90,7 +92,9 @@ def run_one(nb: Path, output_dir, params, timeout) -> None:
         execution_timeout=timeout,
     )
     strip_volatile(out)
-    print(f"[papermill] {nb.name} done in {time.perf_counter() - t0:.1f} s", flush=True)
+    seconds = time.perf_counter() - t0
+    print(f"[papermill] {nb.name} done in {seconds:.1f} s", flush=True)
+    return seconds
 
 
 def needs(path: Path) -> list:
@@ -111,6 +115,12 @@ def main(argv=None) -> int:
         type=int,
         default=CELL_TIMEOUT,
         help=f"fail a cell that runs longer than this many seconds (default {CELL_TIMEOUT})",
+    )
+    parser.add_argument(
+        "--timings",
+        type=Path,
+        default=None,
+        help="write each notebook's wall time (s) to this JSON file",
     )
     parser.add_argument(
         "--jobs",
@@ -138,9 +148,11 @@ def main(argv=None) -> int:
     job = partial(run_one, output_dir=args.output_dir, params=params, timeout=args.cell_timeout)
     # processes, not threads: papermill changes the working directory of its process
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        list(pool.map(job, first))  # re-raises the first failure
-    for nb in last:
-        job(nb)
+        seconds = list(pool.map(job, first))  # re-raises the first failure
+    seconds += [job(nb) for nb in last]
+    if args.timings is not None:
+        names = [nb.name for nb in first + last]
+        args.timings.write_text(json.dumps(dict(zip(names, seconds, strict=True)), indent=1))
     return 0
 
 
