@@ -57,11 +57,12 @@ setup-browser:
 	else echo "setup-browser: Chromium is missing; as root run: apt-get update && apt-get install -y chromium"; exit 1; fi
 
 ## JupyterLab in headless Chromium: every notebook renders, 10-explore's sliders work, saving
-## an unchanged notebook changes nothing. Screenshots in .venv/browser/.
+## an unchanged notebook changes nothing (one JupyterLab + Chromium per core, pytest-xdist).
+## Screenshots in .venv/browser/.
 test-browser: $(STAMP)
 	@if [ -z "$(CHROMIUM)" ]; then \
 	  echo "test-browser: Chromium is not installed: run 'make setup-browser' (apt-get install chromium)"; exit 1; fi
-	$(BIN)/python -m pytest -q -p no:cacheprovider -o addopts= browser
+	$(BIN)/python -m pytest -q -p no:cacheprovider -o addopts= -n $(JOBS) browser
 
 browser-if-present:
 	@if [ -n "$(CHROMIUM)" ]; then $(MAKE) --no-print-directory test-browser; \
