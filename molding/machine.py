@@ -94,6 +94,7 @@ __all__ = [
 
 #: Cycle timing of Tables 1-3 (s).
 CYCLE_TIMES = {"injection": 13.0, "decompression": 2.0, "cooling": 10.0, "open": 10.0}
+CYCLE_SECONDS = sum(CYCLE_TIMES.values())
 
 PHASES = ("runner", "filling", "packing", "holding")
 #: Press integrators, in the order of the kernel's codes (``molding._press.TRBDF2``, ``EULER``).
@@ -524,19 +525,19 @@ class InjectionMoldingMachine:
         return self._state
 
     def _build_state(self):
-        pr, s = self.params, self._s
+        pr, s = self.params, self._s.tolist()
         fill = min(max((s[K.VF] - pr.runner_volume) / pr.cavity_volume, 0.0), 1.0)
         return MachineState(
-            p=float(s[K.P]),
-            p_n=float(pr.area_ratio * s[K.PH]),
-            p_h=float(s[K.PH]),
-            fill=float(fill),
-            phase=self.phase,
-            t=float(s[K.T]),
-            valve=float(100.0 * s[K.XV]),
-            melt_mass=float(self.melt_mass),
+            p=s[K.P],
+            p_n=pr.area_ratio * s[K.PH],
+            p_h=s[K.PH],
+            fill=fill,
+            phase=PHASES[int(s[K.PHASE])],
+            t=s[K.T],
+            valve=100.0 * s[K.XV],
+            melt_mass=s[K.MB] + s[K.MC] + s[K.MRING],
             cycle=self.cycle,
-            clock=self.cycle * sum(CYCLE_TIMES.values()) + float(s[K.T]),
+            clock=self.cycle * CYCLE_SECONDS + s[K.T],
         )
 
     # -- stepping -------------------------------------------------------------

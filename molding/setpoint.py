@@ -171,9 +171,15 @@ def cavity_setpoint(t, p_of, slope, t_f, p_pp, tau_p):
     """
     t = _time(t)
     t_f = v.positive("t_f", t_f)
-    p_ef = p_of + v.finite_scalar("slope", slope) * t_f
+    p_of = v.finite_scalar("p_of", p_of)
+    slope = v.finite_scalar("slope", slope)
+    p_ef = p_of + slope * t_f
+    if type(t) is float:  # one sample (the control loop): the same arithmetic on scalars
+        p_pp = v.finite_scalar("p_pp", p_pp)
+        tau_p = v.positive("tau_p", tau_p)
+        if t <= t_f:
+            return p_of + slope * t
+        return float(p_ef + (p_pp - p_ef) * (1.0 - np.exp(-max(t - t_f, 0.0) / tau_p)))
     fill = filling_setpoint(t, p_of, slope)
     pack = packing_setpoint(np.maximum(t - t_f, 0.0), p_ef, p_pp, tau_p)
-    if type(t) is float:  # one sample (the control loop): no array round trip
-        return fill if t <= t_f else pack
     return _out(np.where(t <= t_f, fill, pack))
