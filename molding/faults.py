@@ -280,10 +280,30 @@ class FaultyMachine:
         self.u_applied = 0.0
         self.reset(machine.cycle)
 
-    def __getattr__(self, name):  # dt, seed, cycle, state, params, phase, ...
+    def __getattr__(self, name):  # seed, cycle, params, phase, ...
         if name == "machine":
             raise AttributeError(name)
         return getattr(self.machine, name)
+
+    # what the control loop reads every sample, without the __getattr__ detour
+    @property
+    def state(self):
+        """The press's true state (faults act on its valve, sensor and set-point only)."""
+        return self.machine.state
+
+    @property
+    def dt(self):
+        """Sampling interval (s)."""
+        return self.machine.dt
+
+    @property
+    def last_nozzle(self):
+        """The last nozzle reading of the press (MPa)."""
+        return self.machine.last_nozzle
+
+    def measure_nozzle(self):
+        """A nozzle reading of the press (MPa)."""
+        return self.machine.measure_nozzle()
 
     def reset(self, cycle=0):
         """Reset the press (healthy parameters) and every fault for ``cycle``."""
