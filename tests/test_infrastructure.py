@@ -110,7 +110,10 @@ def test_a_headless_kernel_sees_the_flag(tmp_path, monkeypatch):
     from molding import run_notebooks
 
     monkeypatch.delenv(paths.HEADLESS_ENV, raising=False)  # restored after the test
-    assert run_notebooks.main(["--jobs", "1", str(path)]) == 0
+    timings = tmp_path / "timings.json"
+    assert run_notebooks.main(["--jobs", "1", "--timings", str(timings), str(path)]) == 0
+    seconds = json.loads(timings.read_text())
+    assert list(seconds) == ["01-probe.ipynb"] and 0 < seconds["01-probe.ipynb"] < 600
     out = json.loads(path.read_text(encoding="utf-8"))
     assert "injected-parameters" not in [
         t for c in out["cells"] for t in c["metadata"].get("tags", [])
