@@ -142,6 +142,7 @@ def open_notebook(page, lab, name):
 
 IDLE = ".jp-NotebookPanel:visible .jp-Notebook-ExecutionIndicator[data-status='idle']"
 DIALOG = ".jp-Dialog .jp-mod-accept"
+DIRTY = ".lm-TabBar-tab.jp-mod-current.jp-mod-dirty"
 
 
 def accept_kernel_dialog(page):
@@ -197,9 +198,6 @@ def test_notebook_renders(page, lab, path):
         page.keyboard.press("Control+s")
     assert saved.value.ok, f"saving {path.name} failed: HTTP {saved.value.status}"
     assert git_status(path) == "", f"saving {path.name} unchanged rewrote it:\n{git_status(path)}"
-
-
-DIRTY = ".lm-TabBar-tab.jp-mod-current.jp-mod-dirty"
 
 
 def git_status(path):
