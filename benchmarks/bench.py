@@ -119,7 +119,11 @@ def reproduce_profile(record, env):
         )  # fmt: skip
         wall = time.perf_counter() - t0
         record(
-            "make_reproduce_wall", wall, "s", "<= 60 s", f"{len(notebooks)} notebooks, 2 at a time"
+            "make_reproduce_wall",
+            wall,
+            "s",
+            "<= 60 s",
+            f"{len(notebooks)} notebooks, {os.cpu_count()} at a time",
         )
         seconds = json.loads(timings.read_text())
         for name, sec in sorted(seconds.items(), key=lambda kv: -kv[1]):
