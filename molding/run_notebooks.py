@@ -15,8 +15,10 @@ progress bars and live widgets themselves (:func:`molding.paths.headless`), so
 that reads the results of others names them in its metadata (``"molding":
 {"needs": ["02-...", ...]}``) and runs after all the others. Timestamps,
 durations and execution timing that papermill and nbclient stamp into a
-notebook are removed, and the kernelspec is written as JupyterLab writes it, so
-that a rerun is bit-identical and opening and saving a notebook changes nothing.
+notebook are removed, the pieces in which a kernel flushed one cell's printing
+are joined (:func:`join_streams`), and the kernelspec is written as JupyterLab
+writes it, so that a rerun is bit-identical and opening and saving a notebook
+changes nothing.
 A cell that runs past ``--cell-timeout`` seconds fails the run instead of
 blocking it.
 """
@@ -63,6 +65,8 @@ def strip_volatile(path: Path) -> None:
     for cell in nb.get("cells", []):
         for key in VOLATILE_CELL_KEYS:
             cell.get("metadata", {}).pop(key, None)
+        if "outputs" in cell:
+            cell["outputs"] = join_streams(cell["outputs"])
         if "injected-parameters" in cell.get("metadata", {}).get("tags", []):
             cell["id"] = "injected-parameters"  # papermill draws a random id for it
             src = "".join(cell["source"]).rstrip("\n")  # formatted as ruff formats cells
@@ -70,6 +74,25 @@ def strip_volatile(path: Path) -> None:
     path.write_text(
         json.dumps(nb, indent=1, ensure_ascii=False, sort_keys=True) + "\n", encoding="utf-8"
     )
+
+
+def join_streams(outputs: list) -> list:
+    """``outputs`` with every run of consecutive stream outputs of one name (stdout,
+    stderr) joined into one: the kernel flushes its buffer on a timer, so where a cell's
+    printing is cut into pieces depends on how long the work between two prints took."""
+    joined = []
+    for out in outputs:
+        prev = joined[-1] if joined else None
+        if (
+            prev is not None
+            and out.get("output_type") == prev.get("output_type") == "stream"
+            and out.get("name") == prev.get("name")
+        ):
+            text = "".join(prev["text"]) + "".join(out["text"])
+            prev["text"] = text.splitlines(keepends=True)  # lines, as nbformat writes them
+        else:
+            joined.append(out)
+    return joined
 
 
 def run_one(nb: Path, output_dir, params, timeout) -> float:

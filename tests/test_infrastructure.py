@@ -3,7 +3,7 @@ import json
 import pytest
 
 from molding import paper, paths
-from molding.run_notebooks import KERNEL_DISPLAY_NAME, strip_volatile
+from molding.run_notebooks import KERNEL_DISPLAY_NAME, join_streams, strip_volatile
 
 
 def test_strip_volatile_removes_run_dependent_metadata(tmp_path):
@@ -30,6 +30,31 @@ def test_strip_volatile_removes_run_dependent_metadata(tmp_path):
     first = path.read_bytes()
     strip_volatile(path)
     assert path.read_bytes() == first
+
+
+def test_printing_flushed_in_pieces_is_written_as_one_output():
+    def stream(name, *lines):
+        return {"name": name, "output_type": "stream", "text": list(lines)}
+
+    image = {"output_type": "display_data", "data": {"image/png": "x"}, "metadata": {}}
+    pieces = [
+        stream("stdout", "a\n", "b"),  # a print cut mid-line by a flush
+        stream("stdout", "c\n", "d\n"),
+        stream("stderr", "warning\n"),
+        stream("stdout", "e\n"),
+        image,
+        stream("stdout", "f\n"),
+        stream("stdout", "g\n"),
+    ]
+    assert join_streams(pieces) == [
+        stream("stdout", "a\n", "bc\n", "d\n"),
+        stream("stderr", "warning\n"),
+        stream("stdout", "e\n"),
+        image,
+        stream("stdout", "f\n", "g\n"),
+    ]
+    whole = [stream("stdout", "a\n", "bc\n", "d\n")]
+    assert join_streams([dict(o) for o in whole]) == whole  # one piece stays as it is
 
 
 def test_paper_loader_names_missing_and_bad_columns(tmp_path, monkeypatch):
