@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import optimize, stats
+from scipy import optimize
 
 from . import _validation as v
 from . import paper
@@ -323,6 +323,8 @@ class PeakSlopeFit:
 
     def confidence_interval(self, level=0.95):
         """``((lo, hi) intercept, (lo, hi) coefficient)`` from Student's t."""
+        from scipy import stats  # here: scipy.stats costs half a second to import
+
         tq = stats.t.ppf(0.5 + level / 2, self.n - 2)
         return (
             (self.intercept - tq * self.intercept_se, self.intercept + tq * self.intercept_se),
@@ -360,6 +362,8 @@ def fit_peak_slope(slope, peak):
     ok = np.isfinite(s) & np.isfinite(p)
     if ok.sum() < 3:
         raise ValueError(f"slope/peak need >= 3 finite pairs, got {int(ok.sum())}")
+    from scipy import stats
+
     res = stats.linregress(s[ok], p[ok])
     return PeakSlopeFit(
         intercept=float(res.intercept),

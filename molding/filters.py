@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import signal
 
 from . import _validation as chk
 
@@ -51,6 +50,8 @@ class DigitalFilter:
         n = max(len(self.b), len(self.a))
         self.b = np.concatenate([self.b, np.zeros(n - len(self.b))])
         self.a = np.concatenate([self.a, np.zeros(n - len(self.a))])
+        from scipy import signal  # here: scipy.signal costs a fraction of a second to import
+
         self._zi = signal.lfilter_zi(self.b, self.a) if n > 1 else np.zeros(0)
         self.reset()
 
@@ -86,6 +87,8 @@ def butterworth(order, cutoff, dt):
     dt = chk.positive("dt", dt)
     nyquist = 0.5 / dt
     cutoff = chk.in_range("cutoff", cutoff, 0.0, nyquist, low_open=True, high_open=True)
+    from scipy import signal
+
     b, a = signal.butter(order, cutoff / nyquist)
     return b, a
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 
-import control
 import numpy as np
 
 from . import _validation as chk
@@ -228,6 +227,8 @@ def _tf(num, den, dt):
     """Transfer function of ``num(z^-1) / den(z^-1)`` (both padded to one length)."""
     n = max(len(num), len(den))
     pad = lambda p: np.concatenate([p, np.zeros(n - len(p))])  # noqa: E731
+    import control  # here: python-control costs half a second to import
+
     return control.TransferFunction(pad(np.asarray(num, float)), pad(np.asarray(den, float)), dt)
 
 
