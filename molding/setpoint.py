@@ -31,7 +31,7 @@ def _time(t):
 
 
 def _out(x):
-    return float(x) if type(x) is float or np.ndim(x) == 0 else x
+    return float(x) if type(x) in v.PLAIN_REALS or np.ndim(x) == 0 else x
 
 
 def filling_setpoint(t, p_of, slope):
@@ -171,15 +171,9 @@ def cavity_setpoint(t, p_of, slope, t_f, p_pp, tau_p):
     """
     t = _time(t)
     t_f = v.positive("t_f", t_f)
-    p_of = v.finite_scalar("p_of", p_of)
-    slope = v.finite_scalar("slope", slope)
-    p_ef = p_of + slope * t_f
-    if type(t) is float:  # one sample (the control loop): the same arithmetic on scalars
-        p_pp = v.finite_scalar("p_pp", p_pp)
-        tau_p = v.positive("tau_p", tau_p)
-        if t <= t_f:
-            return p_of + slope * t
-        return float(p_ef + (p_pp - p_ef) * (1.0 - np.exp(-max(t - t_f, 0.0) / tau_p)))
+    p_ef = p_of + v.finite_scalar("slope", slope) * t_f
     fill = filling_setpoint(t, p_of, slope)
     pack = packing_setpoint(np.maximum(t - t_f, 0.0), p_ef, p_pp, tau_p)
+    if type(t) is float:  # one sample (the control loop): no array round trip
+        return fill if t <= t_f else pack
     return _out(np.where(t <= t_f, fill, pack))
