@@ -133,25 +133,51 @@ def page(browser):
 
 
 def open_notebook(page, lab, name):
-    """Open ``name`` on a fresh workspace and wait until its kernel is idle."""
+    """Open ``name`` on a fresh workspace and wait until its kernel is connected and idle."""
     base, token = lab
     page.goto(f"{base}/lab/tree/{name}?token={token}&reset")  # no tabs from an earlier test
     page.wait_for_selector(".jp-NotebookPanel .jp-Cell", timeout=60_000)
-    accept_kernel_dialog(page)
+    wait_for_kernel(page, lab, name)
 
 
-IDLE = ".jp-NotebookPanel:visible .jp-Notebook-ExecutionIndicator[data-status='idle']"
+INDICATOR = ".jp-NotebookPanel:visible .jp-Notebook-ExecutionIndicator"
+IDLE = f"{INDICATOR}[data-status='idle']"
+NOT_IDLE = f"{INDICATOR}:not([data-status='idle'])"
 DIALOG = ".jp-Dialog .jp-mod-accept"
 DIRTY = ".lm-TabBar-tab.jp-mod-current.jp-mod-dirty"
 
 
-def accept_kernel_dialog(page):
-    """Wait for the kernel to be idle, accepting JupyterLab's "Select Kernel" dialog (the
-    notebook's own kernel) if it shows first."""
-    page.wait_for_selector(f"{IDLE}, {DIALOG}", timeout=90_000)
-    if page.locator(DIALOG).count():
-        page.locator(DIALOG).click()
-        page.wait_for_selector(IDLE, timeout=90_000)
+def wait_for_kernel(page, lab, name, timeout=90):
+    """Wait until the kernel of notebook ``name`` is idle with the page connected to it,
+    accepting JupyterLab's "Select Kernel" dialog (the notebook's own kernel) if it shows.
+
+    The page alone is not enough: while the kernel starts, one of the panel's execution
+    indicators already reads "idle", and a "Run All" sent then clears the outputs and runs
+    nothing. The server's session list says when the kernel is up and the page connected.
+    """
+    deadline = time.time() + timeout
+    while True:
+        if page.locator(DIALOG).count():
+            page.locator(DIALOG).click()
+        elif page.locator(IDLE).count() and not page.locator(NOT_IDLE).count():
+            if kernel_connected(lab, name):
+                return
+        if time.time() > deadline:
+            raise TimeoutError(f"the kernel of {name} was not idle and connected in {timeout} s")
+        time.sleep(0.25)
+
+
+def kernel_connected(lab, name):
+    """Whether the server has an idle kernel for notebook ``name`` with a client connected."""
+    base, token = lab
+    with urllib.request.urlopen(f"{base}/api/sessions?token={token}", timeout=10) as r:
+        sessions = json.load(r)
+    return any(
+        Path(s["path"]).name == name
+        and s["kernel"]["execution_state"] == "idle"
+        and s["kernel"]["connections"] > 0
+        for s in sessions
+    )
 
 
 def images_in_file(path):
@@ -211,7 +237,6 @@ def test_explore_run_all_gives_working_sliders(page, lab):
     open_notebook(page, lab, "10-explore.ipynb")
     page.locator(".lm-MenuBar-itemLabel", has_text=re.compile(r"^Run$")).click()
     page.locator(".lm-Menu-itemLabel", has_text=re.compile(r"^Run All Cells$")).click()
-    accept_kernel_dialog(page)
     sliders = page.locator(".jp-NotebookPanel:visible .widget-slider")
     sliders.nth(5).wait_for(timeout=120_000)
     assert sliders.count() == 6
