@@ -17,6 +17,9 @@ $(STAMP): requirements.txt requirements-extra.txt requirements-nodeps.txt pyproj
 	$(BIN)/python -m pip install --quiet -r requirements.txt -r requirements-extra.txt
 	$(BIN)/python -m pip install --quiet --no-deps -r requirements-nodeps.txt
 	$(BIN)/python -m pip install --quiet --no-deps -e .
+	# an optional IRI checker of jsonschema's format extra, unused by Jupyter's schemas, whose
+	# import builds its parsers in every process that loads nbformat (README, Dependencies)
+	$(BIN)/python -m pip uninstall --quiet --yes rfc3987-syntax
 	touch $@
 
 ## Run every notebook headlessly (papermill, one per core), writing results/ and figures/,
