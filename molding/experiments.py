@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize
 
+from . import _kernels as SK
 from . import _validation as v
 from . import paper
 from .controllers import SelfTuningRegulator
@@ -658,23 +659,16 @@ def tracking_metrics(res, max_lag=0.5):
             rms_error=np.nan, lag=np.nan, realized_slope=np.nan, saturated=np.nan, u_tv=np.nan
         )
         return out
-    e = res.y[sel] - res.r[sel]
-    out["rms_error"] = float(np.sqrt(np.mean(e**2)))
-    idx = np.flatnonzero(sel)
-    best, best_rms = 0, np.inf
-    for shift in range(0, int(round(max_lag / rec.dt)) + 1):
-        j = idx - shift
-        ok = (j >= 0) & res.active[np.clip(j, 0, None)]
-        if ok.sum() < 3:
-            break
-        rms = np.sqrt(np.mean((res.y[idx[ok]] - res.r[j[ok]]) ** 2))
-        if rms < best_rms:
-            best, best_rms = shift, rms
-    out["lag"] = best * rec.dt
+    rms, shift, saturated, tv = SK.tracking_sums(
+        *(np.ascontiguousarray(x, dtype=float) for x in (res.y, res.r, res.u, res.v)),
+        np.ascontiguousarray(res.active, dtype=bool), sel, float(s["u_min"]), float(s["u_max"]),
+        int(round(max_lag / rec.dt)),
+    )  # fmt: skip
+    out["rms_error"] = float(rms)
+    out["lag"] = shift * rec.dt
     out["realized_slope"] = float(np.polyfit(res.t[sel], res.y[sel], 1)[0])
-    vv = res.v[sel]
-    out["saturated"] = float(np.mean((vv > s["u_max"]) | (vv < s["u_min"])))
-    out["u_tv"] = float(np.sum(np.abs(np.diff(res.u[sel]))) / (n * rec.dt))
+    out["saturated"] = float(saturated)
+    out["u_tv"] = float(tv / (n * rec.dt))
     return out
 
 
