@@ -15,6 +15,8 @@ one run, best of several repeats after a warm-up (numba compiles on first use):
   default) and of a full ``make reproduce`` (both into temporary folders, so
   the committed outputs are untouched);
 * the accuracy of the integrations (:func:`molding.accuracy.integrator_accuracy`);
+* what a looser error tolerance of the default scheme would buy (:data:`LOOSER`): the
+  batch throughput and the accuracy table at 10 and 100 times the tolerance;
 * the ensemble engine (:func:`molding.ensemble.run`): the same task set (4
   calibrations of a small budget, then the claim evaluations of the reference
   and of the admissible presses at the quick cycle counts) on a LocalCluster
@@ -48,6 +50,10 @@ from molding.machine import load_machine_params
 ROOT = Path(__file__).resolve().parent.parent
 #: The last commit whose press is the first-order Euler at 0.25 ms (before TR-BDF2).
 BASELINE = "3f2836311e007ddf7b464b073973fb14801f33db"
+
+
+#: Factors on the TR-BDF2 error tolerance for the tolerance rows of the bench.
+LOOSER = (10, 100)
 
 
 def press_speed(tree, *args):
@@ -294,8 +300,30 @@ def main():
         f"results/integrator_accuracy.md ({time.perf_counter() - t0:.0f} s)",
     )  # fmt: skip
 
+    looser_tolerance(record, params, speeds["trbdf2"]["batch_throughput"])
     ensemble_speed(record)
     _write(out, rows)
+
+
+def looser_tolerance(record, params, throughput):
+    """Batch throughput and accuracy of the default scheme at :data:`LOOSER` times its error
+    tolerance: whether the closed loop's cost is the integration's accuracy."""
+    for factor in LOOSER:
+        tol = factor * params.tolerance
+        fast = press_speed(ROOT, params.integrator, str(params.substep), str(tol))
+        record(f"batch_throughput [tolerance x{factor}]", fast["batch_throughput"],
+               "cycle-samples/s", "", f"{fast['batch_throughput'] / throughput:.2f}x the default's")  # fmt: skip
+        table = integrator_accuracy(params.replace(tolerance=tol))
+        worst = max(
+            (r for r in table if r["unit"] != "s.e."),
+            key=lambda r: r["new_default"] / r["tolerance"],
+        )
+        record(
+            f"integrator_accuracy [tolerance x{factor}]", sum(r["new_within"] for r in table),
+            "rows within", f"{len(table)} of {len(table)}",
+            f"worst {worst['experiment']} {worst['quantity']}: "
+            f"{worst['new_default'] / worst['tolerance']:.1f}x its tolerance",
+        )  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -4,9 +4,10 @@ the pre-change press (a git worktree of :data:`bench.BASELINE`).
 Uses only functions that both versions have. Prints one JSON object (seconds,
 best of several repeats after a warm-up that also triggers numba compilation).
 
-Usage: ``python press_speed.py [integrator substep]`` (the optional pair picks
-an integrator of this tree, e.g. ``euler 0.00025`` for the first-order
-reference kept as an option).
+Usage: ``python press_speed.py [integrator substep [tolerance]]`` (the optional
+arguments pick an integrator of this tree, e.g. ``euler 0.00025`` for the
+first-order reference kept as an option, or ``trbdf2 0.02 0.01`` for the default
+scheme at a looser error tolerance in MPa).
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ def main(argv):
     params = load_machine_params()
     if argv:
         params = params.replace(integrator=argv[0], substep=float(argv[1]))
+    if len(argv) > 2:
+        params = params.replace(tolerance=float(argv[2]))
     machine = InjectionMoldingMachine(params, dt=0.02, seed=0)
     theta0 = default_theta0(0, params)
     out = {}

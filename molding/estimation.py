@@ -286,7 +286,7 @@ class RecursiveLeastSquares:
         """
         phi = self._phi(phi)
         y = float(y)
-        if not (math.isfinite(y) and np.isfinite(phi).all()):
+        if not (math.isfinite(y) and all(map(math.isfinite, phi.tolist()))):  # one sample: no ufunc
             self.n_skipped += 1
             return float("nan")
         if self._plain:  # no safeguard beyond the ceiling: the kernel shared with molding.batch
