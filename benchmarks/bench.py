@@ -4,8 +4,8 @@ and the integrator accuracy table ``results/integrator_accuracy.csv`` / ``.md``.
 Never part of ``make test``. Every comparison is measured side by side in this
 one run, best of several repeats after a warm-up (numba compiles on first use):
 
-* the press and closed-loop timings of ``benchmarks/press_speed.py`` on three
-  presses: the **pre-change press** (a git worktree of :data:`BASELINE`, the
+* the press and closed-loop timings of ``benchmarks/press_speed.py`` (:data:`ROUNDS`
+  interleaved rounds, the best kept) on three presses: the **pre-change press** (a git worktree of :data:`BASELINE`, the
   last commit with the first-order Euler press), this tree's first-order Euler
   kept as the ``integrator="euler"`` option (same arithmetic as the baseline,
   this tree's loops), and this tree's default (TR-BDF2);
@@ -54,6 +54,19 @@ BASELINE = "3f2836311e007ddf7b464b073973fb14801f33db"
 
 #: Factors on the TR-BDF2 error tolerance for the tolerance rows of the bench.
 LOOSER = (10, 100)
+
+
+#: Rounds of the press timings, each on every press in turn (the best of all rounds is kept).
+ROUNDS = 2
+
+
+def _best(a, b):
+    """Per key the faster of two ``press_speed`` results (None: the other)."""
+    if a is None:
+        return b
+    best = {k: min(a[k], b[k]) for k in a}
+    best["batch_throughput"] = max(a["batch_throughput"], b["batch_throughput"])
+    return best
 
 
 def press_speed(tree, *args):
@@ -221,11 +234,16 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         base_tree = baseline_tree(tmp)
         try:
-            speeds = {
-                "pre-change": press_speed(base_tree) if base_tree else None,
-                "euler option": press_speed(ROOT, "euler", "0.00025"),
-                "trbdf2": press_speed(ROOT),
+            runs = {
+                "pre-change": (base_tree,) if base_tree else None,
+                "euler option": (ROOT, "euler", "0.00025"),
+                "trbdf2": (ROOT,),
             }
+            speeds = {name: None for name in runs}
+            for _ in range(ROUNDS):  # interleaved, so a change of the machine's load hits all
+                for name, args in runs.items():
+                    if args is not None:
+                        speeds[name] = _best(speeds[name], press_speed(*args))
         finally:
             if base_tree:
                 subprocess.run(["git", "worktree", "remove", "--force", str(base_tree)], cwd=ROOT)
@@ -320,8 +338,7 @@ def looser_tolerance(record, params, throughput):
         )
         record(
             f"integrator_accuracy [tolerance x{factor}]", sum(r["new_within"] for r in table),
-            "rows within", f"{len(table)} of {len(table)}",
-            f"worst {worst['experiment']} {worst['quantity']}: "
+            "rows within", "", f"of {len(table)}; worst {worst['experiment']} {worst['quantity']}: "
             f"{worst['new_default'] / worst['tolerance']:.1f}x its tolerance",
         )  # fmt: skip
 
