@@ -155,10 +155,11 @@ def wait_for_kernel(page, lab, name, timeout=90):
     indicators already reads "idle", and a "Run All" sent then clears the outputs and runs
     nothing. The server's session list says when the kernel is up and the page connected.
     """
-    deadline = time.time() + timeout
+    deadline, accepted = time.time() + timeout, False
     while True:
-        if page.locator(DIALOG).count():
-            page.locator(DIALOG).click()
+        if not accepted and page.locator(DIALOG).count():
+            page.locator(DIALOG).click()  # once: the dialog may take a moment to close
+            accepted = True
         elif page.locator(IDLE).count() and not page.locator(NOT_IDLE).count():
             if kernel_connected(lab, name):
                 return
