@@ -5,10 +5,11 @@ Never part of ``make test``. Every comparison is measured side by side in this
 one run, best of several repeats after a warm-up (numba compiles on first use):
 
 * the press and closed-loop timings of ``benchmarks/press_speed.py`` (:data:`ROUNDS`
-  interleaved rounds, the best kept) on three presses: the **pre-change press** (a git worktree of :data:`BASELINE`, the
-  last commit with the first-order Euler press), this tree's first-order Euler
-  kept as the ``integrator="euler"`` option (same arithmetic as the baseline,
-  this tree's loops), and this tree's default (TR-BDF2);
+  interleaved rounds, the best kept) on three presses: the **pre-change press** (a
+  git worktree of :data:`BASELINE`, the last commit with the first-order Euler
+  press), this tree's first-order Euler kept as the ``integrator="euler"`` option
+  (same arithmetic as the baseline, this tree's loops), and this tree's default
+  (TR-BDF2);
 * ``identify_arx`` against padasip's ``FilterRLS`` and sysidentpy's
   ``RecursiveLeastSquares`` on the same 1e5 samples (agreement and speed);
 * the wall time of ``python -m molding.calibration`` (the search it runs by

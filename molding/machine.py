@@ -509,13 +509,12 @@ class InjectionMoldingMachine:
     @property
     def phase(self):
         """'runner' (melt not yet at the sensor), 'filling', 'packing' or 'holding'."""
-        return PHASES[int(self._s[K.PHASE])]
+        return self.state.phase
 
     @property
     def melt_mass(self):
         """Total melt mass in barrel, runner, cavity and leaked back (g)."""
-        s = self._s
-        return s[K.MB] + s[K.MC] + s[K.MRING]
+        return self.state.melt_mass
 
     @property
     def state(self):
