@@ -30,7 +30,7 @@ if os.environ.get("MOLDING_NUMBA", "1") != "0":
 #: inlines another module's function (the batch engine inlines the press)
 #: would keep a stale copy after that module changes: the cache lives in a
 #: folder named by a digest of all of them instead.
-KERNEL_SOURCES = ("_jit.py", "_press.py", "_kernels.py", "batch.py")
+KERNEL_SOURCES = ("_jit.py", "_press.py", "_kernels.py", "batch.py", "_faultloop.py")
 _HERE = Path(__file__).resolve().parent
 CACHE_DIR = (
     _HERE

@@ -67,6 +67,7 @@ rounding.
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 from dataclasses import asdict, dataclass, field, fields
@@ -76,7 +77,7 @@ import numpy as np
 
 from . import _press as K
 from . import _validation as v
-from .paths import DATA, atomic_write_text
+from .paths import DATA, atomic_write_text, read_cached
 
 __all__ = [
     "MachineParams",
@@ -403,7 +404,7 @@ def load_machine_params(path=None):
         path = DATA / "machine_params.json"
         if not path.exists():
             return MachineParams()
-    return MachineParams.from_json(Path(path))
+    return copy.copy(read_cached(path, MachineParams.from_json))  # callers may edit theirs
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .paths import PAPER
+from .paths import PAPER, read_cached
 
 __all__ = [
     "table1",
@@ -37,16 +37,20 @@ __all__ = [
 ]
 
 
+def _csv_rows(path):
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            return tuple(csv.DictReader(fh))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise ValueError(f"{path.name}: not a readable CSV file ({exc})") from exc
+
+
 def _read(name, required, path=None):
     """Rows of ``data/paper/<name>`` (or ``path``), checking the file and its columns."""
     path = PAPER / name if path is None else Path(path)
     if not path.is_file():
         raise ValueError(f"{name}: no such file {path}")
-    try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            rows = list(csv.DictReader(fh))
-    except (UnicodeDecodeError, csv.Error) as exc:
-        raise ValueError(f"{path.name}: not a readable CSV file ({exc})") from exc
+    rows = [dict(row) for row in read_cached(path, _csv_rows)]  # copies: callers may edit
     if not rows:
         raise ValueError(f"{path.name}: no data rows; expected columns {list(required)}")
     header = [c for c in rows[0] if c is not None]

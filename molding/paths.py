@@ -63,6 +63,31 @@ def figures(name: str = "") -> Path:
     return _OUT["figures"] / name
 
 
+_READ_CACHE: dict = {}
+
+
+def read_cached(path, parse):
+    """``parse(path)``, reparsed only when the file changes (its modification time or size).
+
+    The loop of a Monte Carlo study asks for the calibrated parameters and the
+    paper's tables once per cycle; a file is read once per change instead.
+    ``parse`` must return a value its callers do not modify (or a fresh copy
+    is the caller's job). A missing or unreadable file raises as ``parse``
+    does, and nothing is cached.
+    """
+    path = Path(path)
+    try:
+        st = path.stat()
+    except OSError:
+        return parse(path)
+    key = (os.fspath(path), parse)
+    stamp = (st.st_mtime_ns, st.st_size)
+    hit = _READ_CACHE.get(key)
+    if hit is None or hit[0] != stamp:
+        hit = _READ_CACHE[key] = (stamp, parse(path))
+    return hit[1]
+
+
 def atomic_write_text(path, text: str) -> Path:
     """Write ``text`` to ``path`` through a temporary file and a rename.
 

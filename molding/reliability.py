@@ -16,6 +16,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from . import _faultloop
 from . import _validation as v
 from .batch import run_closed_loop_batch
 from .estimation import RecursiveLeastSquares
@@ -178,6 +179,7 @@ def fault_cycle(
     duration=CLOSED_LOOP_DURATION,
     reference=None,
     thresholds=None,
+    engine="compiled",
 ):
     """One closed-loop cycle of ``experiment`` under a fault scenario, and its metrics.
 
@@ -206,6 +208,13 @@ def fault_cycle(
     thresholds : Thresholds, optional
         Run the STR under a :class:`molding.supervision.Supervisor` with these
         thresholds (:func:`supervisor`); default unsupervised.
+    engine : {"compiled", "python"}
+        ``"compiled"`` (default) runs the cycle as one numba kernel
+        (:mod:`molding._faultloop`), bit-identical to the objects and about
+        seven times faster; ``"python"`` steps the objects themselves
+        (:class:`~molding.faults.FaultyMachine`, the STR, the supervisor) in
+        :func:`~molding.experiments.closed_loop_cycle`. Estimator safeguards
+        (``rls_options``) always run on the objects.
 
     Returns
     -------
@@ -222,6 +231,8 @@ def fault_cycle(
         start to the first alarm raised while it acts; NaN if none: a missed
         detection, or no fault).
     """
+    if engine not in ("compiled", "python"):
+        raise ValueError(f"engine must be 'compiled' or 'python', got {engine!r}")
     settings = table3_settings(experiment)
     faults = make_faults(scenario)
     out = {
@@ -236,18 +247,25 @@ def fault_cycle(
         ctl = None
         if thresholds is not None:
             ctl = supervisor(experiment, observer_pole, theta0, thresholds, seed, rls_options)
-        res = closed_loop_cycle(
-            **settings,
-            observer_pole=observer_pole,
-            seed=seed,
-            cycle=cycle,
-            theta0=theta0,
-            params=params,
-            machine=press,
-            duration=duration,
-            rls_options=rls_options,
-            controller=ctl,
-        )
+        res = None
+        if engine == "compiled" and not rls_options:
+            th0 = default_theta0(seed, params) if theta0 is None else theta0
+            res = _faultloop.run(
+                faults, settings, observer_pole, seed, cycle, th0, params, duration, ctl
+            )
+        if res is None:  # a safeguard, or a case the objects raise on
+            res = closed_loop_cycle(
+                **settings,
+                observer_pole=observer_pole,
+                seed=seed,
+                cycle=cycle,
+                theta0=theta0,
+                params=params,
+                machine=press,
+                duration=duration,
+                rls_options=rls_options,
+                controller=ctl,
+            )
     except Exception as exc:  # counted, never hidden: the table must show 0
         out["exception"] = f"{type(exc).__name__}: {exc}"
         return out
@@ -444,10 +462,13 @@ def _supervised_cycle(job):
     """A fault-free supervised cycle: ``(history as arrays, alarm records, true RMS)``."""
     pole, seed, cycle, theta0, experiment, thresholds = job
     ctl = supervisor(experiment, pole, theta0, thresholds, seed)
-    res = closed_loop_cycle(
-        **table3_settings(experiment), observer_pole=pole, seed=seed, cycle=cycle,
-        theta0=theta0, controller=ctl,
-    )  # fmt: skip
+    settings = table3_settings(experiment)
+    params = load_machine_params()
+    res = _faultloop.run([], settings, pole, seed, cycle, theta0, params, CLOSED_LOOP_DURATION, ctl)
+    if res is None:  # a case the objects raise on
+        res = closed_loop_cycle(
+            **settings, observer_pole=pole, seed=seed, cycle=cycle, theta0=theta0, controller=ctl
+        )
     history = {k: np.asarray(val) for k, val in ctl.history.items()}
     return history, [{k: a[k] for k in a if k != "k"} for a in ctl.alarms], _true_rms(res)
 

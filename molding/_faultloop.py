@@ -1,0 +1,530 @@
+"""Compiled closed-loop cycle under faults, optionally supervised.
+
+One cycle of :func:`molding.experiments.closed_loop_cycle` on a
+:class:`molding.faults.FaultyMachine`, with the plain-RLS self-tuning
+regulator of :func:`molding.experiments.str_controller` and, optionally, the
+:class:`molding.supervision.Supervisor` around it, as one numba kernel. Every
+operation is the one of the classes, in their order (the press kernel of
+:mod:`molding._press`, the RLS/STR kernels of :mod:`molding._kernels`, the
+same transducer draws, the same fault and detector arithmetic), so a cycle is
+bit-identical to the one-at-a-time objects (``tests/test_faultloop.py``);
+:func:`molding.reliability.fault_cycle` runs on it. Pressures in MPa, time in
+s, opening in %.
+
+Faults are rows of ``FK`` (kind codes below) and ``FS`` (``start, stop, a,
+b``: the kind's two parameters), applied in order on each channel as the
+machine applies its fault list. A kernel that meets a case the classes answer
+with an exception (a non-finite set-point or controller output) returns a
+non-zero status instead: the caller reruns that cycle on the classes, which
+raise it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _kernels as SK
+from . import _press as K
+from ._jit import njit
+
+#: Fault kind codes (``FK``) and the meaning of their ``FS`` parameters ``a, b``.
+DROPOUT, SPIKES, STUCK_SENSOR, DRIFT, STUCK_VALVE, SLOW_VALVE, PLANT, HOLD_SETPOINT = range(1, 9)
+#: Supervisor modes (``MODE``), in the strings of :attr:`Supervisor.mode`.
+MODES = ("normal", "frozen", "virtual sensor")
+#: Alarm causes (``ALARMS[:, 5]``), in the strings of the alarm records.
+CAUSES = ("sensor", "plant", "valve", "set-point", "relation change")
+#: The cause of each detector, in the order of :data:`molding.supervision.DETECTORS`.
+DETECTOR_CAUSE = np.array([0, 0, 0, 0, 1, 2, 3], dtype=np.int64)
+N_DET = 7
+#: Status codes.
+OK, BAD_SETPOINT, BAD_OUTPUT = 0, 1, 2
+
+
+@njit
+def _push(buf, n, cap, x):
+    """Append ``x`` to the deque ``buf[:n]`` of capacity ``cap``; return its new length."""
+    if n == cap:
+        for i in range(cap - 1):
+            buf[i] = buf[i + 1]
+        buf[cap - 1] = x
+        return n
+    buf[n] = x
+    return n + 1
+
+
+@njit
+def _span(buf, lo, n):
+    """``max - min`` of ``buf[lo:n]``."""
+    a = b = buf[lo]
+    for i in range(lo + 1, n):
+        a = max(a, buf[i])
+        b = min(b, buf[i])
+    return a - b
+
+
+@njit
+def _median(buf, n, work):
+    """``statistics.median(buf[:n])``."""
+    for i in range(n):
+        work[i] = buf[i]
+    w = np.sort(work[:n])
+    if n % 2:
+        return w[n // 2]
+    return (w[n // 2 - 1] + w[n // 2]) / 2
+
+
+@njit
+def _active(fs, j, t):
+    return fs[j, 0] <= t < fs[j, 1]
+
+
+@njit
+def _sensor_faults(FK, FS, FH, FHAS, spikes, cursor, t, y):
+    """The machine's sensor channel: every fault's ``sensor(t, y)`` in order."""
+    for j in range(FK.shape[0]):
+        kind = FK[j]
+        if kind == DROPOUT:
+            if _active(FS, j, t):
+                y = math.nan
+        elif kind == SPIKES:
+            hit, sign = spikes[cursor[0]], spikes[cursor[0] + 1]  # two draws every sample
+            cursor[0] += 2
+            if _active(FS, j, t) and hit < FS[j, 3] and math.isfinite(y):
+                y = y + (FS[j, 2] if sign < 0.5 else -FS[j, 2])
+        elif kind == STUCK_SENSOR:
+            if _active(FS, j, t):
+                if not FHAS[j]:
+                    FH[j], FHAS[j] = y, True
+                y = FH[j]
+        elif kind == DRIFT:
+            if _active(FS, j, t):
+                y = y + FS[j, 2] + FS[j, 3] * (t - FS[j, 0])
+    return y
+
+
+@njit
+def _valve_faults(FK, FS, FH, FHAS, FL, FLHAS, t, u):
+    """The machine's valve channel; returns ``(u, plant fault active)``."""
+    plant = False
+    for j in range(FK.shape[0]):
+        kind = FK[j]
+        if kind == PLANT:
+            plant = _active(FS, j, t)
+        elif kind == STUCK_VALVE:
+            if not _active(FS, j, t):
+                FL[j] = u
+            else:
+                if not FHAS[j]:
+                    FH[j], FHAS[j] = FL[j], True
+                u = FH[j]
+        elif kind == SLOW_VALVE:
+            if _active(FS, j, t) and FLHAS[j]:
+                step = FS[j, 2] * FS[j, 3]
+                u = min(max(u, FL[j] - step), FL[j] + step)
+            FL[j], FLHAS[j] = u, True
+    return u, plant
+
+
+@njit
+def _setpoint_faults(FK, FS, FH, FHAS, t, r):
+    for j in range(FK.shape[0]):
+        if FK[j] == HOLD_SETPOINT and _active(FS, j, t):
+            if not FHAS[j]:
+                FH[j], FHAS[j] = r, True
+            r = FH[j]
+    return r
+
+
+@njit
+def fault_cycle(
+    s, c, prm, prm_fault, draws, spikes, n, dt, n_sub, method, sd, sd_n, q,
+    u_start, start_fill, slope, p_pp, tau_p,
+    lam, t1, alpha, u_min, u_max, theta0, p0, trace_max, b1_min,
+    FK, FS,
+    supervised, thr, window, chi2, clear, settle, max_virtual,
+    nozzle_move, nozzle_steady, valve_steady, valve_jump,
+    T, Y, PHC, R, V, ACT, TH, COV, U, PT, STATS, SUP, MODE, YU, ALARMS,
+):  # fmt: skip
+    """Run one cycle in place into the output arrays; return ``(status, n_alarms)``.
+
+    ``draws`` are the press's transducer draws (``2 n + 1``: the first reading,
+    then cavity and nozzle per interval), ``spikes`` the fault generator's
+    uniform draws (two per spike fault and reading). Outputs per sample ``k``:
+    ``T`` (s), ``Y`` (reading seen), ``PHC`` (phase code), ``R``, ``V``,
+    ``ACT``, ``TH`` (n x 2), ``COV`` (n x 2 x 2), ``U`` (%), ``PT`` (true p
+    after the interval); supervised also ``STATS`` (7 x n, the detectors'
+    statistics), ``SUP``, ``MODE`` (index of :data:`MODES`), ``YU`` (reading
+    handed to the STR) and the alarm records ``ALARMS`` (rows ``t, detector,
+    evidence, threshold, cleared, cause, k``).
+    """
+    vr = prm[K.V_RUNNER]
+    vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
+    ratio = prm[K.RATIO]
+    nf = FK.shape[0]
+    FH = np.zeros(nf)
+    FHAS = np.zeros(nf, dtype=np.bool_)
+    FL = np.zeros(nf)  # a stuck valve's last opening starts at 0
+    FLHAS = np.zeros(nf, dtype=np.bool_)
+    cursor = np.zeros(1, dtype=np.int64)
+    # the STR (SelfTuningRegulator.reset)
+    th = theta0.copy()
+    P = np.zeros((2, 2))
+    P[0, 0] = P[1, 1] = p0
+    design = np.zeros(3)
+    phi = np.zeros(2)
+    work = np.empty((2, 2))
+    SK.str_design(th[0], th[1], t1, alpha, b1_min, design)
+    have_y = False
+    y_prev = u_prev = v_prev = r_prev = 0.0
+    v_last = math.nan
+    n_skipped = 0
+    # the supervisor (Supervisor.reset)
+    pn_buf = np.empty(chi2)
+    n_pn = 0
+    drops = np.empty(window)
+    n_drops = 0
+    u_buf = np.empty(window)
+    n_u = 0
+    e2 = np.empty(chi2)
+    n_e2 = 0
+    est = np.empty((window, 6))
+    n_est = 0
+    med_work = np.empty(window)
+    steady = False
+    learnt = 0
+    have_sprev = False
+    sp_y = sp_u = sp_r = 0.0
+    run_equal = 0
+    run_n = 0
+    run_hi = run_lo = 0.0
+    run_r = 0
+    n_closed = 0
+    kk = 0
+    open_rec = np.full(N_DET, -1, dtype=np.int64)
+    below = np.zeros(N_DET, dtype=np.int64)
+    n_alarms = 0
+    mode = 0
+    stats = np.zeros(N_DET)
+    # the loop (closed_loop_cycle on run_cycle)
+    y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[0])
+    y = _sensor_faults(FK, FS, FH, FHAS, spikes, cursor, round(s[K.T], 9), y)
+    last_nozzle = math.nan
+    t_start = math.nan
+    p_of = 0.0
+    t_f = math.nan
+    for k in range(n):
+        t = k * dt
+        fill = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
+        T[k], Y[k] = t, y
+        PHC[k] = np.int8(s[K.PHASE])
+        if math.isnan(t_start) and fill >= start_fill:
+            t_start, p_of = t, y
+        if (
+            math.isnan(t_f)
+            and s[K.PHASE] >= K.PACKING
+            and not math.isnan(t_start)
+            and t_start != 0.0
+        ):
+            t_f = max(t - t_start, dt)
+        filling = s[K.PHASE] == K.FILLING
+        manual = math.isnan(t_start)
+        if manual:
+            r = y
+            if not math.isfinite(r):
+                return BAD_SETPOINT, n_alarms
+        else:
+            tf = t_f if not math.isnan(t_f) else 1e6
+            r = SK.setpoint(t - t_start, p_of, slope, min(tf, 1e6), p_pp, tau_p)
+            r = _setpoint_faults(FK, FS, FH, FHAS, t, r)
+        R[k] = r
+        y_used = y
+        adapt = True
+        sensor_bad = False
+        if supervised:  # Supervisor.step up to the STR's step
+            p_n = last_nozzle
+            kk += 1
+            closed = not manual
+            n_closed = n_closed + 1 if filling and closed else 0
+            sup = n_closed > settle
+            for d in range(N_DET):
+                stats[d] = 0.0
+            if filling:  # Supervisor._statistics
+                stats[0] = 0.0 if math.isfinite(y) else 1.0
+                ok = math.isfinite(y) and math.isfinite(p_n)
+                n_pn = _push(pn_buf, n_pn, chi2, p_n)
+                finite_pn = True
+                for i in range(n_pn):
+                    finite_pn = finite_pn and math.isfinite(pn_buf[i])
+                pn_span = _span(pn_buf, 0, n_pn) if finite_pn else math.nan
+                steady = pn_span <= nozzle_steady
+                lo_u = max(n_u - chi2, 0)
+                u_span = _span(u_buf, lo_u, n_u) if n_u - lo_u > 1 else 0.0
+                u_still = n_u == window and _span(u_buf, 0, n_u) <= valve_steady
+                r_step = have_sprev and closed and abs(r - sp_r) > thr[3]
+                if u_span > valve_jump or r_step or (not steady and u_still):
+                    learnt = 0
+                if ok:
+                    stats[1] = max(0.0, y - p_n)
+                    if n_drops == window:
+                        if steady and learnt >= window:
+                            stats[3] = abs(y - (p_n - _median(drops, n_drops, med_work)))
+                        else:
+                            stats[3] = math.nan
+                if have_sprev and ok and y == sp_y:
+                    run_equal += 1
+                    run_hi = max(run_hi, p_n) if run_n else p_n
+                    run_lo = min(run_lo, p_n) if run_n else p_n
+                    run_n += 1
+                else:
+                    run_equal = 0
+                    run_n = 1 if ok else 0
+                    run_hi = run_lo = p_n
+                if run_equal and run_hi - run_lo >= nozzle_move:
+                    stats[2] = float(run_equal)
+                if have_sprev and closed and r == sp_r:
+                    run_r += 1
+                else:
+                    run_r = 0
+                stats[6] = float(run_r)
+                if have_sprev and ok and math.isfinite(sp_y):
+                    f0, f1 = -sp_y, sp_u
+                    err = y - (f0 * th[0] + f1 * th[1])
+                    q0 = f0 * P[0, 0] + f1 * P[1, 0]
+                    q1 = f0 * P[0, 1] + f1 * P[1, 1]
+                    n_e2 = _push(e2, n_e2, chi2, err * err / (1.0 + (q0 * f0 + q1 * f1)))
+                    acc = 0.0
+                    for i in range(n_e2):
+                        acc += e2[i]
+                    stats[4] = acc / n_e2
+                if n_u - lo_u >= chi2 and math.isfinite(pn_span):
+                    stats[5] = u_span / max(pn_span, nozzle_move)
+            if sup:  # Supervisor._update_alarms
+                for d in range(N_DET):
+                    if stats[d] > thr[d]:
+                        below[d] = 0
+                        if open_rec[d] < 0:
+                            a = ALARMS[n_alarms]
+                            a[0], a[1], a[2], a[3] = t, d, stats[d], thr[d]
+                            a[4], a[5], a[6] = math.nan, DETECTOR_CAUSE[d], kk
+                            open_rec[d] = n_alarms
+                            n_alarms += 1
+                    elif open_rec[d] >= 0 and not math.isnan(stats[d]):
+                        below[d] += 1
+                        if below[d] >= clear:
+                            ALARMS[open_rec[d], 4] = t
+                            open_rec[d] = -1
+            else:
+                for d in range(N_DET):
+                    if open_rec[d] >= 0:
+                        ALARMS[open_rec[d], 4] = t
+                        open_rec[d] = -1
+            rel = open_rec[3]
+            if rel >= 0 and ALARMS[rel, 5] == 0 and kk - ALARMS[rel, 6] >= max_virtual:
+                ALARMS[rel, 5] = 4  # relation change: relearn the relation
+                n_drops = 0
+            valve_bad = False
+            for d in range(N_DET):
+                if open_rec[d] >= 0:
+                    cause = ALARMS[open_rec[d], 5]
+                    sensor_bad = sensor_bad or cause == 0
+                    valve_bad = valve_bad or cause == 2
+            freeze = sensor_bad or valve_bad
+            if freeze and mode == 0 and n_est:
+                back = min(chi2 if sensor_bad else window, n_est)
+                e = est[n_est - back]
+                th[0], th[1] = e[0], e[1]
+                P[0, 0], P[0, 1], P[1, 0], P[1, 1] = e[2], e[3], e[4], e[5]
+                SK.str_design(th[0], th[1], t1, alpha, b1_min, design)
+            if sensor_bad:
+                y_used = p_n - _median(drops, n_drops, med_work) if n_drops else math.nan
+            mode = 2 if sensor_bad else 1 if freeze else 0
+            adapt = not freeze
+        # SelfTuningRegulator.step
+        if not math.isfinite(y_used):
+            n_skipped += 1
+            if not have_y:
+                u_prev = u_min
+            uk = u_prev
+        else:
+            if have_y and adapt:
+                phi[0], phi[1] = -y_prev, u_prev
+                SK.rls_update(th, P, phi, y_used, lam, trace_max, work)
+                SK.str_design(th[0], th[1], t1, alpha, b1_min, design)
+            vk = SK.str_output(design, alpha, r, y_used, v_prev, r_prev, u_prev)
+            v_last = vk
+            if manual:
+                uk = u_start
+                v_prev = uk
+            else:
+                if not math.isfinite(vk):
+                    return BAD_OUTPUT, n_alarms
+                uk = min(max(vk, u_min), u_max)
+                v_prev = vk
+            have_y = True
+            y_prev, u_prev, r_prev = y_used, uk, r
+        if supervised:  # the rest of Supervisor.step
+            if filling and steady and not sensor_bad and math.isfinite(y):
+                n_drops = _push(drops, n_drops, window, p_n - y)
+                learnt += 1
+            have_sprev = True
+            sp_y, sp_u, sp_r = y, uk, r  # the (y, u, r) of the last sample
+            if n_est == window:
+                for i in range(window - 1):
+                    est[i] = est[i + 1]
+                n_est -= 1
+            e = est[n_est]
+            e[0], e[1], e[2], e[3], e[4], e[5] = th[0], th[1], P[0, 0], P[0, 1], P[1, 0], P[1, 1]
+            n_est += 1
+            n_u = _push(u_buf, n_u, window, uk)
+            for d in range(N_DET):
+                STATS[d, k] = stats[d]
+            SUP[k], MODE[k], YU[k] = sup, mode, y_used
+        if not manual:
+            V[k] = v_last
+            ACT[k] = True
+        TH[k, 0], TH[k, 1] = th[0], th[1]
+        COV[k] = P
+        U[k] = uk
+        # FaultyMachine.step, then the nozzle reading of run_cycle
+        tn = round(s[K.T], 9)
+        ua, plant = _valve_faults(FK, FS, FH, FHAS, FL, FLHAS, tn, uk)
+        K.step(s, c, prm_fault if plant else prm, ua, dt, n_sub, method)
+        y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[1 + 2 * k])
+        y = _sensor_faults(FK, FS, FH, FHAS, spikes, cursor, tn + dt, y)
+        PT[k] = s[K.P]
+        last_nozzle = K.sensor(ratio * s[K.PH], sd_n, q, draws[2 + 2 * k])
+    return OK, n_alarms
+
+
+def _fault_rows(faults):
+    """``(FK, FS)`` of a fault list, or None if it holds a fault the kernel does not know."""
+    from .faults import (
+        ConstantSetpoint,
+        PlantChange,
+        RateLimitedValve,
+        SensorDrift,
+        SensorDropout,
+        Spikes,
+        StuckSensor,
+        StuckValve,
+    )
+
+    kinds = {
+        SensorDropout: (DROPOUT, lambda f: (0.0, 0.0)),
+        Spikes: (SPIKES, lambda f: (f.size, f.rate)),
+        StuckSensor: (STUCK_SENSOR, lambda f: (0.0, 0.0)),
+        SensorDrift: (DRIFT, lambda f: (f.offset, f.rate)),
+        StuckValve: (STUCK_VALVE, lambda f: (0.0, 0.0)),
+        RateLimitedValve: (SLOW_VALVE, lambda f: (f.rate, f.dt)),
+        PlantChange: (PLANT, lambda f: (f.factor, 0.0)),
+        ConstantSetpoint: (HOLD_SETPOINT, lambda f: (0.0, 0.0)),
+    }
+    if any(type(f) not in kinds for f in faults):
+        return None
+    if sum(type(f) is PlantChange for f in faults) > 1:
+        return None
+    fk = np.array([kinds[type(f)][0] for f in faults], dtype=np.int64)
+    fs = np.array([(f.start, f.stop, *kinds[type(f)][1](f)) for f in faults], float).reshape(-1, 4)
+    return fk, fs
+
+
+def run(
+    faults, settings, observer_pole, seed, cycle, theta0, params, duration, supervisor=None, dt=0.02
+):
+    """One cycle of ``closed_loop_cycle(**settings, ...)`` on ``FaultyMachine(press, faults)``.
+
+    ``settings`` are the Table 3 settings (``forgetting, u_min, u_max,
+    slope``); the other arguments as :func:`molding.reliability.fault_cycle`
+    (``theta0`` an array, ``params`` the press's). With ``supervisor`` (a
+    :class:`~molding.supervision.Supervisor` around the default STR of these
+    settings) the cycle is supervised and the supervisor's ``alarms``,
+    ``history`` and ``mode`` are left as the one-at-a-time run leaves them.
+
+    Returns
+    -------
+    types.SimpleNamespace or None
+        ``t, y, u, r, v, theta, P, active, phase`` and ``record.p_true``, as
+        the :class:`~molding.experiments.ClosedLoopResult` fields of the same
+        names; None when the fault list holds a fault the kernel does not
+        know or the cycle meets a case the classes raise on (run it on the
+        classes then).
+    """
+    from types import SimpleNamespace
+
+    from .experiments import T1, peak_for_slope
+    from .faults import PlantChange
+    from .machine import PHASES, InjectionMoldingMachine, initial_state, params_vector
+    from .supervision import DETECTORS
+
+    rows = _fault_rows(faults)
+    if rows is None:
+        return None
+    fk, fs = rows
+    n = int(round(duration / dt))
+    press = InjectionMoldingMachine(params, dt=dt, seed=seed)
+    s, c = initial_state(params, press.cycle_variation(cycle))
+    draws = np.random.default_rng([seed, cycle, 1]).normal(size=2 * n + 1)
+    n_spikes = int(np.sum(fk == SPIKES))
+    spikes = np.random.default_rng([seed, cycle, 2]).random(2 * n_spikes * (n + 1))
+    prm = params_vector(params)
+    prm_fault = prm
+    for f in faults:
+        if isinstance(f, PlantChange):
+            names = PlantChange.KINDS[f.kind]
+            prm_fault = params_vector(
+                params.replace(**{m: getattr(params, m) * f.factor for m in names})
+            )
+    sup = supervisor
+    thr = np.array([getattr(sup.thresholds, d) for d in DETECTORS], float) if sup else np.zeros(7)
+    win, chi2 = (sup.window, sup.chi2_window) if sup else (2, 1)
+    out = SimpleNamespace(
+        t=np.empty(n), y=np.empty(n), phase=np.empty(n, np.int8), r=np.empty(n),
+        v=np.full(n, np.nan), active=np.zeros(n, bool), theta=np.empty((n, 2)),
+        P=np.empty((n, 2, 2)), u=np.empty(n), p_true=np.empty(n),
+    )  # fmt: skip
+    stats = np.zeros((7, n))
+    flags = np.zeros(n, np.bool_)
+    mode = np.zeros(n, np.int64)
+    y_used = np.zeros(n)
+    alarms = np.empty((7 * n, 7))
+    status, n_alarms = fault_cycle(
+        s, c, prm, prm_fault, draws, spikes, n, dt, press.n_sub, press.method,
+        params.pressure_noise, params.nozzle_noise, params.quantisation,
+        10.0, 0.25, float(settings["slope"]), peak_for_slope(settings["slope"]), 0.16,
+        float(settings["forgetting"]), T1, math.nan if observer_pole is None else observer_pole,
+        float(settings["u_min"]), float(settings["u_max"]), np.asarray(theta0, float), 100.0,
+        200.0, 1e-4, fk, fs,
+        sup is not None, thr, win, chi2,
+        *((sup.clear_samples, sup.settle, sup.max_virtual, sup.nozzle_move, sup.nozzle_steady,
+           sup.valve_steady, sup.valve_jump) if sup else (1, 0, 1, 1.0, 1.0, 1.0, 1.0)),
+        out.t, out.y, out.phase, out.r, out.v, out.active, out.theta, out.P, out.u, out.p_true,
+        stats, flags, mode, y_used, alarms,
+    )  # fmt: skip
+    if status != OK:
+        return None
+    out.phase = np.asarray(PHASES)[out.phase]
+    out.record = SimpleNamespace(p_true=out.p_true)
+    if sup is not None:
+        sup.alarms = [
+            {
+                "t": float(a[0]),
+                "detector": DETECTORS[int(a[1])],
+                "cause": CAUSES[int(a[5])],
+                "evidence": float(a[2]),
+                "threshold": getattr(sup.thresholds, DETECTORS[int(a[1])]),
+                "cleared": float(a[4]),
+                "k": int(a[6]),
+            }
+            for a in alarms[:n_alarms]
+        ]
+        sup.history = {
+            "t": out.t.copy(),
+            "supervised": flags,
+            "mode": np.asarray(MODES)[mode],
+            "y_used": y_used,
+            **dict(zip(DETECTORS, stats, strict=True)),
+        }
+        sup.mode = MODES[mode[-1]] if n else "normal"
+    return out

@@ -1,0 +1,164 @@
+"""The compiled faulty/supervised cycle (molding._faultloop) against the objects it replays."""
+
+import math
+
+import numpy as np
+import pytest
+
+from molding import _faultloop as FL
+from molding import experiments as E
+from molding import reliability as R
+from molding.faults import (
+    ConstantSetpoint,
+    FaultyMachine,
+    PlantChange,
+    RateLimitedValve,
+    SensorDrift,
+    Spikes,
+    StuckValve,
+)
+from molding.machine import InjectionMoldingMachine, load_machine_params
+from molding.supervision import DETECTORS, MONITOR, Thresholds
+
+PARAMS = load_machine_params()
+SETTINGS = E.table3_settings("CP-2")
+#: Thresholds low enough that every response (virtual sensor, rollback, relation change) occurs.
+ALARMING = Thresholds(
+    above_nozzle=0.3, stuck=2.0, relation=0.5, innovation=0.05, valve=20.0, excitation=8.0
+)
+FIELDS = ("t", "y", "u", "r", "v", "theta", "P", "active", "phase")
+
+
+@pytest.fixture(scope="module")
+def theta0():
+    return E.default_theta0(0)
+
+
+def _objects(faults, pole, cycle, theta0, thresholds):
+    press = FaultyMachine(InjectionMoldingMachine(PARAMS, seed=0), faults)
+    ctl = None if thresholds is None else R.supervisor("CP-2", pole, theta0, thresholds, 0)
+    res = E.closed_loop_cycle(
+        **SETTINGS, observer_pole=pole, seed=0, cycle=cycle, theta0=theta0, params=PARAMS,
+        machine=press, duration=E.CLOSED_LOOP_DURATION, controller=ctl,
+    )  # fmt: skip
+    return res, ctl
+
+
+def _compiled(faults, pole, cycle, theta0, thresholds):
+    ctl = None if thresholds is None else R.supervisor("CP-2", pole, theta0, thresholds, 0)
+    out = FL.run(faults, SETTINGS, pole, 0, cycle, theta0, PARAMS, E.CLOSED_LOOP_DURATION, ctl)
+    assert out is not None
+    return out, ctl
+
+
+def _assert_same(faults, pole, cycle, theta0, thresholds):
+    a, sa = _objects(faults, pole, cycle, theta0, thresholds)
+    b, sb = _compiled(list(faults), pole, cycle, theta0, thresholds)
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+    np.testing.assert_array_equal(b.record.p_true, a.record.p_true)
+    if sa is None:
+        return 0
+    assert sb.mode == sa.mode
+    assert set(sb.history) == set(sa.history)
+    for key, col in sa.history.items():
+        np.testing.assert_array_equal(sb.history[key], np.asarray(col), err_msg=key)
+    assert len(sb.alarms) == len(sa.alarms)
+    for x, y in zip(sa.alarms, sb.alarms, strict=True):
+        assert list(x) == list(y)
+        for key, val in x.items():
+            assert val == y[key] or (math.isnan(val) and math.isnan(y[key])), key
+    return len(sa.alarms)
+
+
+@pytest.mark.parametrize("form", list(R.FORMS))
+@pytest.mark.parametrize(
+    "thresholds", [None, MONITOR, ALARMING], ids=["open", "monitor", "alarming"]
+)
+def test_every_scenario_is_bit_identical_to_the_objects(theta0, form, thresholds):
+    pole = R.FORMS[form]
+    n_alarms = sum(_assert_same(R.make_faults(s), pole, 0, theta0, thresholds) for s in R.SCENARIOS)
+    if thresholds is ALARMING:  # the comparison covers the responses, not just quiet runs
+        assert n_alarms > 10
+
+
+def test_alarm_responses_are_exercised(theta0):
+    _, sup = _compiled(R.make_faults("dropout"), None, 0, theta0, ALARMING)
+    causes = {a["cause"] for a in sup.alarms}
+    assert {"sensor", "relation change"} <= causes
+    assert "virtual sensor" in set(sup.history["mode"])
+    _, sup = _compiled(R.make_faults("stuck_valve"), None, 0, theta0, ALARMING)
+    assert "frozen" in set(sup.history["mode"])
+
+
+def test_several_faults_in_order_on_each_channel(theta0):
+    faults = [
+        Spikes(2.0, 0.3, 0.8, 2.0),
+        SensorDrift(0.5, 1.0, 1.0, 1.6),
+        Spikes(1.0, 0.5, 1.2, 3.0),
+        StuckValve(1.1, 1.3),
+        RateLimitedValve(30.0, 0.02, 1.2),
+        PlantChange(1.5, "viscosity", 1.0, 2.0),
+        ConstantSetpoint(1.5, 1.8),
+    ]
+    for cycle in (0, 3):
+        _assert_same(faults, R.FORMS["observer"], cycle, theta0, ALARMING)
+        _assert_same(faults, None, cycle, theta0, None)
+
+
+def test_fault_cycle_engines_agree(theta0):
+    ref = R.fault_cycle("none", None, 0, 2, theta0)
+    for scenario in ("drift", "gate_jump"):
+        a = R.fault_cycle(scenario, None, 0, 2, theta0, reference=ref, thresholds=ALARMING)
+        b = R.fault_cycle(
+            scenario, None, 0, 2, theta0, reference=ref, thresholds=ALARMING, engine="python"
+        )
+        assert a.keys() == b.keys()
+        for key in a:
+            if isinstance(a[key], np.ndarray):
+                np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+            elif isinstance(a[key], float) and math.isnan(a[key]):
+                assert math.isnan(b[key]), key
+            else:
+                assert a[key] == b[key], key
+
+
+def test_unknown_faults_and_safeguards_run_on_the_objects(theta0, monkeypatch):
+    class Odd(Spikes):
+        pass
+
+    assert FL.run([Odd(1.0, 0.1)], SETTINGS, None, 0, 0, theta0, PARAMS, 1.0) is None
+    assert FL.run([PlantChange(2.0), PlantChange(3.0, "gate")], SETTINGS, None, 0, 0, theta0,
+                  PARAMS, 1.0) is None  # fmt: skip
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the kernel has no estimator safeguards")
+
+    monkeypatch.setattr(FL, "run", refuse)
+    row = R.fault_cycle("spikes", None, 0, 0, theta0, rls_options={"outlier_threshold": 4.0})
+    assert row["exception"] == "" and np.isfinite(row["rms_error"])
+
+
+def test_engine_is_checked(theta0):
+    with pytest.raises(ValueError, match="engine"):
+        R.fault_cycle("none", None, 0, 0, theta0, engine="fortran")
+
+
+def test_compiled_kernel_matches_its_python_source(theta0):
+    if not hasattr(FL.fault_cycle, "py_func"):
+        pytest.skip("numba is not in use")
+    a, _ = _compiled(R.make_faults("stuck_sensor"), None, 0, theta0, ALARMING)
+    orig = FL.fault_cycle
+    FL.fault_cycle = orig.py_func
+    try:
+        b, _ = _compiled(R.make_faults("stuck_sensor"), None, 0, theta0, ALARMING)
+    finally:
+        FL.fault_cycle = orig
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+
+
+def test_history_columns_are_the_detectors(theta0):
+    _, sup = _compiled([], None, 0, theta0, MONITOR)
+    assert list(sup.history)[4:] == list(DETECTORS)
+    assert len(sup.history["t"]) == round(E.CLOSED_LOOP_DURATION / 0.02)
