@@ -21,6 +21,8 @@ raise it.
 
 from __future__ import annotations
 
+import functools
+import inspect
 import math
 
 import numpy as np
@@ -38,6 +40,9 @@ CAUSES = ("sensor", "plant", "valve", "set-point", "relation change")
 #: The cause of each detector, in the order of :data:`molding.supervision.DETECTORS`.
 DETECTOR_CAUSE = np.array([0, 0, 0, 0, 1, 2, 3], dtype=np.int64)
 N_DET = 7
+#: The STR's ``filter_mode`` codes (``filt``): the filtered reading in the loop, or only
+#: in the estimator.
+FILTER_LOOP, FILTER_ESTIMATOR = 1, 2
 #: Status codes.
 OK, BAD_SETPOINT, BAD_OUTPUT = 0, 1, 2
 
@@ -73,6 +78,45 @@ def _median(buf, n, work):
     if n % 2:
         return w[n // 2]
     return (w[n // 2 - 1] + w[n // 2]) / 2
+
+
+@njit
+def _past(poly, past, n):
+    """``poly[1:n+1] @ past[:n]`` in the order of numpy's dot."""
+    acc = 0.0
+    for i in range(n):
+        acc += poly[i + 1] * past[i]
+    return acc
+
+
+@njit
+def _poly(poly, current, past):
+    """``RSTController._dot``: ``poly[0] current + poly[1:] @ past``."""
+    return poly[0] * current + _past(poly, past, poly.shape[0] - 1)
+
+
+@njit
+def _shift(buf, x):
+    for i in range(buf.shape[0] - 1, 0, -1):
+        buf[i] = buf[i - 1]
+    buf[0] = x
+
+
+@njit
+def _filter(b, a, zi, z, init, j, x):
+    """``DigitalFilter.step`` of filter ``j`` (state ``z[j]``, started by ``init[j]``)."""
+    n = zi.shape[0]
+    if not init[j]:
+        for i in range(n):
+            z[j, i] = zi[i] * x
+        init[j] = True
+    if n == 0:
+        return b[0] * x
+    y = b[0] * x + z[j, 0]
+    for i in range(n - 1):
+        z[j, i] = b[i + 1] * x - a[i + 1] * y + z[j, i + 1]
+    z[j, n - 1] = b[n] * x - a[n] * y
+    return y
 
 
 @njit
@@ -142,12 +186,14 @@ def fault_cycle(
     s, c, prm, prm_fault, draws, spikes, n, dt, n_sub, method, sd, sd_n, q,
     u_start, start_fill, slope, p_pp, tau_p,
     lam, t1, alpha, u_min, u_max, theta0, p0, trace_max, b1_min,
+    rst, rf, rg, rh, rao, rdiff,
+    filt, fb, fa, fzi,
     FK, FS,
     supervised, thr, window, chi2, clear, settle, max_virtual,
     nozzle_move, nozzle_steady, valve_steady, valve_jump,
-    T, Y, PHC, R, V, ACT, TH, COV, U, PT, STATS, SUP, MODE, YU, ALARMS,
+    T, Y, PHC, R, V, ACT, TH, COV, U, PT, REC, STATS, SUP, MODE, YU, ALARMS,
 ):  # fmt: skip
-    """Run one cycle in place into the output arrays; return ``(status, n_alarms)``.
+    """Run one cycle in place into the output arrays; return ``(status, n_alarms, n_skipped)``.
 
     ``draws`` are the press's transducer draws (``2 n + 1``: the first reading,
     then cavity and nozzle per interval), ``spikes`` the fault generator's
@@ -157,7 +203,17 @@ def fault_cycle(
     after the interval); supervised also ``STATS`` (7 x n, the detectors'
     statistics), ``SUP``, ``MODE`` (index of :data:`MODES`), ``YU`` (reading
     handed to the STR) and the alarm records ``ALARMS`` (rows ``t, detector,
-    evidence, threshold, cleared, cause, k``).
+    evidence, threshold, cleared, cause, k``) and ``REC`` (6 x n, after each
+    interval: ``t``, the reading, the nozzle reading, ``p_h``, fill, phase code).
+
+    With ``rst`` the controller is a fixed :class:`~molding.rst.RSTController`
+    instead of the STR (``rf, rg, rh`` its polynomials, ``rao`` its observer,
+    empty for the naive form, ``rdiff`` = ``rao - rf`` padded as the class
+    forms it); ``TH`` is then ``theta0`` (the model it reports) and ``COV`` NaN.
+    ``filt`` (:data:`FILTER_LOOP` or :data:`FILTER_ESTIMATOR`, 0 for none) runs
+    the STR with the measurement filter ``fb, fa`` (normalised and padded as
+    :class:`~molding.filters.DigitalFilter` holds them, ``fzi`` its initial
+    state per unit input) in that ``filter_mode``.
     """
     vr = prm[K.V_RUNNER]
     vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
@@ -180,6 +236,9 @@ def fault_cycle(
     y_prev = u_prev = v_prev = r_prev = 0.0
     v_last = math.nan
     n_skipped = 0
+    fz = np.zeros((2, fzi.shape[0]))  # the measurement filters' states (for y and for u)
+    finit = np.zeros(2, dtype=np.bool_)
+    yf_prev = uf_prev = 0.0
     # the supervisor (Supervisor.reset)
     pn_buf = np.empty(chi2)
     n_pn = 0
@@ -207,6 +266,10 @@ def fault_cycle(
     n_alarms = 0
     mode = 0
     stats = np.zeros(N_DET)
+    # the RST controller (RSTController.reset)
+    m_rst = max(rf.shape[0], rg.shape[0], rh.shape[0], rao.shape[0])
+    buf_r, buf_y, buf_u, buf_v = np.zeros(m_rst), np.zeros(m_rst), np.zeros(m_rst), np.zeros(m_rst)
+    started = False
     # the loop (closed_loop_cycle on run_cycle)
     y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[0])
     y = _sensor_faults(FK, FS, FH, FHAS, spikes, cursor, round(s[K.T], 9), y)
@@ -233,7 +296,7 @@ def fault_cycle(
         if manual:
             r = y
             if not math.isfinite(r):
-                return BAD_SETPOINT, n_alarms
+                return BAD_SETPOINT, n_alarms, n_skipped
         else:
             tf = t_f if not math.isnan(t_f) else 1e6
             r = SK.setpoint(t - t_start, p_of, slope, min(tf, 1e6), p_pp, tau_p)
@@ -341,29 +404,63 @@ def fault_cycle(
                 y_used = p_n - _median(drops, n_drops, med_work) if n_drops else math.nan
             mode = 2 if sensor_bad else 1 if freeze else 0
             adapt = not freeze
+        if rst:  # RSTController.step
+            if not math.isfinite(y_used):
+                n_skipped += 1
+                uk = buf_u[0] if started else u_min
+            else:
+                vk = _poly(rh, r, buf_r) - _poly(rg, y_used, buf_y)
+                if rao.shape[0] == 0:
+                    vk = vk - _past(rf, buf_v, rf.shape[0] - 1)
+                else:
+                    vk = vk + _past(rdiff, buf_u, rdiff.shape[0] - 1)
+                    vk = vk - _past(rao, buf_v, rao.shape[0] - 1)
+                v_last = vk
+                if manual:
+                    uk = vstate = u_start
+                else:
+                    if not math.isfinite(vk):
+                        return BAD_OUTPUT, n_alarms, n_skipped
+                    uk, vstate = min(max(vk, u_min), u_max), vk
+                _shift(buf_r, r)
+                _shift(buf_y, y_used)
+                _shift(buf_u, uk)
+                _shift(buf_v, vstate)
+                started = True
         # SelfTuningRegulator.step
-        if not math.isfinite(y_used):
+        elif not math.isfinite(y_used):
             n_skipped += 1
             if not have_y:
                 u_prev = u_min
             uk = u_prev
         else:
+            y_ctl = y_est = y_used
+            if filt:
+                y_est = _filter(fb, fa, fzi, fz, finit, 0, y_used)
+                if filt == FILTER_LOOP:
+                    y_ctl = y_est
             if have_y and adapt:
-                phi[0], phi[1] = -y_prev, u_prev
-                SK.rls_update(th, P, phi, y_used, lam, trace_max, work)
+                if filt == FILTER_ESTIMATOR:
+                    phi[0], phi[1] = -yf_prev, uf_prev
+                else:
+                    phi[0], phi[1] = -y_prev, u_prev
+                SK.rls_update(th, P, phi, y_est if filt == FILTER_ESTIMATOR else y_ctl, lam,
+                              trace_max, work)  # fmt: skip
                 SK.str_design(th[0], th[1], t1, alpha, b1_min, design)
-            vk = SK.str_output(design, alpha, r, y_used, v_prev, r_prev, u_prev)
+            vk = SK.str_output(design, alpha, r, y_ctl, v_prev, r_prev, u_prev)
             v_last = vk
             if manual:
                 uk = u_start
                 v_prev = uk
             else:
                 if not math.isfinite(vk):
-                    return BAD_OUTPUT, n_alarms
+                    return BAD_OUTPUT, n_alarms, n_skipped
                 uk = min(max(vk, u_min), u_max)
                 v_prev = vk
             have_y = True
-            y_prev, u_prev, r_prev = y_used, uk, r
+            y_prev, u_prev, r_prev = y_ctl, uk, r
+            if filt == FILTER_ESTIMATOR:
+                yf_prev, uf_prev = y_est, _filter(fb, fa, fzi, fz, finit, 1, uk)
         if supervised:  # the rest of Supervisor.step
             if filling and steady and not sensor_bad and math.isfinite(y):
                 n_drops = _push(drops, n_drops, window, p_n - y)
@@ -385,7 +482,10 @@ def fault_cycle(
             V[k] = v_last
             ACT[k] = True
         TH[k, 0], TH[k, 1] = th[0], th[1]
-        COV[k] = P
+        if rst:
+            COV[k] = math.nan
+        else:
+            COV[k] = P
         U[k] = uk
         # FaultyMachine.step, then the nozzle reading of run_cycle
         tn = round(s[K.T], 9)
@@ -395,7 +495,10 @@ def fault_cycle(
         y = _sensor_faults(FK, FS, FH, FHAS, spikes, cursor, tn + dt, y)
         PT[k] = s[K.P]
         last_nozzle = K.sensor(ratio * s[K.PH], sd_n, q, draws[2 + 2 * k])
-    return OK, n_alarms
+        REC[0, k], REC[1, k], REC[2, k], REC[3, k] = s[K.T], y, last_nozzle, s[K.PH]
+        REC[4, k] = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
+        REC[5, k] = s[K.PHASE]
+    return OK, n_alarms, n_skipped
 
 
 def _fault_rows(faults):
@@ -430,36 +533,54 @@ def _fault_rows(faults):
     return fk, fs
 
 
+@functools.cache
+def _loop_defaults():
+    """The defaults of ``closed_loop_cycle`` and of the STR it builds, which the kernel runs."""
+    from .controllers import SelfTuningRegulator
+    from .experiments import closed_loop_cycle
+
+    loop = inspect.signature(closed_loop_cycle).parameters
+    out = {k: float(loop[k].default) for k in ("t1", "u_start", "start_fill", "tau_p", "p0")}
+    out["b1_min"] = inspect.signature(SelfTuningRegulator).parameters["b1_min"].default
+    return out
+
+
 def run(
-    faults, settings, observer_pole, seed, cycle, theta0, params, duration, supervisor=None, dt=0.02
-):
+    faults, settings, observer_pole, seed, cycle, theta0, params, duration, supervisor=None,
+    controller=None, str_options=None, dt=0.02, metrics=False, **loop,
+):  # fmt: skip
     """One cycle of ``closed_loop_cycle(**settings, ...)`` on ``FaultyMachine(press, faults)``.
 
     ``settings`` are the Table 3 settings (``forgetting, u_min, u_max,
     slope``); the other arguments as :func:`molding.reliability.fault_cycle`
-    (``theta0`` an array, ``params`` the press's). With ``supervisor`` (a
+    (``theta0`` an array, ``params`` the press's); ``loop`` may set
+    ``closed_loop_cycle``'s ``t1``, ``u_start``, ``start_fill``, ``tau_p`` and
+    ``p0`` (default its defaults). With ``supervisor`` (a
     :class:`~molding.supervision.Supervisor` around the default STR of these
     settings) the cycle is supervised and the supervisor's ``alarms``,
     ``history`` and ``mode`` are left as the one-at-a-time run leaves them.
+    With ``controller`` (an :class:`~molding.rst.RSTController`) that fixed
+    controller runs instead of the STR. ``str_options`` may give the STR a
+    ``measurement_filter`` and its ``filter_mode``. ``metrics`` computes
+    :func:`~molding.experiments.tracking_metrics` (default: left empty).
 
     Returns
     -------
-    types.SimpleNamespace or None
-        ``t, y, u, r, v, theta, P, active, phase`` and ``record.p_true``, as
-        the :class:`~molding.experiments.ClosedLoopResult` fields of the same
-        names; None when the fault list holds a fault the kernel does not
-        know or the cycle meets a case the classes raise on (run it on the
-        classes then).
+    ClosedLoopResult or None
+        As :func:`~molding.experiments.closed_loop_cycle` returns it; None
+        when the fault list holds a fault the kernel does not know or the
+        cycle meets a case the objects raise on (run it on them then).
     """
-    from types import SimpleNamespace
-
-    from .experiments import T1, peak_for_slope
+    from .experiments import ClosedLoopResult, cycle_settings, peak_for_slope, tracking_metrics
     from .faults import PlantChange
-    from .machine import PHASES, InjectionMoldingMachine, initial_state, params_vector
+    from .filters import DigitalFilter
+    from .machine import PHASES, CycleRecord, InjectionMoldingMachine, initial_state, params_vector
+    from .rst import RSTController
     from .supervision import DETECTORS
 
+    d = {**_loop_defaults(), **loop}
     rows = _fault_rows(faults)
-    if rows is None:
+    if rows is None or (controller is not None and type(controller) is not RSTController):
         return None
     fk, fs = rows
     n = int(round(duration / dt))
@@ -476,36 +597,61 @@ def run(
             prm_fault = params_vector(
                 params.replace(**{m: getattr(params, m) * f.factor for m in names})
             )
+    rst = controller
+    polys = [np.zeros(1), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0)]
+    if rst is not None:
+        ao = np.zeros(0) if rst.observer is None else rst.observer
+        diff = np.zeros(max(len(ao), len(rst.f)))
+        diff[: len(ao)] += ao
+        diff[: len(rst.f)] -= rst.f
+        polys = [rst.f, rst.g, rst.h, ao, diff]
+        theta0 = rst.theta
+    filt, fb, fa, fzi = 0, np.zeros(1), np.zeros(1), np.zeros(0)
+    opts = dict(str_options or {})
+    if opts.get("measurement_filter") is not None:
+        fmode = opts.pop("filter_mode", "loop")
+        filt = {"loop": FILTER_LOOP, "estimator": FILTER_ESTIMATOR}.get(fmode)
+        flt = DigitalFilter(*opts.pop("measurement_filter"))
+        fb, fa, fzi = flt.b, flt.a, flt._zi
+    opts.pop("measurement_filter", None)
+    if opts or filt is None:  # an STR option the kernel does not know
+        return None
     sup = supervisor
     thr = np.array([getattr(sup.thresholds, d) for d in DETECTORS], float) if sup else np.zeros(7)
     win, chi2 = (sup.window, sup.chi2_window) if sup else (2, 1)
-    out = SimpleNamespace(
-        t=np.empty(n), y=np.empty(n), phase=np.empty(n, np.int8), r=np.empty(n),
-        v=np.full(n, np.nan), active=np.zeros(n, bool), theta=np.empty((n, 2)),
-        P=np.empty((n, 2, 2)), u=np.empty(n), p_true=np.empty(n),
-    )  # fmt: skip
-    stats = np.zeros((7, n))
-    flags = np.zeros(n, np.bool_)
-    mode = np.zeros(n, np.int64)
-    y_used = np.zeros(n)
-    alarms = np.empty((7 * n, 7))
-    status, n_alarms = fault_cycle(
+    t, y, u, r, pt = (np.empty(n) for _ in range(5))
+    v, phase, active = np.full(n, np.nan), np.empty(n, np.int8), np.zeros(n, bool)
+    theta, cov, rec = np.empty((n, 2)), np.empty((n, 2, 2)), np.empty((6, n))
+    stats, flags = np.zeros((7, n)), np.zeros(n, np.bool_)
+    mode, y_used, alarms = np.zeros(n, np.int64), np.zeros(n), np.empty((7 * n, 7))
+    p_pp = peak_for_slope(settings["slope"])
+    status, n_alarms, n_skipped = fault_cycle(
         s, c, prm, prm_fault, draws, spikes, n, dt, press.n_sub, press.method,
         params.pressure_noise, params.nozzle_noise, params.quantisation,
-        10.0, 0.25, float(settings["slope"]), peak_for_slope(settings["slope"]), 0.16,
-        float(settings["forgetting"]), T1, math.nan if observer_pole is None else observer_pole,
-        float(settings["u_min"]), float(settings["u_max"]), np.asarray(theta0, float), 100.0,
-        200.0, 1e-4, fk, fs,
+        d["u_start"], d["start_fill"], float(settings["slope"]), p_pp, d["tau_p"],
+        float(settings["forgetting"]), d["t1"], math.nan if observer_pole is None else observer_pole,
+        float(settings["u_min"]), float(settings["u_max"]), np.asarray(theta0, float), d["p0"],
+        2.0 * d["p0"], d["b1_min"], rst is not None, *polys, filt, fb, fa, fzi, fk, fs,
         sup is not None, thr, win, chi2,
         *((sup.clear_samples, sup.settle, sup.max_virtual, sup.nozzle_move, sup.nozzle_steady,
            sup.valve_steady, sup.valve_jump) if sup else (1, 0, 1, 1.0, 1.0, 1.0, 1.0)),
-        out.t, out.y, out.phase, out.r, out.v, out.active, out.theta, out.P, out.u, out.p_true,
-        stats, flags, mode, y_used, alarms,
+        t, y, phase, r, v, active, theta, cov, u, pt, rec, stats, flags, mode, y_used, alarms,
     )  # fmt: skip
     if status != OK:
         return None
-    out.phase = np.asarray(PHASES)[out.phase]
-    out.record = SimpleNamespace(p_true=out.p_true)
+    names = np.asarray(PHASES)
+    record = CycleRecord(
+        t=rec[0], u=u.copy(), p=rec[1], p_true=pt, p_n=rec[2], p_h=rec[3], fill=rec[4],
+        phase=names[rec[5].astype(np.int64)], dt=dt, cycle=cycle, seed=seed,
+    )  # fmt: skip
+    res = ClosedLoopResult(
+        record, t, y, u, names[phase], r, v, theta, active,
+        cycle_settings(**settings, t1=d["t1"], observer_pole=observer_pole, seed=seed, cycle=cycle,
+                       p0=d["p0"], u_start=d["u_start"], start_fill=d["start_fill"], p_pp=p_pp),
+        {}, n_skipped, cov,
+    )  # fmt: skip
+    if metrics:
+        res.metrics = tracking_metrics(res)
     if sup is not None:
         sup.alarms = [
             {
@@ -520,11 +666,11 @@ def run(
             for a in alarms[:n_alarms]
         ]
         sup.history = {
-            "t": out.t.copy(),
+            "t": t.copy(),
             "supervised": flags,
             "mode": np.asarray(MODES)[mode],
             "y_used": y_used,
             **dict(zip(DETECTORS, stats, strict=True)),
         }
         sup.mode = MODES[mode[-1]] if n else "normal"
-    return out
+    return res

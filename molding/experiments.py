@@ -13,9 +13,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize
 
+from . import _faultloop, paper
 from . import _kernels as SK
 from . import _validation as v
-from . import paper
 from .controllers import SelfTuningRegulator
 from .estimation import fpe, identify_arx, loss_vn, simulation_errors
 from .machine import CycleRecord, InjectionMoldingMachine, load_machine_params, run_cycle
@@ -555,6 +555,16 @@ def closed_loop_cycle(
         ctl = str_controller(
             forgetting, u_min, u_max, t1, observer_pole, theta0, p0, rls_options, str_options
         )
+    duration, tau_p = v.positive("duration", duration), v.positive("tau_p", tau_p)
+    if controller is None and machine is None and not rls_options:
+        # the same cycle in one compiled call (molding._faultloop; bit-identical to the objects)
+        res = _faultloop.run(
+            [], {"forgetting": forgetting, "u_min": u_min, "u_max": u_max, "slope": slope},
+            observer_pole, seed, cycle, theta0, params, duration, str_options=str_options, dt=dt,
+            metrics=True, t1=t1, u_start=u_start, start_fill=start_fill, tau_p=tau_p, p0=p0,
+        )  # fmt: skip
+        if res is not None:
+            return res
     if machine is None:
         machine = InjectionMoldingMachine(params, dt=dt, seed=seed)
     machine.reset(cycle)
@@ -596,22 +606,10 @@ def closed_loop_cycle(
         return u
 
     rec = run_cycle(machine, policy, duration=duration)
-    settings = {
-        "forgetting": forgetting,
-        "u_min": u_min,
-        "u_max": u_max,
-        "slope": slope,
-        "t1": t1,
-        "observer_pole": observer_pole,
-        "seed": seed,
-        "cycle": cycle,
-        "p0": p0,
-        "u_start": u_start,
-        "start_fill": start_fill,
-        "p_pp_target": p_pp,
-    }
-    if rls_options:
-        settings["rls_options"] = dict(rls_options)
+    settings = cycle_settings(
+        forgetting, u_min, u_max, slope, t1, observer_pole, seed, cycle, p0, u_start, start_fill,
+        p_pp, rls_options,
+    )  # fmt: skip
     res = ClosedLoopResult(
         rec,
         t_k,
@@ -629,6 +627,30 @@ def closed_loop_cycle(
     )
     res.metrics = tracking_metrics(res)
     return res
+
+
+def cycle_settings(
+    forgetting, u_min, u_max, slope, t1, observer_pole, seed, cycle, p0, u_start, start_fill, p_pp,
+    rls_options=None,
+):  # fmt: skip
+    """The ``settings`` of a :class:`ClosedLoopResult` (``p_pp`` as ``p_pp_target``, MPa)."""
+    settings = {
+        "forgetting": forgetting,
+        "u_min": u_min,
+        "u_max": u_max,
+        "slope": slope,
+        "t1": t1,
+        "observer_pole": observer_pole,
+        "seed": seed,
+        "cycle": cycle,
+        "p0": p0,
+        "u_start": u_start,
+        "start_fill": start_fill,
+        "p_pp_target": p_pp,
+    }
+    if rls_options:
+        settings["rls_options"] = dict(rls_options)
+    return settings
 
 
 def tracking_metrics(res, max_lag=0.5):

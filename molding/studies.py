@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import _faultloop
 from . import _validation as v
 from .batch import METRICS, progress_bar, run_closed_loop_batch
 from .controllers import pole_from_time_constant
@@ -164,10 +165,14 @@ def controller_campaign(
     out = {k: np.empty(n) for k in ("peak", "integral", *METRICS)}
     bar = progress_bar(progress, n, desc)
     for c in range(n):
-        res = closed_loop_cycle(
-            **s, seed=seed, cycle=c, dt=dt, duration=duration, params=params, machine=machine,
-            controller=ctl, theta0=[0.0, 1.0],
-        )  # fmt: skip
+        # one compiled call for a fixed RST controller (bit-identical), the objects otherwise
+        res = _faultloop.run([], s, None, seed, c, None, params, duration, controller=ctl, dt=dt,
+                             metrics=True)  # fmt: skip
+        if res is None:
+            res = closed_loop_cycle(
+                **s, seed=seed, cycle=c, dt=dt, duration=duration, params=params,
+                machine=machine, controller=ctl, theta0=[0.0, 1.0],
+            )  # fmt: skip
         out["peak"][c], out["integral"][c] = quality(res.record.p, dt)
         for k in METRICS:
             out[k][c] = res.metrics[k]
@@ -330,10 +335,15 @@ def filter_study(
         opts = None if cfg is None else {"measurement_filter": cfg[0], "filter_mode": cfg[1]}
         vals = {k: np.empty(n) for k in METRICS}
         for c in range(n):
-            res = closed_loop_cycle(
-                **s, observer_pole=observer_pole, seed=seed, cycle=c, duration=duration,
-                theta0=theta0, params=params, machine=machine, str_options=opts,
+            res = _faultloop.run(
+                [], s, observer_pole, seed, c, theta0, params, duration, str_options=opts,
+                metrics=True,
             )  # fmt: skip
+            if res is None:  # a case the objects raise on
+                res = closed_loop_cycle(
+                    **s, observer_pole=observer_pole, seed=seed, cycle=c, duration=duration,
+                    theta0=theta0, params=params, machine=machine, str_options=opts,
+                )  # fmt: skip
             for k in METRICS:
                 vals[k][c] = res.metrics[k]
             if bar is not None:

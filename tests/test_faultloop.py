@@ -8,6 +8,7 @@ import pytest
 from molding import _faultloop as FL
 from molding import experiments as E
 from molding import reliability as R
+from molding import studies
 from molding.faults import (
     ConstantSetpoint,
     FaultyMachine,
@@ -17,7 +18,9 @@ from molding.faults import (
     Spikes,
     StuckValve,
 )
+from molding.filters import butterworth, first_order_filter
 from molding.machine import InjectionMoldingMachine, load_machine_params
+from molding.rst import RSTController, pi_design
 from molding.supervision import DETECTORS, MONITOR, Thresholds
 
 PARAMS = load_machine_params()
@@ -56,7 +59,10 @@ def _assert_same(faults, pole, cycle, theta0, thresholds):
     b, sb = _compiled(list(faults), pole, cycle, theta0, thresholds)
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
-    np.testing.assert_array_equal(b.record.p_true, a.record.p_true)
+    for name, _ in a.record.COLUMNS:
+        np.testing.assert_array_equal(getattr(b.record, name), getattr(a.record, name), name)
+    assert b.n_skipped == a.n_skipped
+    assert b.settings == a.settings
     if sa is None:
         return 0
     assert sb.mode == sa.mode
@@ -121,6 +127,80 @@ def test_fault_cycle_engines_agree(theta0):
                 assert math.isnan(b[key]), key
             else:
                 assert a[key] == b[key], key
+
+
+@pytest.mark.parametrize("observer", [True, False], ids=["observer", "naive"])
+def test_fixed_rst_controller_is_bit_identical(theta0, observer):
+    d = pi_design(theta0[0], theta0[1], 0.02, 0.7)
+    ao = [1.0, -R.FORMS["observer"]] if observer else None
+    lo, hi = SETTINGS["u_min"], SETTINGS["u_max"]
+    for faults in ([], R.make_faults("dropout"), R.make_faults("stuck_valve")):
+        for cycle in (0, 5):
+            ctl = RSTController(d["f"], d["g"], d["h"], lo, hi, observer=ao)
+            a = E.closed_loop_cycle(
+                **SETTINGS, seed=0, cycle=cycle, params=PARAMS, controller=ctl, theta0=[0.0, 1.0],
+                machine=FaultyMachine(InjectionMoldingMachine(PARAMS, seed=0), faults),
+            )  # fmt: skip
+            ctl = RSTController(d["f"], d["g"], d["h"], lo, hi, observer=ao)
+            b = FL.run(
+                faults, SETTINGS, None, 0, cycle, None, PARAMS, E.CLOSED_LOOP_DURATION,
+                controller=ctl, metrics=True,
+            )  # fmt: skip
+            for name in FIELDS:
+                np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+            for name, _ in a.record.COLUMNS:
+                np.testing.assert_array_equal(getattr(b.record, name), getattr(a.record, name))
+            assert b.n_skipped == a.n_skipped
+            assert b.metrics.keys() == a.metrics.keys()
+            for key, val in a.metrics.items():
+                assert val == b.metrics[key] or (np.isnan(val) and np.isnan(b.metrics[key])), key
+
+
+@pytest.mark.parametrize("mode", ["loop", "estimator"])
+@pytest.mark.parametrize("order", [1, 2])
+def test_measurement_filter_is_bit_identical(theta0, mode, order):
+    flt = first_order_filter(0.04, 0.02) if order == 1 else butterworth(2, 5.0, 0.02)
+    opts = {"measurement_filter": flt, "filter_mode": mode}
+    for faults in ([], R.make_faults("dropout")):
+        for pole in R.FORMS.values():
+            a = E.closed_loop_cycle(
+                **SETTINGS, observer_pole=pole, seed=0, cycle=1, theta0=theta0, params=PARAMS,
+                str_options=opts,
+                machine=FaultyMachine(InjectionMoldingMachine(PARAMS, seed=0), faults),
+            )  # fmt: skip
+            b = FL.run(faults, SETTINGS, pole, 0, 1, theta0, PARAMS, E.CLOSED_LOOP_DURATION,
+                       str_options=opts, metrics=True)  # fmt: skip
+            for name in FIELDS:
+                np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+            assert b.n_skipped == a.n_skipped
+            for key, val in a.metrics.items():
+                assert val == b.metrics[key] or (np.isnan(val) and np.isnan(b.metrics[key])), key
+    assert (
+        FL.run([], SETTINGS, None, 0, 0, theta0, PARAMS, 1.0, str_options={"b1_min": 1.0}) is None
+    )
+
+
+def test_controller_campaign_runs_compiled(monkeypatch):
+    calls = []
+    real = FL.run
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    d = pi_design(-0.9, 0.05, 0.02, 0.7)
+
+    def make():
+        return RSTController(d["f"], d["g"], d["h"], 0.5, 90.0, observer=[1.0, -0.6])
+
+    monkeypatch.setattr(FL, "run", counted)
+    fast = studies.controller_campaign(3, make, progress=False)
+    assert len(calls) == 3
+    monkeypatch.setattr(FL, "run", lambda *args, **kwargs: None)  # the objects' path
+    slow = studies.controller_campaign(3, make, progress=False)
+    assert fast.keys() == slow.keys()
+    for key in fast:
+        np.testing.assert_array_equal(fast[key], slow[key], err_msg=key)
 
 
 def test_unknown_faults_and_safeguards_run_on_the_objects(theta0, monkeypatch):
