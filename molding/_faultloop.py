@@ -574,7 +574,7 @@ def run(
     from .experiments import ClosedLoopResult, cycle_settings, peak_for_slope, tracking_metrics
     from .faults import PlantChange
     from .filters import DigitalFilter
-    from .machine import PHASES, CycleRecord, InjectionMoldingMachine, initial_state, params_vector
+    from .machine import PHASES, CycleRecord, InjectionMoldingMachine, params_vector
     from .rst import RSTController
     from .supervision import DETECTORS
 
@@ -585,18 +585,17 @@ def run(
     fk, fs = rows
     n = int(round(duration / dt))
     press = InjectionMoldingMachine(params, dt=dt, seed=seed)
-    s, c = initial_state(params, press.cycle_variation(cycle))
+    press.reset(cycle)
+    s, c = press._s, press._c
     draws = np.random.default_rng([seed, cycle, 1]).normal(size=2 * n + 1)
     n_spikes = int(np.sum(fk == SPIKES))
     spikes = np.random.default_rng([seed, cycle, 2]).random(2 * n_spikes * (n + 1))
     prm = params_vector(params)
-    prm_fault = prm
+    prm_fault = prm.copy()
     for f in faults:
-        if isinstance(f, PlantChange):
-            names = PlantChange.KINDS[f.kind]
-            prm_fault = params_vector(
-                params.replace(**{m: getattr(params, m) * f.factor for m in names})
-            )
+        if isinstance(f, PlantChange):  # the press's params.replace(...) as a kernel vector
+            for m in PlantChange.KINDS[f.kind]:
+                prm_fault[K.FIELDS.index(m)] = getattr(params, m) * f.factor
     rst = controller
     polys = [np.zeros(1), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0)]
     if rst is not None:

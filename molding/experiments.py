@@ -19,6 +19,7 @@ from . import _validation as v
 from .controllers import SelfTuningRegulator
 from .estimation import fpe, identify_arx, loss_vn, simulation_errors
 from .machine import CycleRecord, InjectionMoldingMachine, load_machine_params, run_cycle
+from .paths import read_cached
 from .setpoint import cavity_setpoint, peak_for_slope
 
 __all__ = [
@@ -383,7 +384,7 @@ def table3_settings(experiment):
     """Settings of a Table 3 experiment ('CP-1' .. 'CP-4') as keyword arguments
     (``forgetting``, ``u_min`` and ``u_max`` in %, ``slope`` in MPa/s), read from
     ``data/paper/table3_experiments.csv`` as printed."""
-    t3 = paper.table3_experiments()
+    t3 = read_cached(paper.PAPER / "table3_experiments.csv", paper.table3_experiments)  # read-only
     names = [str(name) for name in t3["experiment"]]
     if experiment not in names:
         raise ValueError(f"experiment must be one of {names}, got {experiment!r}")

@@ -243,7 +243,6 @@ def fault_cycle(
     }
     try:
         params = load_machine_params()
-        press = FaultyMachine(InjectionMoldingMachine(params, seed=seed), faults)
         ctl = None
         if thresholds is not None:
             ctl = supervisor(experiment, observer_pole, theta0, thresholds, seed, rls_options)
@@ -261,7 +260,7 @@ def fault_cycle(
                 cycle=cycle,
                 theta0=theta0,
                 params=params,
-                machine=press,
+                machine=FaultyMachine(InjectionMoldingMachine(params, seed=seed), faults),
                 duration=duration,
                 rls_options=rls_options,
                 controller=ctl,
@@ -295,7 +294,7 @@ def fault_cycle(
         late = [a["t"] for a in alarms if start - 1e-9 <= a["t"] < stop - 1e-9]
         out["alarms"] = alarms
         out["n_alarms"] = len(alarms)
-        out["delay_samples"] = round((late[0] - start) / press.dt) if late else math.nan
+        out["delay_samples"] = round((late[0] - start) / res.record.dt) if late else math.nan
     return out
 
 
