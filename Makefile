@@ -22,10 +22,10 @@ $(STAMP): requirements.txt requirements-extra.txt requirements-nodeps.txt pyproj
 	$(BIN)/python -m pip uninstall --quiet --yes rfc3987-syntax
 	touch $@
 
-## Run every notebook headlessly (papermill, one per core), writing results/ and figures/,
-## then refresh the README's generated tables from results/.
+## Run every notebook headlessly (papermill, one per core; the longest of the last run first),
+## writing results/ and figures/, then refresh the README's generated tables from results/.
 reproduce: $(STAMP)
-	$(BIN)/python -m molding.run_notebooks $(NOTEBOOKS)
+	$(BIN)/python -m molding.run_notebooks --timings $(VENV)/notebook-seconds.json $(NOTEBOOKS)
 	$(BIN)/python -m molding.readme
 
 ## Run reproduce twice, each from a clean state (generated results/ and figures/ removed;
@@ -76,7 +76,8 @@ unit: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n $(JOBS) --dist loadfile tests molding
 
 notebooks-test: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m molding.run_notebooks --quick --output-dir $(VENV)/nbtest $(NOTEBOOKS)
+	MPLBACKEND=Agg $(BIN)/python -m molding.run_notebooks --quick --output-dir $(VENV)/nbtest \
+	  --timings $(VENV)/nbtest-seconds.json $(NOTEBOOKS)
 
 ## nbval on one worker per core (pytest-xdist; a notebook stays whole on one worker), the
 ## longest notebook first so that it does not run alone at the end.

@@ -11,7 +11,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import optimize
 
 from . import _faultloop, paper
 from . import _kernels as SK
@@ -210,6 +209,8 @@ def packing_fit(t, p):
         coef = ((a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det)
         r = coef[0] * h + coef[1] * g - p
         return float(r @ r), coef
+
+    from scipy import optimize  # here: scipy.optimize costs half a second to import
 
     res = optimize.minimize_scalar(
         lambda x: solve(x)[0],

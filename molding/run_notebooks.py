@@ -13,7 +13,9 @@ progress bars and live widgets themselves (:func:`molding.paths.headless`), so
 ``make reproduce`` injects no parameters cell into the committed notebooks.
 ``--jobs N`` runs up to N notebooks at once, each in its own kernel; a notebook
 that reads the results of others names them in its metadata (``"molding":
-{"needs": ["02-...", ...]}``) and runs after all the others. Timestamps,
+{"needs": ["02-...", ...]}``) and starts once they have finished. With
+``--timings FILE`` from an earlier run, the longest notebooks start first
+(:func:`schedule`). Timestamps,
 durations and execution timing that papermill and nbclient stamp into a
 notebook are removed, the pieces in which a kernel flushed one cell's printing
 are joined (:func:`join_streams`), and the kernelspec is written as JupyterLab
@@ -30,7 +32,7 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from functools import partial
 from pathlib import Path
 
@@ -166,17 +168,51 @@ def main(argv=None) -> int:
         # quick runs write their results and figures below output_dir, never over the committed ones
         params["output_dir"] = str(args.output_dir.resolve())
 
-    first = [nb for nb in args.notebooks if not needs(nb)]
-    last = [nb for nb in args.notebooks if needs(nb)]
     job = partial(run_one, output_dir=args.output_dir, params=params, timeout=args.cell_timeout)
-    # processes, not threads: papermill changes the working directory of its process
-    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
-        seconds = list(pool.map(job, first))  # re-raises the first failure
-    seconds += [job(nb) for nb in last]
+    earlier = {}
+    if args.timings is not None and args.timings.is_file():
+        try:
+            earlier = json.loads(args.timings.read_text())
+        except ValueError:
+            earlier = {}
+    seconds = schedule(args.notebooks, job, max(1, args.jobs), earlier)
     if args.timings is not None:
-        names = [nb.name for nb in first + last]
-        args.timings.write_text(json.dumps(dict(zip(names, seconds, strict=True)), indent=1))
+        args.timings.write_text(json.dumps(seconds, indent=1))
     return 0
+
+
+def schedule(notebooks, job, jobs, earlier=None) -> dict:
+    """Run ``job(nb)`` for every notebook, ``jobs`` at a time; return ``{name: seconds}``.
+
+    A notebook starts once every notebook it :func:`needs` (among those run) has
+    finished. Of the ready ones, the longest in ``earlier`` (``{name: seconds}``
+    of an earlier run, e.g. the ``--timings`` file) starts first, the others in
+    the given order, so that a long notebook does not run alone at the end.
+    The first failure is raised (after the running notebooks have finished).
+    """
+    earlier = earlier or {}
+    stems = {nb.stem for nb in notebooks}
+    waiting = list(notebooks)
+    finished, seconds, running = set(), {}, {}
+
+    def ready():
+        out = [nb for nb in waiting if all(n in finished or n not in stems for n in needs(nb))]
+        return sorted(out, key=lambda nb: -earlier.get(nb.name, 0.0))  # stable: given order
+
+    # processes, not threads: papermill changes the working directory of its process
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        while waiting or running:
+            for nb in ready()[: jobs - len(running)]:
+                waiting.remove(nb)
+                running[pool.submit(job, nb)] = nb
+            if not running:
+                raise ValueError(f"notebooks wait on each other: {[nb.name for nb in waiting]}")
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in done:
+                nb = running.pop(future)
+                seconds[nb.name] = future.result()  # re-raises a failure
+                finished.add(nb.stem)
+    return {nb.name: seconds[nb.name] for nb in notebooks}
 
 
 if __name__ == "__main__":

@@ -145,3 +145,31 @@ def test_a_headless_kernel_sees_the_flag(tmp_path, monkeypatch):
     ]
     assert "interactive False" in "".join(out["cells"][1]["outputs"][0]["text"])
     assert out["metadata"]["kernelspec"]["display_name"] == KERNEL_DISPLAY_NAME
+
+
+def _started_at(nb):
+    """A stand-in notebook run for the scheduler test: when it started (s since the epoch)."""
+    import time
+
+    start = time.time()
+    time.sleep(0.05)
+    return start
+
+
+def test_schedule_starts_the_longest_first_and_a_dependent_once_its_needs_are_done(tmp_path):
+    from molding import run_notebooks
+
+    def notebook(name, needs=()):
+        path = tmp_path / f"{name}.ipynb"
+        meta = {"molding": {"needs": list(needs)}} if needs else {}
+        path.write_text(json.dumps({"cells": [], "metadata": meta}))
+        return path
+
+    nbs = [notebook("01-a", needs=["02-b"]), notebook("02-b"), notebook("03-c"), notebook("04-d")]
+    started = run_notebooks.schedule(nbs, _started_at, 1, {"04-d.ipynb": 10.0})
+    assert list(started) == [nb.name for nb in nbs]  # reported in the given order
+    order = sorted(started, key=started.get)
+    assert order == ["04-d.ipynb", "02-b.ipynb", "01-a.ipynb", "03-c.ipynb"]
+    loop = [notebook("05-e", needs=["06-f"]), notebook("06-f", needs=["05-e"])]
+    with pytest.raises(ValueError, match="wait on each other"):
+        run_notebooks.schedule(loop, _started_at, 2)
