@@ -9,7 +9,11 @@ one run, best of several repeats after a warm-up (numba compiles on first use):
   git worktree of :data:`BASELINE`, the last commit with the first-order Euler
   press), this tree's first-order Euler kept as the ``integrator="euler"`` option
   (same arithmetic as the baseline, this tree's loops), and this tree's default
-  (TR-BDF2);
+  (TR-BDF2); ``closed_loop_cycle_650_default`` is the cycle as ``closed_loop_cycle``
+  runs it with its own press and STR (the objects on the pre-change press, the
+  compiled cycle on this tree);
+* a supervised fault cycle (notebooks 11 and 13) on the objects and as the compiled
+  cycle of :mod:`molding._faultloop`;
 * ``identify_arx`` against padasip's ``FilterRLS`` and sysidentpy's
   ``RecursiveLeastSquares`` on the same 1e5 samples (agreement and speed);
 * the wall time of ``python -m molding.calibration`` (the search it runs by
@@ -255,6 +259,7 @@ def main():
         ("press_open_loop_13s", "press_open_loop_13s", ">= 4x faster"),
         ("closed_loop_cycle_650_batch", "closed_loop_cycle_650_batch", "reference"),
         ("closed_loop_cycle_650_classes", "closed_loop_cycle_650_classes", "reference"),
+        ("closed_loop_cycle_650_default", "closed_loop_cycle_650_default", "reference"),
     ):
         for name, s in speeds.items():
             if s is not None:
@@ -293,6 +298,7 @@ def main():
         f"max theta diff {diffs['sysidentpy']:.1e} (<= 1e-10)",
     )  # fmt: skip
     out["identify_arx_theta_max_diff"] = diffs
+    supervised_cycle(record)
 
     env = dict(os.environ, MPLBACKEND="Agg")
     with tempfile.TemporaryDirectory() as tmp:
@@ -322,6 +328,29 @@ def main():
     looser_tolerance(record, params, speeds["trbdf2"]["batch_throughput"])
     ensemble_speed(record)
     _write(out, rows)
+
+
+def supervised_cycle(record):
+    """A supervised 5 s CP-2 cycle under a sensor drift (the unit of notebooks 11 and 13):
+    the objects (FaultyMachine, STR, Supervisor) against the compiled cycle."""
+    from molding import reliability
+    from molding.experiments import default_theta0
+    from molding.supervision import MONITOR
+
+    theta0 = default_theta0(0)
+    times = {
+        engine: best_of(
+            lambda e=engine: reliability.fault_cycle(
+                "drift", None, 0, 0, theta0, thresholds=MONITOR, engine=e
+            ),
+            repeat=20,
+        )
+        for engine in ("python", "compiled")
+    }
+    for engine, sec in times.items():
+        record(f"supervised_fault_cycle_250 [{engine}]", 1e3 * sec, "ms", "reference")
+    record("supervised_fault_cycle_250 speed-up", times["python"] / times["compiled"], "x",
+           "reference", "bit-identical (tests/test_faultloop.py)")  # fmt: skip
 
 
 def looser_tolerance(record, params, throughput):

@@ -72,6 +72,13 @@ def main(argv):
             machine=machine,
         )  # fmt: skip
     )
+    # the same cycle as closed_loop_cycle runs it by default (its own press and STR): on the
+    # pre-change tree the objects, on this one the compiled cycle of molding._faultloop
+    out["closed_loop_cycle_650_default"] = best_of(
+        lambda: closed_loop_cycle(
+            0.75, 0.5, 90.0, 3.1, observer_pole=0.6065, theta0=theta0, duration=13.0, params=params
+        )
+    )
     out["batch_2000_cycles"] = best_of(lambda: batch(N_BATCH), repeat=3)
     out["batch_throughput"] = N_BATCH * 650 / out["batch_2000_cycles"]
     print(json.dumps(out))

@@ -628,7 +628,7 @@ def run(
         s, c, prm, prm_fault, draws, spikes, n, dt, press.n_sub, press.method,
         params.pressure_noise, params.nozzle_noise, params.quantisation,
         d["u_start"], d["start_fill"], float(settings["slope"]), p_pp, d["tau_p"],
-        float(settings["forgetting"]), d["t1"], math.nan if observer_pole is None else observer_pole,
+        float(settings["forgetting"]), d["t1"], math.nan if observer_pole is None else float(observer_pole),
         float(settings["u_min"]), float(settings["u_max"]), np.asarray(theta0, float), d["p0"],
         2.0 * d["p0"], d["b1_min"], rst is not None, *polys, filt, fb, fa, fzi, fk, fs,
         sup is not None, thr, win, chi2,
