@@ -2,14 +2,17 @@
 
 One cycle of :func:`molding.experiments.closed_loop_cycle` on a
 :class:`molding.faults.FaultyMachine`, with the plain-RLS self-tuning
-regulator of :func:`molding.experiments.str_controller` and, optionally, the
-:class:`molding.supervision.Supervisor` around it, as one numba kernel. Every
-operation is the one of the classes, in their order (the press kernel of
-:mod:`molding._press`, the RLS/STR kernels of :mod:`molding._kernels`, the
-same transducer draws, the same fault and detector arithmetic), so a cycle is
-bit-identical to the one-at-a-time objects (``tests/test_faultloop.py``);
-:func:`molding.reliability.fault_cycle` runs on it. Pressures in MPa, time in
-s, opening in %.
+regulator of :func:`molding.experiments.str_controller` (optionally with its
+measurement filter) or a fixed :class:`molding.rst.RSTController`, and
+optionally the :class:`molding.supervision.Supervisor` around the STR, as one
+numba kernel. Every operation is the one of the classes, in their order (the
+press kernel of :mod:`molding._press`, the RLS/STR kernels of
+:mod:`molding._kernels`, the same transducer draws, the same fault, filter and
+detector arithmetic), so a cycle is bit-identical to the one-at-a-time objects
+(``tests/test_faultloop.py``). :func:`~molding.experiments.closed_loop_cycle`
+(with its own press and STR), :func:`molding.reliability.fault_cycle` and the
+campaigns of :mod:`molding.studies` run on it. Pressures in MPa, time in s,
+opening in %.
 
 Faults are rows of ``FK`` (kind codes below) and ``FS`` (``start, stop, a,
 b``: the kind's two parameters), applied in order on each channel as the
@@ -30,16 +33,18 @@ import numpy as np
 from . import _kernels as SK
 from . import _press as K
 from ._jit import njit
+from .supervision import _CAUSE, DETECTORS, RESPONSES
 
 #: Fault kind codes (``FK``) and the meaning of their ``FS`` parameters ``a, b``.
 DROPOUT, SPIKES, STUCK_SENSOR, DRIFT, STUCK_VALVE, SLOW_VALVE, PLANT, HOLD_SETPOINT = range(1, 9)
 #: Supervisor modes (``MODE``), in the strings of :attr:`Supervisor.mode`.
 MODES = ("normal", "frozen", "virtual sensor")
-#: Alarm causes (``ALARMS[:, 5]``), in the strings of the alarm records.
-CAUSES = ("sensor", "plant", "valve", "set-point", "relation change")
+#: Alarm causes (``ALARMS[:, 5]`` indexes them), as the supervisor's responses name them.
+CAUSES = tuple(RESPONSES)
+SENSOR, VALVE, RELATION_CHANGE = (CAUSES.index(c) for c in ("sensor", "valve", "relation change"))
 #: The cause of each detector, in the order of :data:`molding.supervision.DETECTORS`.
-DETECTOR_CAUSE = np.array([0, 0, 0, 0, 1, 2, 3], dtype=np.int64)
-N_DET = 7
+DETECTOR_CAUSE = np.array([CAUSES.index(_CAUSE[d]) for d in DETECTORS], dtype=np.int64)
+N_DET = len(DETECTORS)
 #: The STR's ``filter_mode`` codes (``filt``): the filtered reading in the loop, or only
 #: in the estimator.
 FILTER_LOOP, FILTER_ESTIMATOR = 1, 2
@@ -384,15 +389,15 @@ def fault_cycle(
                         ALARMS[open_rec[d], 4] = t
                         open_rec[d] = -1
             rel = open_rec[3]
-            if rel >= 0 and ALARMS[rel, 5] == 0 and kk - ALARMS[rel, 6] >= max_virtual:
-                ALARMS[rel, 5] = 4  # relation change: relearn the relation
+            if rel >= 0 and ALARMS[rel, 5] == SENSOR and kk - ALARMS[rel, 6] >= max_virtual:
+                ALARMS[rel, 5] = RELATION_CHANGE  # relearn the relation
                 n_drops = 0
             valve_bad = False
             for d in range(N_DET):
                 if open_rec[d] >= 0:
                     cause = ALARMS[open_rec[d], 5]
-                    sensor_bad = sensor_bad or cause == 0
-                    valve_bad = valve_bad or cause == 2
+                    sensor_bad = sensor_bad or cause == SENSOR
+                    valve_bad = valve_bad or cause == VALVE
             freeze = sensor_bad or valve_bad
             if freeze and mode == 0 and n_est:
                 back = min(chi2 if sensor_bad else window, n_est)
@@ -576,7 +581,6 @@ def run(
     from .filters import DigitalFilter
     from .machine import PHASES, CycleRecord, InjectionMoldingMachine, params_vector
     from .rst import RSTController
-    from .supervision import DETECTORS
 
     d = {**_loop_defaults(), **loop}
     rows = _fault_rows(faults)

@@ -542,6 +542,14 @@ def closed_loop_cycle(
     Returns
     -------
     ClosedLoopResult
+
+    Notes
+    -----
+    With its own press and STR (no ``machine``, ``controller`` or
+    ``rls_options``; a ``measurement_filter`` in ``str_options`` is fine) the
+    cycle runs as one compiled call (:mod:`molding._faultloop`), bit-identical
+    to stepping the objects (``tests/test_faultloop.py``) and several times
+    faster; otherwise the objects are stepped one sample at a time.
     """
     slope = v.positive("slope", slope)
     start_fill = v.in_range("start_fill", start_fill, 0.0, 1.0, high_open=True)

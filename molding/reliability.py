@@ -621,8 +621,9 @@ def false_alarm_study(
     """False alarms and the cost of supervision over ``n_cycles`` fault-free cycles per form.
 
     The unsupervised cycles run on the batch engine
-    (:func:`molding.batch.run_closed_loop_batch`), the supervised ones one at
-    a time (the supervisor is Python).
+    (:func:`molding.batch.run_closed_loop_batch`), the supervised ones one per
+    compiled call (:mod:`molding._faultloop`, bit-identical to the
+    :class:`~molding.supervision.Supervisor` object).
 
     Returns
     -------
