@@ -294,7 +294,7 @@ class RecursiveLeastSquares:
             return rls_update(
                 self._theta, self._P, phi, y, self.forgetting, self.trace_max, self._work
             )
-        err = float(y - phi @ self._theta)
+        err = float(y - (phi * self._theta).sum())
         if self.dead_zone is not None and abs(err) <= self.dead_zone:
             self.n_dead += 1
             return err
@@ -302,8 +302,10 @@ class RecursiveLeastSquares:
             self.n_outliers += 1
             return err
         P, lam = self._P, self.forgetting
-        p_phi = P @ phi
-        r = float(phi @ p_phi)
+        # sums in index order, whatever the BLAS (the compiled cycle of molding._faultloop
+        # replays this arithmetic)
+        p_phi = (P * phi).sum(axis=1)
+        r = float((phi * p_phi).sum())
         if self.directional:
             self._theta = self._theta + p_phi * (err / (1.0 + r))
             if r > 0.0:

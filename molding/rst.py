@@ -180,8 +180,9 @@ class RSTController:
 
     @staticmethod
     def _dot(poly, current, past):
-        """``sum_i poly[i] x(k-i)`` with ``x(k) = current`` and ``past = [x(k-1), x(k-2), ...]``."""
-        return poly[0] * current + float(poly[1:] @ past[: len(poly) - 1])
+        """``sum_i poly[i] x(k-i)`` with ``x(k) = current`` and ``past = [x(k-1), x(k-2), ...]``
+        (summed in index order, whatever the BLAS: :mod:`molding._faultloop` replays it)."""
+        return poly[0] * current + float((poly[1:] * past[: len(poly) - 1]).sum())
 
     def step(self, r, y, u_manual=None):
         """Advance one sample: set-point ``r`` and measurement ``y`` (MPa) -> ``u`` (%).
@@ -199,7 +200,7 @@ class RSTController:
             vk = (
                 self._dot(self.h, r, self._r)
                 - self._dot(self.g, y, self._y)
-                - float(ff[1:] @ self._v[: len(ff) - 1])
+                - float((ff[1:] * self._v[: len(ff) - 1]).sum())
             )
         else:
             ao = self.observer
@@ -210,8 +211,8 @@ class RSTController:
             vk = (
                 self._dot(self.h, r, self._r)
                 - self._dot(self.g, y, self._y)
-                + float(diff[1:] @ self._u[: m - 1])
-                - float(ao[1:] @ self._v[: len(ao) - 1])
+                + float((diff[1:] * self._u[: m - 1]).sum())
+                - float((ao[1:] * self._v[: len(ao) - 1]).sum())
             )
         self.v = float(vk)
         uk = float(u_manual if u_manual is not None else min(max(vk, self.u_min), self.u_max))

@@ -254,9 +254,9 @@ def _span(x):
 def _normalised_error2(rls, phi, y):
     """Squared a-priori error of ``rls`` at ``(phi, y)`` over ``1 + phi^T P phi``: its
     variance is the noise variance whatever the estimate's uncertainty."""
-    phi = np.asarray(phi, float)
-    err = y - float(phi @ rls._theta)
-    return err * err / (1.0 + float(phi @ rls._P @ phi))
+    phi = np.asarray(phi, float)  # sums in index order, whatever the BLAS (molding._faultloop)
+    err = y - float((phi * rls._theta).sum())
+    return err * err / (1.0 + float(((phi[:, None] * rls._P).sum(axis=0) * phi).sum()))
 
 
 class Supervisor:
