@@ -545,9 +545,9 @@ def closed_loop_cycle(
 
     Notes
     -----
-    With its own press and STR (no ``machine``, ``controller`` or
-    ``rls_options``; a ``measurement_filter`` in ``str_options`` is fine) the
-    cycle runs as one compiled call (:mod:`molding._faultloop`), bit-identical
+    With its own press and STR (no ``machine`` or ``controller``; a
+    ``measurement_filter`` in ``str_options`` and every estimator safeguard but
+    the eigenvalue bounds are fine) the cycle runs as one compiled call (:mod:`molding._faultloop`), bit-identical
     to stepping the objects (``tests/test_faultloop.py``) and several times
     faster; otherwise the objects are stepped one sample at a time.
     """
@@ -566,12 +566,12 @@ def closed_loop_cycle(
             forgetting, u_min, u_max, t1, observer_pole, theta0, p0, rls_options, str_options
         )
     duration, tau_p = v.positive("duration", duration), v.positive("tau_p", tau_p)
-    if controller is None and machine is None and not rls_options:
+    if controller is None and machine is None:
         # the same cycle in one compiled call (molding._faultloop; bit-identical to the objects)
         res = _faultloop.run(
             [], {"forgetting": forgetting, "u_min": u_min, "u_max": u_max, "slope": slope},
-            observer_pole, seed, cycle, theta0, params, duration, str_options=str_options, dt=dt,
-            metrics=True, t1=t1, u_start=u_start, start_fill=start_fill, tau_p=tau_p, p0=p0,
+            observer_pole, seed, cycle, theta0, params, duration, str_options=str_options,
+            rls_options=rls_options, dt=dt, metrics=True, t1=t1, u_start=u_start, start_fill=start_fill, tau_p=tau_p, p0=p0,
         )  # fmt: skip
         if res is not None:
             return res

@@ -210,11 +210,12 @@ def fault_cycle(
         thresholds (:func:`supervisor`); default unsupervised.
     engine : {"compiled", "python"}
         ``"compiled"`` (default) runs the cycle as one numba kernel
-        (:mod:`molding._faultloop`), bit-identical to the objects and about
-        seven times faster; ``"python"`` steps the objects themselves
+        (:mod:`molding._faultloop`), bit-identical to the objects and several
+        times faster; ``"python"`` steps the objects themselves
         (:class:`~molding.faults.FaultyMachine`, the STR, the supervisor) in
-        :func:`~molding.experiments.closed_loop_cycle`. Estimator safeguards
-        (``rls_options``) always run on the objects.
+        :func:`~molding.experiments.closed_loop_cycle`. The eigenvalue bounds
+        of the estimator (``rls_options`` ``eig_max``, ``eig_min``) always run
+        on the objects.
 
     Returns
     -------
@@ -247,12 +248,13 @@ def fault_cycle(
         if thresholds is not None:
             ctl = supervisor(experiment, observer_pole, theta0, thresholds, seed, rls_options)
         res = None
-        if engine == "compiled" and not rls_options:
+        if engine == "compiled":
             th0 = default_theta0(seed, params) if theta0 is None else theta0
             res = _faultloop.run(
-                faults, settings, observer_pole, seed, cycle, th0, params, duration, ctl
-            )
-        if res is None:  # a safeguard, or a case the objects raise on
+                faults, settings, observer_pole, seed, cycle, th0, params, duration, ctl,
+                rls_options=rls_options,
+            )  # fmt: skip
+        if res is None:  # an eigenvalue bound, or a case the objects raise on
             res = closed_loop_cycle(
                 **settings,
                 observer_pole=observer_pole,

@@ -203,6 +203,36 @@ def test_controller_campaign_runs_compiled(monkeypatch):
         np.testing.assert_array_equal(fast[key], slow[key], err_msg=key)
 
 
+@pytest.mark.parametrize(
+    "safeguard", [k for k, o in R.SAFEGUARDS.items() if o and "eig_max" not in o]
+)
+def test_estimator_safeguards_are_bit_identical(theta0, safeguard):
+    opts = R.SAFEGUARDS[safeguard]
+    for faults, pole, thresholds in (
+        (R.make_faults("spikes"), None, None),
+        (R.make_faults("drift"), R.FORMS["observer"], ALARMING),
+        ([], None, None),
+    ):
+        press = FaultyMachine(InjectionMoldingMachine(PARAMS, seed=0), faults)
+        ctl = (
+            None if thresholds is None else R.supervisor("CP-2", pole, theta0, thresholds, 0, opts)
+        )
+        a = E.closed_loop_cycle(
+            **SETTINGS, observer_pole=pole, seed=0, cycle=2, theta0=theta0, params=PARAMS,
+            machine=press, rls_options=opts, controller=ctl,
+        )  # fmt: skip
+        ctl = (
+            None if thresholds is None else R.supervisor("CP-2", pole, theta0, thresholds, 0, opts)
+        )
+        b = FL.run(faults, SETTINGS, pole, 0, 2, theta0, PARAMS, E.CLOSED_LOOP_DURATION, ctl,
+                   rls_options=opts, metrics=True)  # fmt: skip
+        for name in FIELDS:
+            np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+        assert b.settings == a.settings
+        for key, val in a.metrics.items():
+            assert val == b.metrics[key] or (np.isnan(val) and np.isnan(b.metrics[key])), key
+
+
 def test_unknown_faults_and_safeguards_run_on_the_objects(theta0, monkeypatch):
     class Odd(Spikes):
         pass
@@ -214,8 +244,12 @@ def test_unknown_faults_and_safeguards_run_on_the_objects(theta0, monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the kernel has no estimator safeguards")
 
+    assert (
+        FL.run([], SETTINGS, None, 0, 0, theta0, PARAMS, 1.0, rls_options={"eig_max": 10.0}) is None
+    )
     monkeypatch.setattr(FL, "run", refuse)
-    row = R.fault_cycle("spikes", None, 0, 0, theta0, rls_options={"outlier_threshold": 4.0})
+    opts = R.SAFEGUARDS["eigenvalue ceiling/floor"]
+    row = R.fault_cycle("spikes", None, 0, 0, theta0, rls_options=opts, engine="python")
     assert row["exception"] == "" and np.isfinite(row["rms_error"])
 
 
