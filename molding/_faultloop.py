@@ -14,6 +14,11 @@ detector arithmetic), so a cycle is bit-identical to the one-at-a-time objects
 campaigns of :mod:`molding.studies` run on it. Pressures in MPa, time in s,
 opening in %.
 
+The batch engine (:mod:`molding.batch`) keeps its own, slimmer copy of the
+loop (no faults, supervisor, filters or safeguards): calling this kernel from
+its parallel loop gave the same results and speed but tripled its compile time
+on a fresh clone.
+
 Faults are rows of ``FK`` (kind codes below) and ``FS`` (``start, stop, a,
 b``: the kind's two parameters), applied in order on each channel as the
 machine applies its fault list. A kernel that meets a case the classes answer

@@ -47,22 +47,33 @@ def _objects(faults, pole, cycle, theta0, thresholds):
     return res, ctl
 
 
-def _compiled(faults, pole, cycle, theta0, thresholds):
+def _compiled(faults, pole, cycle, theta0, thresholds, metrics=False):
     ctl = None if thresholds is None else R.supervisor("CP-2", pole, theta0, thresholds, 0)
-    out = FL.run(faults, SETTINGS, pole, 0, cycle, theta0, PARAMS, E.CLOSED_LOOP_DURATION, ctl)
+    out = FL.run(
+        faults, SETTINGS, pole, 0, cycle, theta0, PARAMS, E.CLOSED_LOOP_DURATION, ctl,
+        metrics=metrics,
+    )  # fmt: skip
     assert out is not None
     return out, ctl
 
 
-def _assert_same(faults, pole, cycle, theta0, thresholds):
-    a, sa = _objects(faults, pole, cycle, theta0, thresholds)
-    b, sb = _compiled(list(faults), pole, cycle, theta0, thresholds)
+def _same_result(a, b):
+    """``b`` (compiled) equals ``a`` (the objects) bit for bit: arrays, record, metrics."""
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
     for name, _ in a.record.COLUMNS:
         np.testing.assert_array_equal(getattr(b.record, name), getattr(a.record, name), name)
     assert b.n_skipped == a.n_skipped
     assert b.settings == a.settings
+    assert b.metrics.keys() == a.metrics.keys()
+    for key, val in a.metrics.items():
+        assert val == b.metrics[key] or (np.isnan(val) and np.isnan(b.metrics[key])), key
+
+
+def _assert_same(faults, pole, cycle, theta0, thresholds):
+    a, sa = _objects(faults, pole, cycle, theta0, thresholds)
+    b, sb = _compiled(list(faults), pole, cycle, theta0, thresholds, metrics=True)
+    _same_result(a, b)
     if sa is None:
         return 0
     assert sb.mode == sa.mode
@@ -146,14 +157,7 @@ def test_fixed_rst_controller_is_bit_identical(theta0, observer):
                 faults, SETTINGS, None, 0, cycle, None, PARAMS, E.CLOSED_LOOP_DURATION,
                 controller=ctl, metrics=True,
             )  # fmt: skip
-            for name in FIELDS:
-                np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
-            for name, _ in a.record.COLUMNS:
-                np.testing.assert_array_equal(getattr(b.record, name), getattr(a.record, name))
-            assert b.n_skipped == a.n_skipped
-            assert b.metrics.keys() == a.metrics.keys()
-            for key, val in a.metrics.items():
-                assert val == b.metrics[key] or (np.isnan(val) and np.isnan(b.metrics[key])), key
+            _same_result(a, b)
 
 
 @pytest.mark.parametrize("mode", ["loop", "estimator"])
@@ -170,11 +174,7 @@ def test_measurement_filter_is_bit_identical(theta0, mode, order):
             )  # fmt: skip
             b = FL.run(faults, SETTINGS, pole, 0, 1, theta0, PARAMS, E.CLOSED_LOOP_DURATION,
                        str_options=opts, metrics=True)  # fmt: skip
-            for name in FIELDS:
-                np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
-            assert b.n_skipped == a.n_skipped
-            for key, val in a.metrics.items():
-                assert val == b.metrics[key] or (np.isnan(val) and np.isnan(b.metrics[key])), key
+            _same_result(a, b)
     assert (
         FL.run([], SETTINGS, None, 0, 0, theta0, PARAMS, 1.0, str_options={"b1_min": 1.0}) is None
     )
@@ -226,11 +226,7 @@ def test_estimator_safeguards_are_bit_identical(theta0, safeguard):
         )
         b = FL.run(faults, SETTINGS, pole, 0, 2, theta0, PARAMS, E.CLOSED_LOOP_DURATION, ctl,
                    rls_options=opts, metrics=True)  # fmt: skip
-        for name in FIELDS:
-            np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
-        assert b.settings == a.settings
-        for key, val in a.metrics.items():
-            assert val == b.metrics[key] or (np.isnan(val) and np.isnan(b.metrics[key])), key
+        _same_result(a, b)
 
 
 def test_unknown_faults_and_safeguards_run_on_the_objects(theta0, monkeypatch):
