@@ -612,6 +612,32 @@ def _fault_rows(faults):
     return fk, fs
 
 
+#: The estimator options the kernel reads (:func:`_rls_safe`).
+RLS_OPTIONS = ("dead_zone", "outlier_threshold", "directional", "reset_interval", "constant_trace")
+
+
+def _same_str(ctl, rst, filt, settings, observer_pole, d, theta0, rls):
+    """Whether a supervisor's STR ``ctl`` is the one the kernel runs from these arguments."""
+    from .controllers import SelfTuningRegulator
+
+    est = ctl.rls
+    return (
+        type(ctl) is SelfTuningRegulator
+        and rst is None
+        and filt == 0
+        and ctl._filters is None
+        and est.forgetting == float(settings["forgetting"])
+        and (ctl.u_min, ctl.u_max) == (float(settings["u_min"]), float(settings["u_max"]))
+        and ctl.t1 == d["t1"]
+        and ctl.observer_pole == observer_pole
+        and ctl.b1_min == d["b1_min"]
+        and np.array_equal(est._theta0, np.asarray(theta0, float))
+        and np.array_equal(est._p0, rls._p0)
+        and est.trace_max == 2.0 * d["p0"]
+        and all(getattr(est, k) == getattr(rls, k) for k in RLS_OPTIONS)
+    )
+
+
 @functools.cache
 def _loop_defaults():
     """The defaults of ``closed_loop_cycle`` and of the STR it builds, which the kernel runs."""
@@ -710,7 +736,12 @@ def run(
         rls._WARMUP, rls._MAX_REJECTED, rls._SCALE_FORGETTING,
     ])  # fmt: skip
     sup = supervisor
-    thr = np.array([getattr(sup.thresholds, d) for d in DETECTORS], float) if sup else np.zeros(7)
+    if sup is not None and not _same_str(sup.controller, rst, filt, settings, observer_pole, d,
+                                         theta0, rls):  # fmt: skip
+        return None  # the kernel runs the STR these arguments describe, not another one
+    thr = np.zeros(N_DET)
+    if sup is not None:
+        thr = np.array([getattr(sup.thresholds, name) for name in DETECTORS], float)
     win, chi2 = (sup.window, sup.chi2_window) if sup else (2, 1)
     t, y, u, r, pt = (np.empty(n) for _ in range(5))
     v, phase, active = np.full(n, np.nan), np.empty(n, np.int8), np.zeros(n, bool)
@@ -722,9 +753,11 @@ def run(
         s, c, prm, prm_fault, draws, spikes, n, dt, press.n_sub, press.method,
         params.pressure_noise, params.nozzle_noise, params.quantisation,
         d["u_start"], d["start_fill"], float(settings["slope"]), p_pp, d["tau_p"],
-        float(settings["forgetting"]), d["t1"], math.nan if observer_pole is None else float(observer_pole),
+        float(settings["forgetting"]), d["t1"],
+        math.nan if observer_pole is None else float(observer_pole),
         float(settings["u_min"]), float(settings["u_max"]), np.asarray(theta0, float), d["p0"],
-        2.0 * d["p0"], d["b1_min"], rst is not None, *polys, filt, fb, fa, fzi, not rls._plain, safe_opts, fk, fs,
+        2.0 * d["p0"], d["b1_min"], rst is not None, *polys, filt, fb, fa, fzi, not rls._plain,
+        safe_opts, fk, fs,
         sup is not None, thr, win, chi2,
         *((sup.clear_samples, sup.settle, sup.max_virtual, sup.nozzle_move, sup.nozzle_steady,
            sup.valve_steady, sup.valve_jump) if sup else (1, 0, 1, 1.0, 1.0, 1.0, 1.0)),

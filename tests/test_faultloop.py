@@ -249,6 +249,17 @@ def test_unknown_faults_and_safeguards_run_on_the_objects(theta0, monkeypatch):
     assert row["exception"] == "" and np.isfinite(row["rms_error"])
 
 
+def test_a_supervisor_around_another_str_runs_on_the_objects(theta0):
+    """The kernel runs the STR its arguments describe; a supervisor of a different one is declined."""
+    for pole, other in ((None, 0.5), (0.5, None)):
+        sup = R.supervisor("CP-2", other, theta0, ALARMING, 0)
+        assert FL.run([], SETTINGS, pole, 0, 0, theta0, PARAMS, 1.0, sup) is None
+    sup = R.supervisor("CP-2", None, np.zeros(2), ALARMING, 0)
+    assert FL.run([], SETTINGS, None, 0, 0, theta0, PARAMS, 1.0, sup) is None
+    sup = R.supervisor("CP-2", None, theta0, ALARMING, 0)
+    assert FL.run([], SETTINGS, None, 0, 0, theta0, PARAMS, 1.0, sup) is not None
+
+
 def test_engine_is_checked(theta0):
     with pytest.raises(ValueError, match="engine"):
         R.fault_cycle("none", None, 0, 0, theta0, engine="fortran")
