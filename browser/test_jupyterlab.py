@@ -1,8 +1,8 @@
 """The notebooks as a person meets them: JupyterLab in headless Chromium (``make test-browser``).
 
-Starts JupyterLab from ``.venv`` on 127.0.0.1 (a free port, a random token, autosave off,
-every cell rendered) on the committed notebooks, drives Debian's Chromium through
-Playwright, and stops the server and its kernels whatever happens. Checks:
+Starts JupyterLab from ``.venv`` on 127.0.0.1 (a free port, a random token, kernels on Unix
+sockets, autosave off, every cell rendered) on the committed notebooks, drives Debian's
+Chromium through Playwright, and stops the server and its kernels whatever happens. Checks:
 
 * every notebook opens without console or page errors, shows as many images as its
   file holds, renders every formula (no raw ``$...$`` left), is not marked modified
@@ -80,6 +80,9 @@ def lab(tmp_path_factory):
         f"--ServerApp.root_dir={ROOT / 'notebooks'}",
         f"--LabApp.user_settings_dir={tmp / 'settings'}",
         f"--LabApp.workspaces_dir={tmp / 'workspaces'}",
+        # kernels on Unix sockets: with TCP, two servers starting kernels at once may pick the
+        # same free port, and the kernel that loses the race dies ("Address already in use")
+        "--KernelManager.transport=ipc",
     ]  # fmt: skip
     if os.geteuid() == 0:
         cmd.append("--allow-root")

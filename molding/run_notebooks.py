@@ -32,9 +32,13 @@ import json
 import os
 import sys
 import time
+import uuid
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from functools import partial
 from pathlib import Path
+
+from jupyter_client.manager import AsyncKernelManager
+from jupyter_core.paths import jupyter_runtime_dir
 
 from .paths import HEADLESS_ENV
 
@@ -97,6 +101,17 @@ def join_streams(outputs: list) -> list:
     return joined
 
 
+class IPCKernelManager(AsyncKernelManager):
+    """nbclient's kernel manager with the kernel's sockets on Unix sockets, not TCP ports."""
+
+    def __init__(self, **kwargs):
+        super().__init__(transport="ipc", **kwargs)
+        # the socket files' prefix: one per kernel (the default is the working directory's
+        # "kernel-ipc", which two notebooks in one directory would share)
+        os.makedirs(jupyter_runtime_dir(), exist_ok=True)
+        self.ip = os.path.join(jupyter_runtime_dir(), f"molding-kernel-{uuid.uuid4()}-ipc")
+
+
 def run_one(nb: Path, output_dir, params, timeout) -> float:
     """Execute one notebook with papermill (in place, or into ``output_dir``) and strip it;
     return its wall time (s)."""
@@ -115,6 +130,9 @@ def run_one(nb: Path, output_dir, params, timeout) -> float:
         cwd=str(nb.parent.resolve()),
         progress_bar=False,
         execution_timeout=timeout,
+        # kernels on Unix sockets: notebooks started at once over TCP may draw the same free
+        # port, and the kernel that loses the race dies ("Address already in use")
+        kernel_manager_class="molding.run_notebooks.IPCKernelManager",
     )
     strip_volatile(out)
     seconds = time.perf_counter() - t0
