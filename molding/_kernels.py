@@ -234,3 +234,146 @@ def tracking_sums(y, r, u, v, active, sel, u_min, u_max, max_shift):
     for i in range(n - 1):
         work[i] = abs(u[idx[i + 1]] - u[idx[i]])
     return rms, best, outside / n, pairwise_sum(work, 0, n - 1)
+
+
+# -- the static experiment's analysis: eq (33) and the filling slope ----------------------------
+
+
+@njit
+def eq33_cost(t, p, log_tau, g, coef):
+    """Residual sum of squares of eq (33) at ``tau_p = exp(log_tau)``, with ``(p_ef, p_pp)``
+    solved exactly (variable projection) into ``coef``; ``inf`` (``coef`` NaN) when the
+    two-column basis is singular. ``t`` starts at 0; ``g`` is scratch of ``t``'s length.
+
+    The sums run in index order, and ``expm1`` is the C library's: the same on every CPU
+    (numpy's dot products go through BLAS and its ``expm1`` through SIMD code that differ
+    in the last bit between CPUs, which moves a minimiser on a flat cost by ~1e-7).
+    """
+    tau = math.exp(log_tau)
+    a11 = a12 = a22 = b1 = b2 = 0.0
+    for i in range(t.shape[0]):
+        gi = -math.expm1(-t[i] / tau)  # p = p_ef (1 - g) + p_pp g
+        hi = 1.0 - gi
+        g[i] = gi
+        a11 += hi * hi
+        a12 += hi * gi
+        a22 += gi * gi
+        b1 += hi * p[i]
+        b2 += gi * p[i]
+    det = a11 * a22 - a12 * a12
+    if not det > 1e-12 * a11 * a22:
+        coef[0] = coef[1] = np.nan
+        return np.inf
+    coef[0] = (a22 * b1 - a12 * b2) / det
+    coef[1] = (a11 * b2 - a12 * b1) / det
+    cost = 0.0
+    for i in range(t.shape[0]):
+        r = coef[0] * (1.0 - g[i]) + coef[1] * g[i] - p[i]
+        cost += r * r
+    return cost
+
+
+@njit
+def _sign1(x):
+    """``np.sign(x) + (x == 0)``: the direction of a Brent step (+1 at 0)."""
+    return 1.0 if x >= 0.0 else (-1.0 if x < 0.0 else np.nan)
+
+
+@njit
+def eq33_fit(t, p, x1, x2, xatol, maxfun, out):
+    """Minimise :func:`eq33_cost` over ``log_tau`` in ``[x1, x2]``: scipy's bounded Brent
+    (``minimize_scalar(method="bounded")``, ``_minimize_scalar_bounded`` of scipy 1.x)
+    step for step. Writes ``(p_ef, p_pp, tau_p, cost)`` into ``out``; returns scipy's
+    status flag (0 converged, 1 out of evaluations, 2 NaN)."""
+    g, coef = np.empty(t.shape[0]), np.empty(2)
+    sqrt_eps = math.sqrt(2.2e-16)
+    golden_mean = 0.5 * (3.0 - math.sqrt(5.0))
+    a, b = x1, x2
+    fulc = a + golden_mean * (b - a)
+    nfc, xf = fulc, fulc
+    rat = e = 0.0
+    x = xf
+    fx = eq33_cost(t, p, x, g, coef)
+    num = 1
+    fu = np.inf
+    ffulc = fnfc = fx
+    xm = 0.5 * (a + b)
+    tol1 = sqrt_eps * abs(xf) + xatol / 3.0
+    tol2 = 2.0 * tol1
+    flag = 0
+    while abs(xf - xm) > (tol2 - 0.5 * (b - a)):
+        golden = True
+        if abs(e) > tol1:  # a parabolic fit
+            golden = False
+            r = (xf - nfc) * (fx - ffulc)
+            q = (xf - fulc) * (fx - fnfc)
+            pp = (xf - fulc) * q - (xf - nfc) * r
+            q = 2.0 * (q - r)
+            if q > 0.0:
+                pp = -pp
+            q = abs(q)
+            r = e
+            e = rat
+            if (abs(pp) < abs(0.5 * q * r)) and (pp > q * (a - xf)) and (pp < q * (b - xf)):
+                rat = (pp + 0.0) / q
+                x = xf + rat
+                if ((x - a) < tol2) or ((b - x) < tol2):
+                    rat = tol1 * _sign1(xm - xf)
+            else:
+                golden = True
+        if golden:
+            e = (a - xf) if xf >= xm else (b - xf)
+            rat = golden_mean * e
+        step = abs(rat)
+        x = xf + _sign1(rat) * (step if (step >= tol1 or step != step) else tol1)  # np.maximum
+        fu = eq33_cost(t, p, x, g, coef)
+        num += 1
+        if fu <= fx:
+            if x >= xf:
+                a = xf
+            else:
+                b = xf
+            fulc, ffulc = nfc, fnfc
+            nfc, fnfc = xf, fx
+            xf, fx = x, fu
+        else:
+            if x < xf:
+                a = x
+            else:
+                b = x
+            if (fu <= fnfc) or (nfc == xf):
+                fulc, ffulc = nfc, fnfc
+                nfc, fnfc = x, fu
+            elif (fu <= ffulc) or (fulc == xf) or (fulc == nfc):
+                fulc, ffulc = x, fu
+        xm = 0.5 * (a + b)
+        tol1 = sqrt_eps * abs(xf) + xatol / 3.0
+        tol2 = 2.0 * tol1
+        if num >= maxfun:
+            flag = 1
+            break
+    if np.isnan(xf) or np.isnan(fx) or np.isnan(fu):
+        flag = 2
+    out[3] = eq33_cost(t, p, xf, g, coef)
+    out[0], out[1], out[2] = coef[0], coef[1], math.exp(xf)
+    return flag
+
+
+@njit
+def line_slope(t, p, sel):
+    """Least-squares slope of ``p`` against ``t`` over the samples where ``sel`` is true
+    (centred sums in index order)."""
+    n, st, sp = 0, 0.0, 0.0
+    for i in range(t.shape[0]):
+        if sel[i]:
+            n += 1
+            st += t[i]
+            sp += p[i]
+    tm, pm = st / n, sp / n
+    stt = stp = 0.0
+    for i in range(t.shape[0]):
+        if sel[i]:
+            dt = t[i] - tm
+            stt += dt * dt
+            stp += dt * (p[i] - pm)
+    return stp / stt

@@ -129,7 +129,7 @@ def filling_slope(record, start=0.2, stop=0.9):
     sel = (k >= start * n - 1e-9) & (k <= stop * n + 1e-9)
     if sel.sum() < 3:
         return float("nan")
-    return float(np.polyfit(record.t[sel], record.p[sel], 1)[0])
+    return float(SK.line_slope(record.t, record.p, sel))  # centred sums in index order
 
 
 def _smooth(p, width=5):
@@ -195,41 +195,29 @@ def packing_fit(t, p):
     relative on the static experiment) in a tenth of the time.
     """
     t = np.asarray(t, float) - float(t[0])
-    p = np.asarray(p, float)
-    span = max(t[-1], 1e-6)
-
-    def solve(log_tau):
-        g = -np.expm1(-t / np.exp(log_tau))  # p = p_ef (1 - g) + p_pp g
-        h = 1.0 - g
-        a11, a12, a22 = h @ h, h @ g, g @ g
-        b1, b2 = h @ p, g @ p
-        det = a11 * a22 - a12 * a12
-        if not det > 1e-12 * a11 * a22:
-            return np.inf, (np.nan, np.nan)
-        coef = ((a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det)
-        r = coef[0] * h + coef[1] * g - p
-        return float(r @ r), coef
-
-    from scipy import optimize  # here: scipy.optimize costs half a second to import
-
-    res = optimize.minimize_scalar(
-        lambda x: solve(x)[0],
-        bounds=(np.log(1e-4), np.log(100 * span)),
-        method="bounded",
-        options={"xatol": 1e-10},
-    )
-    cost, (p_ef, p_pp) = solve(res.x)
-    if not (res.success and np.isfinite(cost)):
-        raise ValueError(f"eq 33 fit did not converge: {res.message}")
-    return float(p_ef), float(p_pp), float(np.exp(res.x))
+    p = np.ascontiguousarray(p, float)
+    out = np.empty(4)
+    flag = SK.eq33_fit(t, p, math.log(1e-4), math.log(100 * max(t[-1], 1e-6)), 1e-10, 500, out)
+    if not (flag == 0 and np.isfinite(out[3])):
+        raise ValueError(f"eq 33 fit did not converge: {EQ33_STATUS[flag]}")
+    return float(out[0]), float(out[1]), float(out[2])
 
 
-def _packing_window(record, width=5):
-    """Samples from switch-over to the peak (the rise that eq 33 describes)."""
+#: scipy's messages for the status flags of its bounded Brent search (:func:`packing_fit`).
+EQ33_STATUS = (
+    "Solution found.",
+    "Maximum number of function calls reached.",
+    "NaN result encountered.",
+)
+
+
+def _packing_window(record, width=5, smoothed=None):
+    """Samples from switch-over to the peak (the rise that eq 33 describes); ``smoothed``
+    is ``_smooth(record.p, width)`` when the caller has it."""
     i0 = _phase_start(record, "packing")
     if i0 is None:
         return None
-    ipk = int(np.argmax(_smooth(record.p, width)))
+    ipk = int(np.argmax(_smooth(record.p, width) if smoothed is None else smoothed))
     if ipk - i0 < 3:
         ipk = i0 + 3
     return slice(max(i0 - 1, 0), min(ipk + 1, len(record)))
@@ -299,14 +287,15 @@ def static_open_loop(
 def _static_metrics(rec: CycleRecord):
     i_pack = _phase_start(rec, "packing")
     fill_time = rec.t[i_pack] if i_pack is not None else np.nan
-    win = _packing_window(rec)
+    smoothed = _smooth(np.asarray(rec.p, dtype=float))  # for the peak and the packing window
+    win = _packing_window(rec, smoothed=smoothed)
     tau = np.nan
     if win is not None:
         try:
             tau = fit_packing_time_constant(rec.t[win], rec.p[win])
         except ValueError:
             tau = np.nan
-    return filling_slope(rec), peak_pressure(rec), tau, fill_time
+    return filling_slope(rec), float(np.max(smoothed)), tau, fill_time  # peak_pressure(rec)
 
 
 @dataclass(frozen=True)

@@ -463,6 +463,7 @@ class InjectionMoldingMachine:
         self.dt = v.positive("dt", dt)
         self.params = load_machine_params() if params is None else params
         self.seed = v.nonneg_int("seed", seed)
+        self._phase0 = (None, math.nan)
         self.reset(0)
 
     @property
@@ -489,13 +490,19 @@ class InjectionMoldingMachine:
         """
         pr = self.params
         rng = np.random.default_rng([self.seed, cycle, 0])
-        phase0 = 2 * math.pi * np.random.default_rng([self.seed]).random()
+        phase0 = self._drift_phase()
         drift = pr.melt_temperature_drift * math.sin(2 * math.pi * cycle / pr.drift_period + phase0)
         return {
             "melt_temperature": pr.melt_temperature + drift + pr.melt_temperature_sd * rng.normal(),
             "check_ring": pr.check_ring_conductance * math.exp(pr.check_ring_sd * rng.normal()),
             "shot_size": pr.barrel_melt_volume * (1.0 + pr.shot_size_sd * rng.normal()),
         }
+
+    def _drift_phase(self):
+        """The phase of the melt-temperature drift (rad), a function of the seed only."""
+        if self._phase0[0] != self.seed:  # drawn once per seed, not once per cycle
+            self._phase0 = (self.seed, 2 * math.pi * np.random.default_rng([self.seed]).random())
+        return self._phase0[1]
 
     def reset(self, cycle=0):
         """Start injection of cycle ``cycle`` (valve closed, melt at the nozzle)."""

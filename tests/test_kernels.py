@@ -1,4 +1,5 @@
-"""The compiled sums equal numpy's to the last bit, so compiled metrics change no result."""
+"""The compiled sums equal numpy's to the last bit, so compiled metrics change no result;
+the compiled eq 33 search is scipy's step for step."""
 
 import numpy as np
 import pytest
@@ -78,3 +79,78 @@ def test_tracking_metrics_equal_the_numpy_definition():
     got, want = ex.tracking_metrics(res), reference_metrics(res)
     assert all(same(got[k], v) for k, v in want.items()), (got, want)
     assert np.isnan(got["rms_error"])
+
+
+@pytest.fixture(scope="module")
+def staircase():
+    return ex.static_open_loop(ex.TEXT_OPENINGS, 3, dt=0.04, seed=1)
+
+
+def _windows(res):
+    for rec in res.records:
+        win = ex._packing_window(rec)
+        if win is not None:
+            yield rec.t[win] - rec.t[win][0], np.ascontiguousarray(rec.p[win])
+
+
+def _compiled_cost(log_tau, t, p, g, coef):
+    return SK.eq33_cost(t, p, log_tau, g, coef)
+
+
+def _numpy_eq33(log_tau, t, p):
+    """The eq 33 cost and (p_ef, p_pp) as numpy computes them."""
+    g = -np.expm1(-t / np.exp(log_tau))
+    x = np.column_stack([1.0 - g, g])
+    coef = np.linalg.solve(x.T @ x, x.T @ p)
+    return float(np.sum((x @ coef - p) ** 2)), coef
+
+
+def test_eq33_search_is_scipys_bounded_brent_step_for_step(staircase):
+    """On the same cost, the compiled search visits what scipy's visits and stops where it
+    stops, to the last bit (its flag included)."""
+    import math
+
+    from scipy import optimize
+
+    n = 0
+    for t, p in _windows(staircase):
+        g, coef, out = np.empty(len(t)), np.empty(2), np.empty(4)
+        lo, hi = math.log(1e-4), math.log(100 * max(t[-1], 1e-6))
+        for maxfun in (500, 7):  # converged, and cut off (flag 1)
+            ref = optimize.minimize_scalar(
+                _compiled_cost, bounds=(lo, hi), args=(t, p, g, coef), method="bounded",
+                options={"xatol": 1e-10, "maxiter": maxfun},
+            )  # fmt: skip
+            assert SK.eq33_fit(t, p, lo, hi, 1e-10, maxfun, out) == ref.status
+            assert out[2] == math.exp(ref.x) and out[3] == ref.fun
+        n += 1
+    assert n == len(staircase.records)
+
+
+def test_eq33_fit_and_slope_agree_with_numpys_least_squares(staircase):
+    """Against the numpy formulation they replaced (BLAS dot products, numpy's expm1,
+    np.polyfit): tau_p to 1e-6 (the minimum of a flat cost is located to about the square
+    root of the rounding of the cost) and p_ef, p_pp with it, the slope to 1e-12."""
+    from scipy import optimize
+
+    for t, p in _windows(staircase):
+        res = optimize.minimize_scalar(
+            lambda z, t, p: _numpy_eq33(z, t, p)[0], bounds=(np.log(1e-4), np.log(100 * t[-1])),
+            args=(t, p), method="bounded", options={"xatol": 1e-10},
+        )  # fmt: skip
+        p_ef, p_pp, tau = ex.packing_fit(t, p)
+        np.testing.assert_allclose(tau, np.exp(res.x), rtol=1e-6)
+        np.testing.assert_allclose([p_ef, p_pp], _numpy_eq33(res.x, t, p)[1], rtol=1e-6)
+    for rec in staircase.records:
+        i0, i1 = ex._phase_start(rec, "filling"), ex._phase_start(rec, "packing")
+        k = np.arange(len(rec)) - i0
+        sel = (k >= 0.2 * (i1 - i0) - 1e-9) & (k <= 0.9 * (i1 - i0) + 1e-9)
+        np.testing.assert_allclose(
+            ex.filling_slope(rec), np.polyfit(rec.t[sel], rec.p[sel], 1)[0], rtol=1e-12
+        )
+
+
+def test_eq33_fit_reports_a_fit_that_fails():
+    t = np.linspace(0.0, 0.2, 6)
+    with pytest.raises(ValueError, match="eq 33 fit did not converge: NaN result"):
+        ex.packing_fit(t, np.full(6, np.nan))
