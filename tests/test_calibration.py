@@ -17,19 +17,30 @@ def report(params):
     return cal.evaluate(params)
 
 
-def _numbers(tree):
-    """The numbers of a nested report, flattened in key order."""
+def _numbers(tree, key=""):
+    """The ``(key, number)`` pairs of a nested report, flattened in key order."""
     if isinstance(tree, dict):
-        return [x for k in sorted(tree) for x in _numbers(tree[k])]
+        return [x for k in sorted(tree) for x in _numbers(tree[k], k)]
     if isinstance(tree, (list, tuple)):
-        return [x for v in tree for x in _numbers(v)]
-    return [float(tree)] if isinstance(tree, (int, float)) else []
+        return [x for v in tree for x in _numbers(v, key)]
+    return [(key, float(tree))] if isinstance(tree, (int, float)) else []
+
+
+#: Relative tolerance of a saved target against its recomputation: tau_p (and its sd) is
+#: where the eq 33 search stops on a flat cost, which the last bit of the cost moves by
+#: ~1e-7 (the saved values come from the numpy formulation of the fit, whose BLAS sums and
+#: SIMD expm1 differ between CPUs; tests/test_kernels.py); everything else to 1e-9.
+RTOL = {"tau_p_s": 1e-6, "tau_p_sd_s": 1e-6}
 
 
 def test_saved_residuals_match_recomputation(params, report):
     saved = params.provenance["residuals"]
     assert set(saved["per_seed"]) == {"0", "1", "2"}
-    np.testing.assert_allclose(_numbers(saved), _numbers(report), rtol=1e-9, equal_nan=True)
+    pairs = list(zip(_numbers(saved), _numbers(report), strict=True))
+    for (key, a), (key_b, b) in pairs:
+        assert key == key_b
+        np.testing.assert_allclose(b, a, rtol=RTOL.get(key, 1e-9), equal_nan=True, err_msg=key)
+    assert {key for (key, _), _ in pairs} >= {"tau_p_s", "coefficient", "r2", "filling_samples"}
     assert params.provenance["requirements_met"] == cal.requirements_met(report)
 
 
