@@ -4,7 +4,7 @@ and the integrator accuracy table ``results/integrator_accuracy.csv`` / ``.md``.
 Never part of ``make test``. Every comparison is measured side by side in this
 one run, best of several repeats after a warm-up (numba compiles on first use):
 
-* the press and closed-loop timings of ``benchmarks/press_speed.py`` (:data:`ROUNDS`
+* the press, closed-loop and calibration-evaluation timings of ``benchmarks/press_speed.py`` (:data:`ROUNDS`
   interleaved rounds, the best kept) on three presses: the **pre-change press** (a
   git worktree of :data:`BASELINE`, the last commit with the first-order Euler
   press), this tree's first-order Euler kept as the ``integrator="euler"`` option
@@ -260,6 +260,7 @@ def main():
         ("closed_loop_cycle_650_batch", "closed_loop_cycle_650_batch", "reference"),
         ("closed_loop_cycle_650_classes", "closed_loop_cycle_650_classes", "reference"),
         ("closed_loop_cycle_650_default", "closed_loop_cycle_650_default", "reference"),
+        ("calibration_experiments", "calibration_experiments", "reference"),
     ):
         for name, s in speeds.items():
             if s is not None:

@@ -19,7 +19,13 @@ import time
 import numpy as np
 
 from molding.batch import run_closed_loop_batch
-from molding.experiments import closed_loop_cycle, default_theta0
+from molding.experiments import (
+    TEXT_OPENINGS,
+    closed_loop_cycle,
+    default_theta0,
+    dynamic_open_loop,
+    static_open_loop,
+)
 from molding.machine import InjectionMoldingMachine, load_machine_params, run_cycle
 
 N_BATCH = 2000
@@ -79,6 +85,15 @@ def main(argv):
             0.75, 0.5, 90.0, 3.1, observer_pole=0.6065, theta0=theta0, duration=13.0, params=params
         )
     )
+
+    # what a calibration evaluation replays and analyses (molding.calibration.seed_facts): the
+    # static staircase at dt = 0.04 s and the dynamic experiment, on three seeds
+    def static_facts():
+        for seed in (0, 1, 2):
+            static_open_loop(TEXT_OPENINGS, 5, dt=0.04, seed=seed, params=params)
+            dynamic_open_loop(seed=seed, params=params).mask("filling")
+
+    out["calibration_experiments"] = best_of(static_facts, repeat=3)
     out["batch_2000_cycles"] = best_of(lambda: batch(N_BATCH), repeat=3)
     out["batch_throughput"] = N_BATCH * 650 / out["batch_2000_cycles"]
     print(json.dumps(out))
