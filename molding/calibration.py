@@ -45,6 +45,7 @@ target's value per seed.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 
@@ -101,9 +102,11 @@ def search_bounds(start=None, span=None):
     """
     out = []
     for name in CALIBRATED:
-        lo, hi = np.log10(typical_range(name))
+        lo, hi = (
+            math.log10(b) for b in typical_range(name)
+        )  # the C library's: numpy's differs on AVX-512
         if start is not None and span is not None:
-            x = np.log10(getattr(start, name))
+            x = math.log10(getattr(start, name))
             lo, hi = max(lo, x - span), min(hi, x + span)
         out.append((float(lo), float(hi)))
     return out
@@ -190,7 +193,7 @@ def parameters_at_bounds(params, bounds=None):
     bounds = search_bounds() if bounds is None else bounds
     out = []
     for name, (a, b) in zip(CALIBRATED, bounds, strict=True):
-        x = np.log10(getattr(params, name))
+        x = math.log10(getattr(params, name))
         if min(x - a, b - x) <= 0.02 * (b - a):
             out.append(name)
     return out
@@ -320,7 +323,7 @@ def calibrate(
     bounds = search_bounds(start, span)
     x0 = None
     if start is not None and include_start:
-        x0 = np.clip([np.log10(getattr(start, k)) for k in CALIBRATED], *np.array(bounds).T)
+        x0 = np.clip([math.log10(getattr(start, k)) for k in CALIBRATED], *np.array(bounds).T)
     t0 = time.perf_counter()
     log = log or (lambda _: None)
 

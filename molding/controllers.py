@@ -47,7 +47,7 @@ def pole_from_time_constant(time_constant, dt):
     """
     tau = chk.positive("time_constant", time_constant)
     dt = chk.positive("dt", dt)
-    return float(np.exp(-dt / tau))
+    return math.exp(-dt / tau)  # the C library's: numpy's exp rounds differently on AVX-512
 
 
 def pole_placement_first_order(a1, b1, t1):

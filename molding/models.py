@@ -8,6 +8,8 @@ Valve opening ``u`` in %, pressure ``y`` in MPa, time in s.
 
 from __future__ import annotations
 
+import math
+
 import control
 import numpy as np
 from scipy import signal
@@ -69,7 +71,7 @@ def first_order_zoh(gain, tau, dt):
     k = v.finite_scalar("gain", gain)
     tau = v.positive("tau", tau)
     dt = v.positive("dt", dt)
-    a1 = -np.exp(-dt / tau)
+    a1 = -math.exp(-dt / tau)  # the C library's (numpy's rounds differently on AVX-512)
     return float(a1), float((1.0 + a1) * k)
 
 

@@ -88,7 +88,12 @@ def packing_setpoint(t, p_ef, p_pp, tau_p):
     p_ef = v.finite_scalar("p_ef", p_ef)
     p_pp = v.finite_scalar("p_pp", p_pp)
     tau_p = v.positive("tau_p", tau_p)
-    return _out(p_ef + (p_pp - p_ef) * (1.0 - np.exp(-_time(t) / tau_p)))
+    x = -_time(t) / tau_p
+    # the C library's exp, as the compiled loops (numpy's rounds differently on AVX-512 CPUs)
+    if type(x) is float:
+        return p_ef + (p_pp - p_ef) * (1.0 - math.exp(x))
+    e = np.fromiter(map(math.exp, x.ravel()), float, x.size).reshape(x.shape)
+    return _out(p_ef + (p_pp - p_ef) * (1.0 - e))
 
 
 def slope_for_peak(p_pp, intercept=EQ34_INTERCEPT, coefficient=EQ34_COEFFICIENT):

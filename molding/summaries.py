@@ -12,6 +12,7 @@ Pressures in MPa, time in s, valve opening in %.
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 
@@ -210,7 +211,7 @@ def static_summary(res, noise):
         "tau_p_min": float(tau_all.min()),
         "tau_p_max": float(tau_all.max()),
         "t1_range": [float(t1_range[0]), float(t1_range[1])],
-        "beta_for_t1_07": float(-SAMPLE / np.log(0.7)),
+        "beta_for_t1_07": -SAMPLE / math.log(0.7),
         "t1_07_inside_our_range": bool(min(t1_range) <= 0.7 <= max(t1_range)),
         "fraction_tau_in_paper_range": float(np.mean((tau_all >= 0.05) & (tau_all <= 0.16))),
         "fill_time_max": float(np.nanmax(res.fill_time)),

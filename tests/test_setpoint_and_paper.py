@@ -38,6 +38,26 @@ def test_one_sample_paths_equal_the_array_paths():
             setpoint.cavity_setpoint(bad, 0.5, 3.1, 1.5, 21.0, 0.16)
 
 
+def test_setpoints_equal_the_compiled_loops_bit_for_bit():
+    """Scalar and array set-points are the compiled loops' (the C library's exp, not numpy's,
+    which rounds differently on AVX-512 CPUs), so the objects and the kernels agree there."""
+    from molding import _kernels as SK
+
+    rng = np.random.default_rng(3)
+    t = rng.uniform(0.0, 4.0, 2000)
+    tau_p = rng.uniform(0.02, 0.3, 2000)
+    ours = [
+        setpoint.cavity_setpoint(float(a), 0.5, 3.1, 1.5, 21.0, float(b))
+        for a, b in zip(t, tau_p, strict=True)
+    ]
+    kernel = [SK.setpoint(a, 0.5, 3.1, 1.5, 21.0, b) for a, b in zip(t, tau_p, strict=True)]
+    assert ours == kernel
+    np.testing.assert_array_equal(
+        setpoint.cavity_setpoint(t, 0.5, 3.1, 1.5, 21.0, 0.16),
+        [SK.setpoint(a, 0.5, 3.1, 1.5, 21.0, 0.16) for a in t],
+    )
+
+
 def test_cavity_setpoint_is_continuous_at_switch_over():
     t_f = 1.5
     eps = 1e-9
