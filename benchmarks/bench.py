@@ -25,10 +25,12 @@ one run, best of several repeats after a warm-up (numba compiles on first use):
 * the ensemble engine (:func:`molding.ensemble.run`): the same task set (4
   calibrations of a small budget, then the claim evaluations of the reference
   and of the admissible presses at the quick cycle counts) on a LocalCluster
-  of 1 and of 2 workers, side by side, and whether the outputs are identical.
+  of 1 and of 2 workers, side by side, and whether the outputs are identical;
+* ``make test`` on a fresh ``git clone`` of HEAD, venv bootstrap included.
 
-``python benchmarks/bench.py ensemble`` runs only the last one and updates its
-rows in ``results/bench.json`` / ``bench.md``, keeping the others.
+``python benchmarks/bench.py ensemble`` and ``python benchmarks/bench.py fresh-clone``
+run only the ensemble or the fresh-clone benchmark and update its rows in
+``results/bench.json`` / ``bench.md``, keeping the others.
 """
 
 from __future__ import annotations
@@ -211,14 +213,35 @@ def _recorder(out, rows):
     return record
 
 
-def only_ensemble():
-    """Rerun the ensemble benchmark alone, keeping the other rows of the saved bench."""
+def fresh_clone_test(record):
+    """``make test`` on a fresh ``git clone`` of HEAD, timed: the venv bootstrap (with pip's
+    download cache as this machine has it), the kernels compiled, the unit tests, the quick
+    papermill runs, nbval and the browser test when Chromium is installed."""
+    env = {k: val for k, val in os.environ.items() if not k.startswith("MAKE") and k != "MFLAGS"}
+    with tempfile.TemporaryDirectory() as tmp:
+        clone = Path(tmp) / "molding"
+        subprocess.run(["git", "clone", "--quiet", str(ROOT), str(clone)], check=True)
+        t0 = time.perf_counter()
+        done = subprocess.run(["make", "test"], cwd=clone, env=env, capture_output=True)
+        wall = time.perf_counter() - t0
+    browser = "with" if shutil.which("chromium") or shutil.which("chromium-browser") else "WITHOUT"
+    status = "green" if done.returncode == 0 else f"FAILED (exit {done.returncode})"
+    record("fresh_clone_make_test", wall, "s", "<= 240 s",
+           f"git clone of HEAD, venv bootstrap included, {browser} the browser test: {status}")  # fmt: skip
+
+
+#: The benchmarks ``python benchmarks/bench.py NAME`` reruns alone.
+ALONE = {"ensemble": ensemble_speed, "fresh-clone": fresh_clone_test}
+
+
+def only(name):
+    """Rerun one benchmark of :data:`ALONE`, keeping the other rows of the saved bench."""
     out = json.loads(paths.results("bench.json").read_text(encoding="utf-8"))
     order = [line.split(" | ")[0].lstrip("| ")
              for line in paths.results("bench.md").read_text(encoding="utf-8").splitlines()[2:]]  # fmt: skip
     rows = [(k, out[k]["value"], out[k]["unit"], out[k]["target"], out[k]["note"])
             for k in order if k in out]  # fmt: skip
-    ensemble_speed(_recorder(out, rows))
+    ALONE[name](_recorder(out, rows))
     _write(out, rows)
 
 
@@ -328,6 +351,7 @@ def main():
 
     looser_tolerance(record, params, speeds["trbdf2"]["batch_throughput"])
     ensemble_speed(record)
+    fresh_clone_test(record)
     _write(out, rows)
 
 
@@ -375,7 +399,7 @@ def looser_tolerance(record, params, throughput):
 
 
 if __name__ == "__main__":
-    if sys.argv[1:] == ["ensemble"]:
-        only_ensemble()
+    if len(sys.argv) == 2 and sys.argv[1] in ALONE:
+        only(sys.argv[1])
     else:
         main()
