@@ -90,8 +90,8 @@ nbval: $(STAMP)
 	else echo "nbval: no notebooks yet"; fi
 
 lint: $(STAMP)
-	$(BIN)/ruff check molding tests notebooks benchmarks browser
-	$(BIN)/ruff format --check molding tests notebooks benchmarks browser
+	$(BIN)/ruff check molding tests notebooks benchmarks browser conftest.py
+	$(BIN)/ruff format --check molding tests notebooks benchmarks browser conftest.py
 
 ## JupyterLab on the notebooks (127.0.0.1; --allow-root when run as root; more flags in LAB_ARGS).
 LAB_ARGS ?=

@@ -37,7 +37,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from functools import partial
 from pathlib import Path
 
-from jupyter_client.manager import AsyncKernelManager
+from jupyter_client.manager import AsyncKernelManager, KernelManager
 from jupyter_core.paths import jupyter_runtime_dir
 
 from .paths import HEADLESS_ENV
@@ -101,15 +101,27 @@ def join_streams(outputs: list) -> list:
     return joined
 
 
-class IPCKernelManager(AsyncKernelManager):
-    """nbclient's kernel manager with the kernel's sockets on Unix sockets, not TCP ports."""
+def _on_unix_sockets(base):
+    """``base`` (a jupyter_client kernel manager) with the kernel's sockets on Unix sockets,
+    not TCP ports: kernels started at once over TCP may draw the same free port, and the
+    kernel that loses the race dies ("Address already in use")."""
 
-    def __init__(self, **kwargs):
-        super().__init__(transport="ipc", **kwargs)
-        # the socket files' prefix: one per kernel (the default is the working directory's
-        # "kernel-ipc", which two notebooks in one directory would share)
-        os.makedirs(jupyter_runtime_dir(), exist_ok=True)
-        self.ip = os.path.join(jupyter_runtime_dir(), f"molding-kernel-{uuid.uuid4()}-ipc")
+    class Manager(base):
+        def __init__(self, **kwargs):
+            super().__init__(transport="ipc", **kwargs)
+            # the socket files' prefix: one per kernel (the default is the working directory's
+            # "kernel-ipc", which two notebooks in one directory would share)
+            os.makedirs(jupyter_runtime_dir(), exist_ok=True)
+            self.ip = os.path.join(jupyter_runtime_dir(), f"molding-kernel-{uuid.uuid4()}-ipc")
+
+    Manager.__name__ = Manager.__qualname__ = f"IPC{base.__name__}"
+    return Manager
+
+
+#: papermill's (nbclient's) kernel manager on Unix sockets.
+IPCKernelManager = _on_unix_sockets(AsyncKernelManager)
+#: nbval's kernel manager on Unix sockets (installed by the repository's ``conftest.py``).
+IPCSyncKernelManager = _on_unix_sockets(KernelManager)
 
 
 def run_one(nb: Path, output_dir, params, timeout) -> float:
@@ -130,9 +142,7 @@ def run_one(nb: Path, output_dir, params, timeout) -> float:
         cwd=str(nb.parent.resolve()),
         progress_bar=False,
         execution_timeout=timeout,
-        # kernels on Unix sockets: notebooks started at once over TCP may draw the same free
-        # port, and the kernel that loses the race dies ("Address already in use")
-        kernel_manager_class="molding.run_notebooks.IPCKernelManager",
+        kernel_manager_class="molding.run_notebooks.IPCKernelManager",  # see _on_unix_sockets
     )
     strip_volatile(out)
     seconds = time.perf_counter() - t0

@@ -173,3 +173,16 @@ def test_schedule_starts_the_longest_first_and_a_dependent_once_its_needs_are_do
     loop = [notebook("05-e", needs=["06-f"]), notebook("06-f", needs=["05-e"])]
     with pytest.raises(ValueError, match="wait on each other"):
         run_notebooks.schedule(loop, _started_at, 2)
+
+
+def test_notebook_kernels_run_on_unix_sockets():
+    """papermill's and nbval's kernels use IPC, not TCP ports two kernels could race for."""
+    import nbval.kernel
+
+    from molding import run_notebooks
+
+    assert nbval.kernel.KernelManager is run_notebooks.IPCSyncKernelManager
+    for cls in (run_notebooks.IPCKernelManager, run_notebooks.IPCSyncKernelManager):
+        km = cls(kernel_name="python3")
+        assert km.transport == "ipc" and km.ip.endswith("-ipc")
+        assert "molding-kernel-" in km.ip and km.ip != cls(kernel_name="python3").ip
