@@ -102,9 +102,8 @@ def search_bounds(start=None, span=None):
     """
     out = []
     for name in CALIBRATED:
-        lo, hi = (
-            math.log10(b) for b in typical_range(name)
-        )  # the C library's: numpy's differs on AVX-512
+        # math.log10, the C library's (numpy's rounds differently on AVX-512 CPUs)
+        lo, hi = (math.log10(b) for b in typical_range(name))
         if start is not None and span is not None:
             x = math.log10(getattr(start, name))
             lo, hi = max(lo, x - span), min(hi, x + span)
