@@ -45,13 +45,17 @@ target's value per seed.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import math
+import multiprocessing
 import sys
 import time
 
 import numpy as np
 from scipy import optimize
 
+from . import _validation as v
 from .experiments import TEXT_OPENINGS, dynamic_open_loop, fit_peak_slope, static_open_loop
 from .machine import MachineParams, typical_range
 from .paths import DATA
@@ -266,6 +270,21 @@ def excess(miss, allowed):
     ])  # fmt: skip
 
 
+@contextlib.contextmanager
+def _evaluator(workers):
+    """The map the search evaluates a generation with: ``map`` in this process, or a pool of
+    ``workers`` processes handing out one press at a time (scipy's own pool hands out a
+    generation in eight blocks, so a block of slow presses leaves the other worker idle at
+    the generation's end). The outcome does not depend on it: the search's updating is
+    deferred to the end of each generation."""
+    workers = v.nonneg_int("workers", workers, minimum=1)
+    if workers == 1:
+        yield map
+        return
+    with multiprocessing.Pool(workers) as pool:
+        yield functools.partial(pool.map, chunksize=1)
+
+
 def calibrate(
     seed=0,
     maxiter=40,
@@ -330,21 +349,22 @@ def calibrate(
         log(f"  {time.perf_counter() - t0:6.0f} s: best cost {intermediate_result.fun:.4g}")
         return stop_at is not None and intermediate_result.fun <= stop_at
 
-    de = optimize.differential_evolution(
-        _cost,
-        bounds,
-        args=(base, allowed),
-        seed=seed,
-        maxiter=maxiter,
-        popsize=popsize,
-        tol=1e-8,
-        polish=False,
-        init="sobol",
-        x0=x0,
-        updating="deferred",
-        workers=workers,
-        callback=progress,
-    )
+    with _evaluator(workers) as evaluate_all:
+        de = optimize.differential_evolution(
+            _cost,
+            bounds,
+            args=(base, allowed),
+            seed=seed,
+            maxiter=maxiter,
+            popsize=popsize,
+            tol=1e-8,
+            polish=False,
+            init="sobol",
+            x0=x0,
+            updating="deferred",
+            workers=evaluate_all,
+            callback=progress,
+        )
     log(
         f"global search: cost {de.fun:.4g} after {de.nfev} evaluations ({time.perf_counter() - t0:.0f} s)"
     )

@@ -93,3 +93,13 @@ def test_targets_table_marks_what_is_not_met(params, report):
     assert flagged == sum(not ok for ok in met.values())
     assert rows[-1].startswith("| 7 parameters at an end")
     assert (", ".join(params.provenance["parameters_at_bounds"]) or "none") in rows[-1]
+
+
+def test_search_on_two_processes_finds_the_same_press():
+    """The pool hands out one press at a time; the deferred search does not depend on it."""
+    one, two = (cal.calibrate(maxiter=1, popsize=1, workers=n, log=None) for n in (1, 2))
+    for p in (one, two):
+        del p.provenance["seconds"]
+    assert one.to_json() == two.to_json()
+    with pytest.raises(ValueError, match="workers must be an integer >= 1"):
+        cal.calibrate(maxiter=1, popsize=1, workers=0, log=None)
