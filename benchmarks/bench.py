@@ -28,8 +28,8 @@ one run, best of several repeats after a warm-up (numba compiles on first use):
   of 1 and of 2 workers, side by side, and whether the outputs are identical;
 * ``make test`` on a fresh ``git clone`` of HEAD, venv bootstrap included.
 
-``python benchmarks/bench.py ensemble`` and ``python benchmarks/bench.py fresh-clone``
-run only the ensemble or the fresh-clone benchmark and update its rows in
+``python benchmarks/bench.py NAME`` with NAME ``ensemble``, ``fresh-clone`` or
+``calibration`` runs only that benchmark and updates its rows in
 ``results/bench.json`` / ``bench.md``, keeping the others.
 """
 
@@ -213,6 +213,21 @@ def _recorder(out, rows):
     return record
 
 
+def calibration_wall(record):
+    """The wall time of ``python -m molding.calibration --workers 2`` (its default search)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "molding.calibration", "--workers", "2",
+             "--output", str(Path(tmp) / "machine_params.json")],
+            check=True, cwd=ROOT, stdout=subprocess.DEVNULL, env=dict(os.environ, MPLBACKEND="Agg"),
+        )  # fmt: skip
+        record(
+            "calibration_wall", time.perf_counter() - t0, "s", "<= 180 s",
+            "python -m molding.calibration --workers 2 (default search)",
+        )  # fmt: skip
+
+
 def fresh_clone_test(record):
     """``make test`` on a fresh ``git clone`` of HEAD, timed: the venv bootstrap (with pip's
     download cache as this machine has it), the kernels compiled, the unit tests, the quick
@@ -231,7 +246,11 @@ def fresh_clone_test(record):
 
 
 #: The benchmarks ``python benchmarks/bench.py NAME`` reruns alone.
-ALONE = {"ensemble": ensemble_speed, "fresh-clone": fresh_clone_test}
+ALONE = {
+    "ensemble": ensemble_speed,
+    "fresh-clone": fresh_clone_test,
+    "calibration": calibration_wall,
+}
 
 
 def only(name):
@@ -324,19 +343,8 @@ def main():
     out["identify_arx_theta_max_diff"] = diffs
     supervised_cycle(record)
 
-    env = dict(os.environ, MPLBACKEND="Agg")
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        subprocess.run(
-            [sys.executable, "-m", "molding.calibration", "--workers", "2",
-             "--output", str(Path(tmp) / "machine_params.json")],
-            check=True, cwd=ROOT, stdout=subprocess.DEVNULL, env=env,
-        )  # fmt: skip
-        record(
-            "calibration_wall", time.perf_counter() - t0, "s", "<= 180 s",
-            "python -m molding.calibration --workers 2 (default search)",
-        )  # fmt: skip
-    reproduce_profile(record, env)
+    calibration_wall(record)
+    reproduce_profile(record, dict(os.environ, MPLBACKEND="Agg"))
 
     t0 = time.perf_counter()
     table = integrator_accuracy(params)
