@@ -328,22 +328,16 @@ def filter_study(
     s = table3_settings(experiment)
     params = load_machine_params()
     theta0 = default_theta0(seed, params)
-    machine = InjectionMoldingMachine(params, seed=seed)
     out = {}
     bar = progress_bar(progress, n * len(configs), "filter study")
     for label, cfg in configs.items():
         opts = None if cfg is None else {"measurement_filter": cfg[0], "filter_mode": cfg[1]}
         vals = {k: np.empty(n) for k in METRICS}
         for c in range(n):
-            res = _faultloop.run(
-                [], s, observer_pole, seed, c, theta0, params, duration, str_options=opts,
-                metrics=True,
+            res = closed_loop_cycle(  # one compiled call (molding._faultloop)
+                **s, observer_pole=observer_pole, seed=seed, cycle=c, duration=duration,
+                theta0=theta0, params=params, str_options=opts,
             )  # fmt: skip
-            if res is None:  # a case the objects raise on
-                res = closed_loop_cycle(
-                    **s, observer_pole=observer_pole, seed=seed, cycle=c, duration=duration,
-                    theta0=theta0, params=params, machine=machine, str_options=opts,
-                )  # fmt: skip
             for k in METRICS:
                 vals[k][c] = res.metrics[k]
             if bar is not None:
