@@ -46,10 +46,10 @@ CACHE_DIR = (
 if HAVE_NUMBA:
     prange = numba.prange
 
-    def njit(fn=None, *, parallel=False):
+    def njit(fn=None, *, parallel=False, inline="never"):
         """``numba.njit`` with an on-disk cache in :data:`CACHE_DIR`, IEEE arithmetic
         (no fastmath)."""
-        deco = numba.njit(cache=True, parallel=parallel, fastmath=False)
+        deco = numba.njit(cache=True, parallel=parallel, fastmath=False, inline=inline)
 
         def wrap(f):
             previous = numba.config.CACHE_DIR
@@ -61,10 +61,38 @@ if HAVE_NUMBA:
 
         return wrap if fn is None else wrap(fn)
 
+    from numba import types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def _data_pointer(typingctx, arr):
+        def codegen(context, builder, sig, args):
+            return context.make_array(sig.args[0])(context, builder, args[0]).data
+
+        return types.CPointer(arr.dtype)(arr), codegen
+
+    @numba.njit(inline="always")
+    def borrowed(a):
+        """A view of the C-contiguous ``a`` without a reference count (the caller
+        keeps ``a`` alive): passing it to a compiled function costs no atomic
+        increment and decrement."""
+        return numba.carray(_data_pointer(a), a.shape)
+
+    @numba.njit(inline="always")
+    def pointer(a):
+        """The data pointer of the C-contiguous ``a`` (indexing reads and writes its
+        elements; no reference count and no bookkeeping at calls)."""
+        return _data_pointer(a)
+
 else:
     prange = range
 
-    def njit(fn=None, *, parallel=False):
+    def borrowed(a):
+        return a
+
+    pointer = borrowed
+
+    def njit(fn=None, *, parallel=False, inline="never"):
         """No numba: return the function unchanged (with ``py_func`` pointing to itself)."""
 
         def wrap(f):

@@ -18,8 +18,11 @@ TR-BDF2, :func:`substep` in pressure coordinates for the Euler step.
 
 Vectors
 -------
-state ``s`` (float64, length :data:`N_STATE`), indices ``XV`` .. ``PFREEZE``
-and ``H`` (the next TR-BDF2 step proposed, s; 0 at injection start);
+state ``s`` (float64, length :data:`N_STATE`), indices ``XV`` .. ``PFREEZE``,
+``H`` (the next TR-BDF2 step proposed, s; 0 at injection start) and the
+integrator's memory ``F_PH`` .. ``RATE`` (the rates at the state from the last
+step, first same as last, and its Newton contraction rate; 0 at injection
+start), so that a step is a function of the state alone;
 per-cycle constants ``c`` (``AT`` WLF shift, ``SKIN`` undercooling factor,
 ``CRING`` check-ring conductance); parameters ``prm`` in the order of
 :data:`FIELDS` (values of :class:`molding.machine.MachineParams`).
@@ -29,7 +32,7 @@ from __future__ import annotations
 
 import math
 
-from ._jit import njit
+from ._jit import njit, pointer
 
 #: MachineParams fields used by the kernel, in the order of the ``prm`` vector.
 FIELDS = (
@@ -98,9 +101,12 @@ FIELDS = (
 #: valve's pressure override: the supply pressure sags gradually, not at a corner).
 PUMP_SHARPNESS = 4.0
 
-#: State vector layout.
+#: State vector layout. ``F_PH`` .. ``F_RING``: the rates of :func:`rates` at the
+#: state (the last TR-BDF2 stage's, first same as last), valid when ``F_OK`` is 1;
+#: ``RATE``: the contraction rate of that stage's Newton iteration.
 XV, PH, VF, MC, MB, MRING, P, SG, TCAV, T, PHASE, TFREEZE, PFREEZE, H = range(14)
-N_STATE = 14
+F_PH, F_MC, F_VF, F_SG, F_RING, F_OK, RATE = range(14, 21)
+N_STATE = 21
 #: Per-cycle constants layout.
 AT, SKIN, CRING = range(3)
 N_CONST = 3
@@ -108,29 +114,28 @@ N_CONST = 3
 RUNNER, FILLING, PACKING, HOLDING = 0.0, 1.0, 2.0, 3.0
 
 
-@njit
+@njit(inline="always")
 def ellis(dp, r0, pstar, m):
     """Ellis law ``Q = dp/r0 (1 + (|dp|/P*)^m)`` and ``dQ/d(dp)`` (m = 1/n - 1)."""
     a = abs(dp) / pstar
-    s = a**m
-    q = dp / r0 * (1.0 + s)
-    dq = (1.0 + (m + 1.0) * s) / r0
-    return q, dq
+    s = math.exp(m * math.log(a)) if a > 0.0 else a**m  # a^m, faster than pow
+    g = 1.0 / r0
+    return dp * g * (1.0 + s), (1.0 + (m + 1.0) * s) * g
 
 
-@njit
+@njit(inline="always")
 def full_volume(prm):
     """Runner plus cavity volume (cm^3): switch-over when the front reaches it."""
     return prm[V_RUNNER] + prm[LENGTH] * prm[WIDTH] * prm[THICK]
 
 
-@njit
+@njit(inline="always")
 def eos_pressure(s, prm):
     """Gate pressure (MPa) from the node's melt mass and filled volume (>= 0)."""
     return max(prm[BETA] * (s[MC] / (prm[RHO] * s[VF]) - 1.0), 0.0)
 
 
-@njit
+@njit(inline="always")
 def valve_flow(prm, xv, ph):
     """Flow of the supply servo-valve (cm^3/s) at spool position ``xv`` and
     its derivative in ``p_h``.
@@ -148,7 +153,8 @@ def valve_flow(prm, xv, ph):
     """
     d = prm[SUPPLY] - ph
     c = prm[CV] * xv
-    c = c / math.sqrt(1.0 + (c / prm[C_LINE]) ** 2)
+    x = c / prm[C_LINE]
+    c = c / math.sqrt(1.0 + x * x)
     d0 = prm[D0]
     if d > d0:
         sq = math.sqrt(d)
@@ -157,8 +163,11 @@ def valve_flow(prm, xv, ph):
         # laminar near zero drop (continuous value and slope at d0 up to a factor)
         k = c / math.sqrt(d0)
         q, dq = k * d, -k
-    w = (1.0 + (abs(q) / prm[Q_PUMP]) ** PUMP_SHARPNESS) ** (-1.0 / PUMP_SHARPNESS)
-    return q * w, dq * w ** (PUMP_SHARPNESS + 1.0)
+    x = q / prm[Q_PUMP]
+    x = x * x
+    w = 1.0 / math.sqrt(math.sqrt(1.0 + x * x))  # (1 + x^k)^(-1/k) for k = 4, without pow
+    w2 = w * w
+    return q * w, dq * (w2 * w2 * w)
 
 
 @njit
@@ -288,9 +297,11 @@ B_BDF = -((1.0 - GAMMA) ** 2) / (GAMMA * (2.0 - GAMMA))
 #: Newton iterations per stage (at most) and their convergence test on p_h and p
 #: (a fraction of the step tolerance).
 NEWTON_MAX, NEWTON_TOL = 8, 1e-1
+#: Floor on the contraction rate carried over to the first update of a stage.
+RATE_MIN = 1e-2
 
 
-@njit
+@njit(inline="always")
 def rates(s, c, prm, xv, ph, mc, vf, sg, tcav, filling):
     """Right-hand side of the unsealed press in mass coordinates.
 
@@ -306,8 +317,8 @@ def rates(s, c, prm, xv, ph, mc, vf, sg, tcav, filling):
     beta = prm[BETA]
     rho = prm[RHO]
     m = 1.0 / prm[N_POWER] - 1.0
-    p = beta * (mc / (rho * vf) - 1.0)
     p_mc = beta / (rho * vf)
+    p = p_mc * mc - beta
     p_vf = -(beta + p) / vf
     v_b = s[MB] / (rho * (1.0 + r * ph / beta))
     c_h = prm[V_OIL] / prm[BETA_OIL] + r * r * v_b / beta
@@ -352,7 +363,7 @@ def rates(s, c, prm, xv, ph, mc, vf, sg, tcav, filling):
     return f_ph, rho * qi, qf, f_sg, f_ring, j
 
 
-@njit
+@njit(inline="always")
 def _solve3(j, gh, b0, b1, b2):
     """Solve ``(I - gh J) x = b`` for the 3 x 3 ``J`` (Cramer's rule)."""
     m00, m01, m02 = 1.0 - gh * j[0], -gh * j[1], -gh * j[2]
@@ -361,22 +372,27 @@ def _solve3(j, gh, b0, b1, b2):
     c0 = m11 * m22 - m12 * m21
     c1 = m12 * m20 - m10 * m22
     c2 = m10 * m21 - m11 * m20
-    det = m00 * c0 + m01 * c1 + m02 * c2
-    x0 = (b0 * c0 + m01 * (b2 * m12 - b1 * m22) + m02 * (b1 * m21 - b2 * m11)) / det
-    x1 = (m00 * (b1 * m22 - b2 * m12) + b0 * c1 + m02 * (b2 * m10 - b1 * m20)) / det
-    x2 = (m00 * (b2 * m11 - b1 * m21) + m01 * (b1 * m20 - b2 * m10) + b0 * c2) / det
+    r = 1.0 / (m00 * c0 + m01 * c1 + m02 * c2)
+    x0 = (b0 * c0 + m01 * (b2 * m12 - b1 * m22) + m02 * (b1 * m21 - b2 * m11)) * r
+    x1 = (m00 * (b1 * m22 - b2 * m12) + b0 * c1 + m02 * (b2 * m10 - b1 * m20)) * r
+    x2 = (m00 * (b2 * m11 - b1 * m21) + m01 * (b1 * m20 - b2 * m10) + b0 * c2) * r
     return x0, x1, x2
 
 
 @njit
-def _newton(s, c, prm, xv, filling, tc, h, b0, b1, b2, b3, b4, z0, z1, z2, sg_pred):
+def _newton(s, c, prm, xv, filling, tc, h, b0, b1, b2, b3, b4, z0, z1, z2, sg_pred, rate):
     """Solve ``z = b + d h f(z)`` (one TR-BDF2 stage) by Newton's method.
 
     ``b`` = (p_h, m_c, V_f, skin^2, ring mass) is the stage's explicit part;
     ``z`` starts at (z0, z1, z2). The gate skin (slow) is held at the
     second-order prediction ``sg_pred`` during the iteration and then updated
-    from the converged stage. Returns the stage ``(p_h, m_c, V_f, skin^2, ring
-    mass, f_ph, f_mc, f_vf, f_sg, f_ring, J, converged)`` with ``f`` and its
+    from the converged stage. The iteration stops when the update is below
+    :data:`NEWTON_TOL` times the tolerance, or when the error it leaves,
+    ``rate / (1 - rate)`` times the update with ``rate`` the observed
+    contraction (Hairer and Wanner 1996, IV.8), is; the first update of the
+    stage uses the ``rate`` passed in (that of the stage before, at least
+    :data:`RATE_MIN`). Returns the stage ``(p_h, m_c, V_f, skin^2, ring mass,
+    f_ph, f_mc, f_vf, f_sg, f_ring, J, converged, rate)`` with ``f`` and its
     Jacobian ``J`` at the solution.
     """
     dh = D_TR * h
@@ -384,13 +400,18 @@ def _newton(s, c, prm, xv, filling, tc, h, b0, b1, b2, b3, b4, z0, z1, z2, sg_pr
     ntol = NEWTON_TOL * prm[TOL]
     f0 = f1 = f2 = fs = fr = 0.0
     j = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    for _ in range(NEWTON_MAX):
+    size = 0.0
+    rate = max(rate, RATE_MIN)
+    for k in range(NEWTON_MAX):
         vf = max(z2, s[VF])
         f0, f1, f2, fs, fr, j = rates(s, c, prm, xv, z0, z1, vf, sg_pred, tc, filling)
         d0, d1, d2 = _solve3(j, dh, b0 + dh * f0 - z0, b1 + dh * f1 - z1, b2 + dh * f2 - z2)
         z0, z1, z2 = z0 + d0, z1 + d1, z2 + d2
         dp = prm[BETA] / (prm[RHO] * vf) * (d1 - z1 / vf * d2)
-        if abs(d0) < ntol and abs(dp) < ntol:
+        previous, size = size, max(abs(d0), abs(dp))
+        if k > 0:
+            rate = size / previous if previous > 0.0 else 0.0
+        if size < ntol or (rate < 0.5 and rate / (1.0 - rate) * size < ntol):
             ok = True
             break
     if not (abs(z0) < 1e300 and abs(z1) < 1e300 and abs(z2) < 1e300):
@@ -398,7 +419,7 @@ def _newton(s, c, prm, xv, filling, tc, h, b0, b1, b2, b3, b4, z0, z1, z2, sg_pr
         z0, z1, z2 = s[PH], s[MC], s[VF]
     # f at the solution from the stage equation itself, z = b + d h f(z)
     f0, f1, f2 = (z0 - b0) / dh, (z1 - b1) / dh, (z2 - b2) / dh
-    return z0, z1, z2, b3 + dh * fs, b4 + dh * fr, f0, f1, f2, fs, fr, j, ok
+    return z0, z1, z2, b3 + dh * fs, b4 + dh * fr, f0, f1, f2, fs, fr, j, ok, rate
 
 
 @njit
@@ -410,9 +431,12 @@ def trbdf2_trial(s, c, prm, u, h):
     by Newton's method on ``(p_h, m_c, V_f)`` (the stiff compressible pair, in
     mass coordinates so that melt mass moves exactly) with the gate skin and
     the check-ring flow carried along; the valve spool is exact at the stage
-    times. Returns ``((x_v, p_h, m_c, V_f, skin^2, ring mass moved), err)``
-    with ``err`` the error estimate over ``tolerance`` (1e300 when Newton's
-    method did not converge).
+    times. The rates at ``s`` come from the state when the step before left
+    them there (``F_OK``), else from :func:`rates`. Returns ``((x_v, p_h, m_c,
+    V_f, skin^2, ring mass moved), err, end)`` with ``err`` the error estimate
+    over ``tolerance`` (1e300 when Newton's method did not converge) and
+    ``end`` the rates at the end of the step and the last stage's contraction
+    rate (``F_PH`` .. ``F_RING``, ``RATE`` of the next state).
     """
     uu = u / 100.0
     tau_v = prm[TAU_V]
@@ -421,14 +445,17 @@ def trbdf2_trial(s, c, prm, u, h):
     xv1 = uu + (xv0 - uu) * math.exp(-h / tau_v)
     filling = s[VF] < full_volume(prm)
     ph, mc, vf, sg, tc = s[PH], s[MC], s[VF], s[SG], s[TCAV]
-    f0, f1, f2, fs, fr, _ = rates(s, c, prm, xv0, ph, mc, vf, sg, tc, filling)
+    if s[F_OK] == 1.0:
+        f0, f1, f2, fs, fr = s[F_PH], s[F_MC], s[F_VF], s[F_SG], s[F_RING]
+    else:
+        f0, f1, f2, fs, fr, _ = rates(s, c, prm, xv0, ph, mc, vf, sg, tc, filling)
     dh = D_TR * h
     gate = vf >= prm[V_RUNNER]
     g = _newton(
         s, c, prm, xvg, filling, tc + GAMMA * h if gate else tc, h,
         ph + dh * f0, mc + dh * f1, vf + dh * f2, sg + dh * fs, dh * fr,
         ph + GAMMA * h * f0, mc + GAMMA * h * f1, vf + GAMMA * h * f2,
-        sg + GAMMA * h * fs,
+        sg + GAMMA * h * fs, s[RATE] if s[RATE] > 0.0 else 1.0,
     )  # fmt: skip
     e = 1.0 / GAMMA  # linear extrapolation of the first stage as Newton's start
     n = _newton(
@@ -436,7 +463,7 @@ def trbdf2_trial(s, c, prm, u, h):
         A_BDF * g[0] + B_BDF * ph, A_BDF * g[1] + B_BDF * mc, A_BDF * g[2] + B_BDF * vf,
         A_BDF * g[3] + B_BDF * sg, A_BDF * g[4],
         ph + e * (g[0] - ph), mc + e * (g[1] - mc), vf + e * (g[2] - vf),
-        sg + e * (g[3] - sg),
+        sg + e * (g[3] - sg), g[12],
     )  # fmt: skip
     # error estimate: the embedded third-order solution minus the step,
     # h ((1 - 4w)/3 f_n + f_g/3 - 2d/3 f_n+1) with w = sqrt(2)/4, filtered by
@@ -452,7 +479,7 @@ def trbdf2_trial(s, c, prm, u, h):
     err = max(abs(e0), abs(e_p)) / prm[TOL]
     if not (g[11] and n[11] and err < 1e300):
         err = 1e300
-    return (xv1, n[0], n[1], n[2], n[3], n[4]), err
+    return (xv1, n[0], n[1], n[2], n[3], n[4]), err, (n[5], n[6], n[7], n[8], n[9], n[12])
 
 
 @njit
@@ -524,6 +551,15 @@ def snap_event(s, prm, code):
 
 #: First TR-BDF2 step of a cycle (s) and the smallest step the controller takes.
 H_START, H_MIN = 1e-4, 1e-7
+#: Largest growth of the step proposal after an accepted step (a small cap traps
+#: the steps: growth from an equal split of the interval never reaches the whole interval).
+GROWTH = 5.0
+
+
+@njit(inline="always")
+def _near(a, b):
+    """``a`` equals ``b`` up to the rounding of a sum (1e-12 relative)."""
+    return abs(a - b) <= 1e-12 * abs(b)
 
 
 @njit
@@ -533,10 +569,13 @@ def trbdf2_interval(s, c, prm, u, dt, h_max):
     A step is accepted when its error estimate on ``p_h`` and ``p`` is below
     ``tolerance`` (MPa). A rejected step is retried at ``0.9 h err^(-1/3)``
     (at least ``0.2 h``); after an accepted one the proposal grows by that
-    factor up to 1.5x but does not shrink. The rest of the interval is split
-    into equal steps no longer than the proposal. The proposal is kept in the
-    state (``H``) from one interval to the next, so the steps are a function of
-    the state alone.
+    factor up to :data:`GROWTH` but does not shrink. The rest of the interval
+    is split into equal steps no longer than the proposal. The proposal is kept
+    in the state (``H``) from one interval to the next, and so are the rates
+    at the end of the last step (first same as last: the next step starts
+    from them instead of a new evaluation, unless the limits of :func:`commit`
+    or an event moved the state off the step's solution), so the steps are a
+    function of the state alone.
     When the melt reaches the gate sensor, the cavity fills (switch-over) or
     the gate freezes within an accepted step, the step is cut at the crossing
     (linear interpolation) so the phase changes at the right instant.
@@ -549,19 +588,24 @@ def trbdf2_interval(s, c, prm, u, dt, h_max):
             break
         # equal steps to the end of the interval (no sliver of a last step)
         hh = remaining / math.ceil(remaining / min(h, h_max) * (1.0 - 1e-9))
-        trial, err = trbdf2_trial(s, c, prm, u, hh)
-        factor = min(1.5, max(0.2, 0.9 * max(err, 1e-12) ** (-1.0 / 3.0)))
+        trial, err, f_end = trbdf2_trial(s, c, prm, u, hh)
+        factor = min(GROWTH, max(0.2, 0.9 * max(err, 1e-12) ** (-1.0 / 3.0)))
         if err > 1.0 and hh > H_MIN:
             h = hh * factor
             continue
         h = max(h, hh * factor)
         theta, code = event_fraction(s, prm, trial)
-        if code and theta > 1e-9:
+        cut = code and theta > 1e-9
+        if cut:
             hh = theta * hh
-            trial = trbdf2_trial(s, c, prm, u, hh)[0]
+            trial, _, f_end = trbdf2_trial(s, c, prm, u, hh)
         commit(s, prm, hh, trial)
-        if code and theta > 1e-9:
+        if cut:
             snap_event(s, prm, code)
+        s[F_OK] = 0.0
+        if not cut and _near(s[PH], trial[1]) and _near(s[MC], trial[2]) and _near(s[VF], trial[3]):
+            s[F_OK] = 1.0
+            s[F_PH], s[F_MC], s[F_VF], s[F_SG], s[F_RING], s[RATE] = f_end
         remaining -= hh
     s[H] = min(h, h_max)
 
@@ -575,6 +619,12 @@ def step(s, c, prm, u, dt, n_sub, method=TRBDF2):
     the sealed cavity is analytic and the hydraulic node is advanced by one
     exponential step of the whole interval, whatever the method.
     """
+    # the kernels below get the data pointers: no reference counting inside
+    _step(pointer(s), pointer(c), pointer(prm), u, dt, n_sub, method)
+
+
+@njit
+def _step(s, c, prm, u, dt, n_sub, method):
     if s[PHASE] == HOLDING:
         substep(s, c, prm, u, dt)
         return

@@ -24,7 +24,7 @@ import numpy as np
 from . import _kernels as SK
 from . import _press as K
 from . import _validation as v
-from ._jit import njit, prange
+from ._jit import borrowed, njit, prange
 from .experiments import ClosedLoopResult, default_theta0, tracking_metrics
 from .machine import (
     PHASES,
@@ -46,19 +46,28 @@ METRICS = ("rms_error", "lag", "realized_slope", "saturated", "u_tv", "peak", "p
 def _kernel(
     S0, C, prm, draws, n, dt, n_sub, method, lam, t1, alpha, u_min, u_max, slope, p_pp,
     theta0, p0, trace_max, b1_min, u_start, start_fill, tau_p, sd, q,
-    Y, U, R, V, TH, ACT, PHC, PT,
+    Y, U, R, V, TH, ACT, PHC, PT, SCRATCH,
 ):  # fmt: skip
     vr = prm[K.V_RUNNER]
     vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
+    prm = borrowed(prm)
     for i in prange(S0.shape[0]):
-        s = S0[i].copy()
-        c = C[i]
-        th = theta0.copy()
-        P = np.zeros((2, 2))
+        # the cycle's state and scratch: views into the arguments without a
+        # reference count (the arguments outlive the loop), so that the calls
+        # below pass them without atomic increments
+        s = borrowed(S0[i])
+        c = borrowed(C[i])
+        w = borrowed(SCRATCH[i])
+        th = w[0:2]
+        th[:] = theta0
+        P = w[2:6].reshape((2, 2))
+        P[:] = 0.0
         P[0, 0] = P[1, 1] = p0
-        design = np.zeros(3)
-        phi = np.zeros(2)
-        work = np.empty((2, 2))
+        design = w[6:9]
+        design[:] = 0.0
+        phi = w[9:11]
+        phi[:] = 0.0
+        work = w[11:15].reshape((2, 2))
         SK.str_design(th[0], th[1], t1[i], alpha[i], b1_min, design)
         y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[i, 0])
         Y[i, 0] = y
@@ -322,6 +331,8 @@ def run_closed_loop_batch(
         "PT": np.empty((n, steps)),
     }
     prm = params_vector(params)
+    # per-cycle scratch of the kernel: theta (2), P (2 x 2), design (3), phi (2), work (2 x 2)
+    scratch = np.empty((n, 15))
     chunk = v.nonneg_int("chunk", chunk, minimum=1)
     bar = progress_bar(progress, n, "closed-loop cycles")
     for a in range(0, n, chunk):
@@ -330,7 +341,7 @@ def run_closed_loop_batch(
             S0[sl], C[sl], prm, draws[sl], steps, dt, machine.n_sub, machine.method, lam[sl], t1[sl], alpha[sl],
             lo[sl], hi[sl], slope[sl], p_pp[sl], th0, p0, 2.0 * p0, 1e-4, u_start, start_fill,
             tau_p, params.pressure_noise, params.quantisation,
-            *(arr[sl] for arr in out.values()),
+            *(arr[sl] for arr in out.values()), scratch[sl],
         )  # fmt: skip
         if bar is not None:
             bar.update(sl.stop - sl.start)

@@ -4,6 +4,10 @@ Usage::
 
     python -m molding.calibration [--maxiter N] [--popsize N] [--workers N]
                                   [--output data/machine_params.json]
+    python -m molding.calibration --reevaluate [--output data/machine_params.json]
+
+(``--reevaluate``: recompute the saved press's report on the current
+integration of the press, parameters unchanged; :func:`reevaluate`.)
 
 What is fitted, and on what (nothing else is tuned). Every target is a fact
 the paper states about its press, none is a result under test; all are
@@ -47,6 +51,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import functools
+import json
 import math
 import multiprocessing
 import sys
@@ -394,6 +399,58 @@ def calibrate(
     return params
 
 
+def _leaves(tree, key=""):
+    """The ``(key, number)`` pairs of a nested report, flattened in key order."""
+    if isinstance(tree, dict):
+        return [x for k in sorted(tree) for x in _leaves(tree[k], k)]
+    if isinstance(tree, (list, tuple)):
+        return [x for v in tree for x in _leaves(v, key)]
+    return [(key, float(tree))] if isinstance(tree, (int, float)) else []
+
+
+def reevaluate(params, note="report recomputed on the current integration of the press"):
+    """The press with its calibration report recomputed, parameters unchanged.
+
+    For a change of how the press is integrated (not of its equations or
+    parameters): ``provenance["residuals"]`` and ``["requirements_met"]`` are
+    recomputed with :func:`evaluate`; the search record stays as it was run,
+    and ``provenance["reevaluated"]`` gives ``note``, the largest relative
+    change of any reported number (and which) and the search's objective at
+    the press before and after.
+
+    Parameters
+    ----------
+    params : MachineParams
+        A calibrated press (its provenance holds a report of :func:`evaluate`).
+    note : str
+        Why the report was recomputed.
+
+    Returns
+    -------
+    MachineParams
+    """
+    old = params.provenance.get("residuals")
+    if not isinstance(old, dict) or "per_seed" not in old:
+        raise ValueError(
+            "params must be a calibrated press (provenance['residuals'] is its report)"
+        )
+    report = evaluate(params, seeds=old["seeds"])
+    change, at = 0.0, None
+    for (key, a), (_, b) in zip(_leaves(old), _leaves(report), strict=True):
+        rel = abs(b - a) / max(abs(a), 1e-300) if np.isfinite(a) and np.isfinite(b) else 0.0
+        if rel > change:
+            change, at = rel, key
+    cost = {}
+    for when, rep_ in (("before", old), ("after", report)):
+        r = residuals(rep_)
+        cost[when] = float(r @ r)
+    pv = dict(params.provenance)
+    pv.update(residuals=report, requirements_met=requirements_met(report))
+    pv["reevaluated"] = {"note": note, "largest_relative_change": change, "at": at,
+                         "hinge_cost": cost}  # fmt: skip
+    return params.replace(provenance=pv)
+
+
 def _miss(x, lo, hi):
     """How far ``x`` lies outside ``[lo, hi]`` (0 inside, inf when ``x`` is not finite)."""
     return max(lo - x, x - hi, 0.0) if np.isfinite(x) else np.inf
@@ -454,7 +511,14 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=1, help="processes for the global search")
     ap.add_argument("--start", help="a previous calibration (JSON) to refine around")
     ap.add_argument("--span", type=float, help="decades either side of --start to search")
+    ap.add_argument("--reevaluate", action="store_true",
+                    help="recompute the report of the press in --output (no search)")  # fmt: skip
     args = ap.parse_args(argv)
+    if args.reevaluate:
+        params = reevaluate(MachineParams.from_json(args.output))
+        params.to_json(args.output)
+        print(json.dumps(params.provenance["reevaluated"], indent=1))
+        return 0
     start = MachineParams.from_json(args.start) if args.start else None
     params = calibrate(
         seed=args.seed,

@@ -6,6 +6,12 @@ Usage::
                                [--workers N | --scheduler tcp://host:port]
                                [--presses data/presses] [--results results/ensemble]
                                [--quick]    # the tiny ensemble of the tests
+                               [--reevaluate]  # first recompute the saved presses' reports
+
+``--reevaluate`` is for a change of how the press is integrated (not of its
+equations or parameters): every saved press keeps its parameters, its report,
+shortfalls and admissibility are recomputed against the reference
+(:func:`reevaluate`), and the claim evaluations are then redone.
 
 Every verdict of ``results/claims.csv`` rests on one calibrated press
 (``data/machine_params.json``, the *reference*). The real press is unknown
@@ -85,6 +91,8 @@ __all__ = [
     "task_specs",
     "admissibility",
     "calibration_task",
+    "reevaluate_press",
+    "reevaluate",
     "evaluation_task",
     "run",
     "load_members",
@@ -176,6 +184,34 @@ def calibration_task(spec, reference_text):
         admissible=rule, not_admissible_because=why,
     )  # fmt: skip
     return press.to_json()
+
+
+def reevaluate_press(press_text, reference_text):
+    """A saved press (JSON text) with its report, shortfalls and admissibility
+    recomputed against the reference (JSON text) on the current integration of
+    the press, parameters unchanged (:func:`molding.calibration.reevaluate`)."""
+    ref = MachineParams.from_json(reference_text)
+    press = calibration.reevaluate(MachineParams.from_json(press_text))
+    miss = calibration.shortfalls(press.provenance["residuals"])
+    rule, why = admissibility(miss, calibration.shortfalls(ref.provenance["residuals"]))
+    press.provenance.update(shortfalls=miss, reference_sha256=_digest(reference_text),
+                            admissible=rule, not_admissible_because=why)  # fmt: skip
+    return press.to_json()
+
+
+def reevaluate(presses=PRESSES, reference=None, log=print):
+    """Re-evaluate every saved press of ``presses`` (:func:`reevaluate_press`) in place
+    against the reference press (default ``data/machine_params.json``); their claim
+    evaluations then no longer match and :func:`run` recomputes them. Returns
+    ``{id: admissibility}``."""
+    ref_text = load_machine_params(reference).to_json()
+    status = {}
+    for f in sorted(Path(presses).glob("*.json")):
+        out = reevaluate_press(f.read_text(encoding="utf-8"), ref_text)
+        paths.atomic_write_text(f, out)
+        status[f.stem] = json.loads(out)["provenance"]["admissible"]
+        log(f"{f.stem}: {status[f.stem] or 'not admissible'}")
+    return status
 
 
 def _digest(text):
@@ -547,7 +583,11 @@ def main(argv=None):
     ap.add_argument("--presses", default=str(PRESSES))
     ap.add_argument("--results", default=None, help="default results/ensemble")
     ap.add_argument("--quick", action="store_true", help="the tiny ensemble of make test")
+    ap.add_argument("--reevaluate", action="store_true",
+                    help="first recompute the saved presses' reports (parameters unchanged)")  # fmt: skip
     a = ap.parse_args(argv)
+    if a.reevaluate:
+        reevaluate(a.presses)
     kw = dict(k=a.k, maxiter=a.maxiter, popsize=a.popsize, span=a.span)
     budget = None
     if a.quick:

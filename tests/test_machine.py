@@ -254,3 +254,50 @@ def test_compiled_press_matches_the_pure_python_path(tmp_path):
     assert not out["0"]["numba"] and out["1"]["numba"]
     for key in ("y", "u", "th", "p"):
         np.testing.assert_allclose(out["1"][key], out["0"][key], rtol=0, atol=1e-9)
+
+
+def test_rates_carried_in_the_state_are_the_rates_at_the_state(params):
+    """First same as last: the rates a step leaves in the state (F_OK set) are those of
+    `rates` at the new state, to the Newton tolerance; and a step from them agrees with
+    a step from freshly evaluated rates within the error tolerance."""
+    from molding import _press as K
+
+    m = InjectionMoldingMachine(params, dt=0.02, seed=0)
+    m.reset(0)
+    carried = 0
+    tol = params.tolerance
+    for k in range(300):
+        m.step(40.0 if k < 150 else 70.0)
+        s, c, prm = m._s, m._c, m._prm
+        if s[K.PHASE] == K.HOLDING or s[K.F_OK] != 1.0:
+            continue
+        carried += 1
+        f = K.rates(s, c, prm, s[K.XV], s[K.PH], s[K.MC], s[K.VF], s[K.SG], s[K.TCAV],
+                    s[K.VF] < K.full_volume(prm))  # fmt: skip
+        # the stage equation's rates differ from an evaluation by the Newton residual
+        # (an update below NEWTON_TOL * tolerance, over the stage's d h)
+        scale = K.NEWTON_TOL * tol / (K.D_TR * 0.02)
+        assert abs(s[K.F_PH] - f[0]) < 10 * scale, k
+        fresh = s.copy()
+        fresh[K.F_OK] = 0.0
+        a, b = s.copy(), fresh
+        K.step(a, c, prm, 55.0, 0.02, m.n_sub)
+        K.step(b, c, prm, 55.0, 0.02, m.n_sub)
+        assert abs(a[K.PH] - b[K.PH]) < tol and abs(a[K.P] - b[K.P]) < tol, k
+    assert carried > 100
+
+
+def test_borrowed_views_and_pointers_write_through():
+    """The reference-count-free views of the compiled kernels read and write the array."""
+    from molding._jit import HAVE_NUMBA, borrowed, njit, pointer
+
+    @njit
+    def touch(a):
+        v, p = borrowed(a), pointer(a)
+        v[0] += 1.0
+        p[1] = p[0] + v[2]
+        return v.shape[0]
+
+    a = np.array([1.0, 0.0, 5.0])
+    assert touch(a) == 3 and a.tolist() == [2.0, 7.0, 5.0]
+    assert HAVE_NUMBA == hasattr(touch, "signatures")
