@@ -1,10 +1,12 @@
 """The calibration targets, recomputed from data/machine_params.json on seeds 0-2."""
 
+import copy
+
 import numpy as np
 import pytest
 
 from molding import calibration as cal
-from molding.machine import load_machine_params, typical_range
+from molding.machine import MachineParams, load_machine_params, typical_range
 
 
 @pytest.fixture(scope="module")
@@ -26,20 +28,15 @@ def _numbers(tree, key=""):
     return [(key, float(tree))] if isinstance(tree, (int, float)) else []
 
 
-#: Relative tolerance of a saved target against its recomputation: tau_p (and its sd) is
-#: where the eq 33 search stops on a flat cost, which the last bit of the cost moves by
-#: ~1e-7 (the saved values come from the numpy formulation of the fit, whose BLAS sums and
-#: SIMD expm1 differ between CPUs; tests/test_kernels.py); everything else to 1e-9.
-RTOL = {"tau_p_s": 1e-6, "tau_p_sd_s": 1e-6}
-
-
 def test_saved_residuals_match_recomputation(params, report):
+    # every saved target to 1e-9: the press and the analysis (the compiled eq 33 fit and
+    # slopes, tests/test_kernels.py) give the same numbers on every CPU
     saved = params.provenance["residuals"]
     assert set(saved["per_seed"]) == {"0", "1", "2"}
     pairs = list(zip(_numbers(saved), _numbers(report), strict=True))
     for (key, a), (key_b, b) in pairs:
         assert key == key_b
-        np.testing.assert_allclose(b, a, rtol=RTOL.get(key, 1e-9), equal_nan=True, err_msg=key)
+        np.testing.assert_allclose(b, a, rtol=1e-9, equal_nan=True, err_msg=key)
     assert {key for (key, _), _ in pairs} >= {"tau_p_s", "coefficient", "r2", "filling_samples"}
     assert params.provenance["requirements_met"] == cal.requirements_met(report)
 
@@ -103,3 +100,21 @@ def test_search_on_two_processes_finds_the_same_press():
     assert one.to_json() == two.to_json()
     with pytest.raises(ValueError, match="workers must be an integer >= 1"):
         cal.calibrate(maxiter=1, popsize=1, workers=0, log=None)
+
+
+def test_reevaluation_keeps_the_parameters_and_recomputes_the_report(params, report):
+    old = copy.deepcopy(report)
+    old["pooled"]["coefficient"] *= 1.5  # a report made on another integration
+    stale = params.replace(provenance={**params.provenance, "residuals": old})
+    again = cal.reevaluate(stale, note="test")
+    assert again.provenance["residuals"] == report
+    assert again.provenance["requirements_met"] == cal.requirements_met(report)
+    done = again.provenance["reevaluated"]
+    assert done["note"] == "test" and done["at"] == "coefficient"
+    assert done["largest_relative_change"] == pytest.approx(1 / 3)
+    for name in cal.CALIBRATED:
+        assert getattr(again, name) == getattr(params, name)
+    same = cal.reevaluate(params)
+    assert same.provenance["reevaluated"]["largest_relative_change"] == 0.0
+    with pytest.raises(ValueError, match="calibrated press"):
+        cal.reevaluate(MachineParams())

@@ -13,7 +13,7 @@ import time
 import pytest
 
 from molding import calibration, claims, ensemble, paths, summaries
-from molding.machine import load_machine_params
+from molding.machine import MachineParams, load_machine_params
 
 Q = ensemble.QUICK
 RUN = {k: Q[k] for k in ("k", "maxiter", "popsize", "span")}
@@ -192,3 +192,17 @@ def test_saved_presses_stay_in_their_search_box():
     spread = ensemble.parameter_spread()
     assert set(spread) == set(calibration.CALIBRATED)
     assert all(-ensemble.SPAN <= lo <= hi <= ensemble.SPAN for lo, hi in spread.values())
+
+
+def test_reevaluating_a_saved_press_keeps_its_parameters_and_verdict():
+    ref_text = load_machine_params().to_json()
+    text = (ensemble.PRESSES / "s01.json").read_text(encoding="utf-8")
+    out = MachineParams.from_json(ensemble.reevaluate_press(text, ref_text))
+    saved = MachineParams.from_json(text)
+    for name in calibration.CALIBRATED:
+        assert getattr(out, name) == getattr(saved, name)
+    pv = out.provenance
+    assert pv["reference_sha256"] == saved.provenance["reference_sha256"]
+    assert pv["admissible"] == saved.provenance["admissible"]
+    assert pv["shortfalls"] == saved.provenance["shortfalls"]
+    assert pv["reevaluated"]["largest_relative_change"] == 0.0  # the saved press is current
