@@ -43,18 +43,19 @@ def rls_update(th, P, phi, y, lam, trace_max, work):
     for i in range(n):
         r += phi[i] * pphi[i]
         pred += phi[i] * th[i]
-    den = lam + r
+    inv_den = 1.0 / (lam + r)
     err = y - pred
     for i in range(n):
-        gain[i] = pphi[i] / den
+        gain[i] = pphi[i] * inv_den
         th[i] = th[i] + gain[i] * err
     # (P - gain pphi^T) / lam, symmetrised: each pair (i, j), (j, i) from both halves
+    half = 0.5 / lam  # one division per update, not one per element
     tr = 0.0
     for i in range(n):
         for j in range(i, n):
-            a = (P[i, j] - gain[i] * pphi[j]) / lam
-            b = (P[j, i] - gain[j] * pphi[i]) / lam
-            P[i, j] = P[j, i] = 0.5 * (a + b)
+            P[i, j] = P[j, i] = half * (
+                (P[i, j] - gain[i] * pphi[j]) + (P[j, i] - gain[j] * pphi[i])
+            )
         tr += P[i, i]
     if tr > trace_max:
         P *= trace_max / tr

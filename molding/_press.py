@@ -589,11 +589,13 @@ def trbdf2_interval(s, c, prm, u, dt, h_max):
         # equal steps to the end of the interval (no sliver of a last step)
         hh = remaining / math.ceil(remaining / min(h, h_max) * (1.0 - 1e-9))
         trial, err, f_end = trbdf2_trial(s, c, prm, u, hh)
-        factor = min(GROWTH, max(0.2, 0.9 * max(err, 1e-12) ** (-1.0 / 3.0)))
-        if err > 1.0 and hh > H_MIN:
-            h = hh * factor
-            continue
-        h = max(h, hh * factor)
+        rejected = err > 1.0 and hh > H_MIN
+        if rejected or h < h_max:  # (a proposal at h_max cannot grow: no factor needed)
+            factor = min(GROWTH, max(0.2, 0.9 * max(err, 1e-12) ** (-1.0 / 3.0)))
+            if rejected:
+                h = hh * factor
+                continue
+            h = max(h, hh * factor)
         theta, code = event_fraction(s, prm, trial)
         cut = code and theta > 1e-9
         if cut:

@@ -318,7 +318,7 @@ def run_closed_loop_batch(
     draws = np.empty((n, 2 * steps + 1))
     for i, cyc in enumerate(cycles):
         S0[i], C[i] = initial_state(params, machine.cycle_variation(int(cyc)))
-        draws[i] = np.random.default_rng([seed, int(cyc), 1]).normal(size=2 * steps + 1)
+        np.random.default_rng([seed, int(cyc), 1]).standard_normal(out=draws[i])
     p_pp = EQ34_INTERCEPT + EQ34_COEFFICIENT * slope
     out = {
         "Y": np.empty((n, steps + 1)),

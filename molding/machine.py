@@ -489,13 +489,15 @@ class InjectionMoldingMachine:
         "shot_size": cm^3}``.
         """
         pr = self.params
-        rng = np.random.default_rng([self.seed, cycle, 0])
+        # the three draws in one call (the same numbers as three scalar draws)
+        z_temp, z_ring, z_shot = np.random.default_rng([self.seed, cycle, 0]).standard_normal(3)
         phase0 = self._drift_phase()
         drift = pr.melt_temperature_drift * math.sin(2 * math.pi * cycle / pr.drift_period + phase0)
+        temp = pr.melt_temperature + drift + pr.melt_temperature_sd * float(z_temp)
         return {
-            "melt_temperature": pr.melt_temperature + drift + pr.melt_temperature_sd * rng.normal(),
-            "check_ring": pr.check_ring_conductance * math.exp(pr.check_ring_sd * rng.normal()),
-            "shot_size": pr.barrel_melt_volume * (1.0 + pr.shot_size_sd * rng.normal()),
+            "melt_temperature": temp,
+            "check_ring": pr.check_ring_conductance * math.exp(pr.check_ring_sd * float(z_ring)),
+            "shot_size": pr.barrel_melt_volume * (1.0 + pr.shot_size_sd * float(z_shot)),
         }
 
     def _drift_phase(self):
