@@ -19,21 +19,12 @@ def report(params):
     return cal.evaluate(params)
 
 
-def _numbers(tree, key=""):
-    """The ``(key, number)`` pairs of a nested report, flattened in key order."""
-    if isinstance(tree, dict):
-        return [x for k in sorted(tree) for x in _numbers(tree[k], k)]
-    if isinstance(tree, (list, tuple)):
-        return [x for v in tree for x in _numbers(v, key)]
-    return [(key, float(tree))] if isinstance(tree, (int, float)) else []
-
-
 def test_saved_residuals_match_recomputation(params, report):
     # every saved target to 1e-9: the press and the analysis (the compiled eq 33 fit and
     # slopes, tests/test_kernels.py) give the same numbers on every CPU
     saved = params.provenance["residuals"]
     assert set(saved["per_seed"]) == {"0", "1", "2"}
-    pairs = list(zip(_numbers(saved), _numbers(report), strict=True))
+    pairs = list(zip(cal._leaves(saved), cal._leaves(report), strict=True))
     for (key, a), (key_b, b) in pairs:
         assert key == key_b
         np.testing.assert_allclose(b, a, rtol=1e-9, equal_nan=True, err_msg=key)
