@@ -6,6 +6,11 @@ compiled with ``numba.njit`` when numba is importable and the environment
 variable ``MOLDING_NUMBA`` is not ``0``. Without numba the very same functions
 run as plain Python (the pure-NumPy path), only slower. A compiled function
 keeps its Python original as ``.py_func`` (tests compare the two).
+
+numba counts the references of an array atomically at every call that passes
+it; the hot kernels pass :func:`pointer` s (the data pointer, indexed like the
+array) or :func:`borrowed` views (an array without a count) of arrays that
+their caller keeps alive. Without numba both return the array itself.
 """
 
 from __future__ import annotations
@@ -14,7 +19,7 @@ import hashlib
 import os
 from pathlib import Path
 
-__all__ = ["njit", "prange", "HAVE_NUMBA"]
+__all__ = ["njit", "prange", "borrowed", "pointer", "HAVE_NUMBA"]
 
 HAVE_NUMBA = False
 if os.environ.get("MOLDING_NUMBA", "1") != "0":

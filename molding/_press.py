@@ -573,9 +573,9 @@ def trbdf2_interval(s, c, prm, u, dt, h_max):
     is split into equal steps no longer than the proposal. The proposal is kept
     in the state (``H``) from one interval to the next, and so are the rates
     at the end of the last step (first same as last: the next step starts
-    from them instead of a new evaluation, unless the limits of :func:`commit`
-    or an event moved the state off the step's solution), so the steps are a
-    function of the state alone.
+    from them instead of a new evaluation, unless the limits of :func:`commit`,
+    an event or a change of phase moved the state off the step's solution), so
+    the steps are a function of the state alone.
     When the melt reaches the gate sensor, the cavity fills (switch-over) or
     the gate freezes within an accepted step, the step is cut at the crossing
     (linear interpolation) so the phase changes at the right instant.
@@ -601,11 +601,13 @@ def trbdf2_interval(s, c, prm, u, dt, h_max):
         if cut:
             hh = theta * hh
             trial, _, f_end = trbdf2_trial(s, c, prm, u, hh)
+        phase = s[PHASE]
         commit(s, prm, hh, trial)
         if cut:
             snap_event(s, prm, code)
         s[F_OK] = 0.0
-        if not cut and _near(s[PH], trial[1]) and _near(s[MC], trial[2]) and _near(s[VF], trial[3]):
+        on_solution = _near(s[PH], trial[1]) and _near(s[MC], trial[2]) and _near(s[VF], trial[3])
+        if not cut and s[PHASE] == phase and on_solution:
             s[F_OK] = 1.0
             s[F_PH], s[F_MC], s[F_VF], s[F_SG], s[F_RING], s[RATE] = f_end
         remaining -= hh
