@@ -176,13 +176,17 @@ def calibration_task(spec, reference_text):
         stop_at=0.0,
     )  # fmt: skip
     press.provenance.pop("seconds")  # wall time varies; outputs stay bit-identical
+    press.provenance.update(command="python -m molding.ensemble", ensemble=spec)
+    return _judged(press, allowed, reference_text)
+
+
+def _judged(press, allowed, reference_text):
+    """``press`` as JSON text, its shortfalls, the reference's hash and its admissibility
+    against the reference's shortfalls ``allowed`` written into its provenance."""
     miss = calibration.shortfalls(press.provenance["residuals"])
     rule, why = admissibility(miss, allowed)
-    press.provenance.update(
-        command="python -m molding.ensemble", ensemble=spec, shortfalls=miss,
-        reference_sha256=_digest(reference_text),
-        admissible=rule, not_admissible_because=why,
-    )  # fmt: skip
+    press.provenance.update(shortfalls=miss, reference_sha256=_digest(reference_text),
+                            admissible=rule, not_admissible_because=why)  # fmt: skip
     return press.to_json()
 
 
@@ -192,11 +196,7 @@ def reevaluate_press(press_text, reference_text):
     the press, parameters unchanged (:func:`molding.calibration.reevaluate`)."""
     ref = MachineParams.from_json(reference_text)
     press = calibration.reevaluate(MachineParams.from_json(press_text))
-    miss = calibration.shortfalls(press.provenance["residuals"])
-    rule, why = admissibility(miss, calibration.shortfalls(ref.provenance["residuals"]))
-    press.provenance.update(shortfalls=miss, reference_sha256=_digest(reference_text),
-                            admissible=rule, not_admissible_because=why)  # fmt: skip
-    return press.to_json()
+    return _judged(press, calibration.shortfalls(ref.provenance["residuals"]), reference_text)
 
 
 def reevaluate(presses=PRESSES, reference=None, log=print):

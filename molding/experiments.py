@@ -536,9 +536,10 @@ def closed_loop_cycle(
     -----
     With its own press and STR (no ``machine`` or ``controller``; a
     ``measurement_filter`` in ``str_options`` and every estimator safeguard but
-    the eigenvalue bounds are fine) the cycle runs as one compiled call (:mod:`molding._faultloop`), bit-identical
-    to stepping the objects (``tests/test_faultloop.py``) and several times
-    faster; otherwise the objects are stepped one sample at a time.
+    the eigenvalue bounds are fine) the cycle runs as one compiled call
+    (:mod:`molding._faultloop`), bit-identical to stepping the objects
+    (``tests/test_faultloop.py``) and several times faster; otherwise the
+    objects are stepped one sample at a time.
     """
     slope = v.positive("slope", slope)
     start_fill = v.in_range("start_fill", start_fill, 0.0, 1.0, high_open=True)
@@ -560,7 +561,8 @@ def closed_loop_cycle(
         res = _faultloop.run(
             [], {"forgetting": forgetting, "u_min": u_min, "u_max": u_max, "slope": slope},
             observer_pole, seed, cycle, theta0, params, duration, str_options=str_options,
-            rls_options=rls_options, dt=dt, metrics=True, t1=t1, u_start=u_start, start_fill=start_fill, tau_p=tau_p, p0=p0,
+            rls_options=rls_options, dt=dt, metrics=True, t1=t1, u_start=u_start,
+            start_fill=start_fill, tau_p=tau_p, p0=p0,
         )  # fmt: skip
         if res is not None:
             return res
