@@ -25,8 +25,8 @@ $(STAMP): requirements.txt requirements-extra.txt requirements-nodeps.txt pyproj
 ## Run every notebook headlessly (papermill, one per core; the longest of the last run first),
 ## writing results/ and figures/, then refresh the README's generated tables from results/.
 reproduce: $(STAMP)
-	$(BIN)/python -m molding.run_notebooks --timings $(VENV)/notebook-seconds.json $(NOTEBOOKS)
-	$(BIN)/python -m molding.readme
+	$(BIN)/python -m molding.reporting.run_notebooks --timings $(VENV)/notebook-seconds.json $(NOTEBOOKS)
+	$(BIN)/python -m molding.reporting.readme
 
 ## Run reproduce twice, each from a clean state (generated results/ and figures/ removed;
 ## results/bench.* and results/integrator_accuracy.* belong to `make bench`, results/ensemble/
@@ -76,7 +76,7 @@ unit: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n $(JOBS) --dist loadfile tests molding
 
 notebooks-test: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m molding.run_notebooks --quick --output-dir $(VENV)/nbtest \
+	MPLBACKEND=Agg $(BIN)/python -m molding.reporting.run_notebooks --quick --output-dir $(VENV)/nbtest \
 	  --timings $(VENV)/nbtest-seconds.json $(NOTEBOOKS)
 
 ## nbval on one worker per core (pytest-xdist; a notebook stays whole on one worker), the
@@ -89,9 +89,12 @@ nbval: $(STAMP)
 	  MOLDING_HEADLESS=1 MPLBACKEND=Agg $(BIN)/python -m pytest -q -p no:cacheprovider -n $(JOBS) --dist loadfile --nbval-lax --nbval-current-env --nbval-cell-timeout=900 $(NBVAL_ORDER); \
 	else echo "nbval: no notebooks yet"; fi
 
+## ruff, and import-linter's contracts in pyproject.toml (the layers, no import cycle, private
+## modules stay private).
 lint: $(STAMP)
 	$(BIN)/ruff check molding tests notebooks benchmarks browser conftest.py
 	$(BIN)/ruff format --check molding tests notebooks benchmarks browser conftest.py
+	$(BIN)/lint-imports --no-cache
 
 ## JupyterLab on the notebooks (127.0.0.1; --allow-root when run as root; more flags in LAB_ARGS).
 LAB_ARGS ?=
@@ -108,7 +111,8 @@ ensemble: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench.py
-	$(BIN)/python -m molding.readme
+	$(BIN)/python -m molding.reporting.readme
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info molding/__pycache__ tests/__pycache__
+	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info tests/__pycache__
+	find molding -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -13,13 +13,13 @@ one run, best of several repeats after a warm-up (numba compiles on first use):
   runs it with its own press and STR (the objects on the pre-change press, the
   compiled cycle on this tree);
 * a supervised fault cycle (notebooks 11 and 13) on the objects and as the compiled
-  cycle of :mod:`molding._faultloop`;
+  cycle of :mod:`molding.experiments.compiled`;
 * ``identify_arx`` against padasip's ``FilterRLS`` and sysidentpy's
   ``RecursiveLeastSquares`` on the same 1e5 samples (agreement and speed);
 * the wall time of ``python -m molding.calibration`` (the search it runs by
   default) and of a full ``make reproduce`` (both into temporary folders, so
   the committed outputs are untouched);
-* the accuracy of the integrations (:func:`molding.accuracy.integrator_accuracy`);
+* the accuracy of the integrations (:func:`molding.studies.accuracy.integrator_accuracy`);
 * what a looser error tolerance of the default scheme would buy (:data:`LOOSER`): the
   batch throughput and the accuracy table at 10 and 100 times the tolerance;
 * the ensemble engine (:func:`molding.ensemble.run`): the same task set (4
@@ -49,10 +49,11 @@ import numpy as np
 import peers
 from press_speed import best_of
 
-from molding import _jit, paths
-from molding.accuracy import integrator_accuracy, write_accuracy
-from molding.estimation import identify_arx
-from molding.machine import load_machine_params
+from molding.algorithms.estimation import identify_arx
+from molding.press.machine import load_machine_params
+from molding.studies.accuracy import integrator_accuracy, write_accuracy
+from molding.utils import jit as _jit
+from molding.utils import paths
 
 ROOT = Path(__file__).resolve().parent.parent
 #: The last commit whose press is the first-order Euler at 0.25 ms (before TR-BDF2).
@@ -126,7 +127,10 @@ def ensemble_speed(record):
 
 
 #: One cell with the imports of the heaviest notebook: what every notebook pays before its work.
-STARTUP_CELL = "from molding import experiments, paths, plotting, reliability, studies, supervision"
+STARTUP_CELL = (
+    "from molding import experiments, reporting, studies\n"
+    "from molding.algorithms import supervision\nfrom molding.utils import paths"
+)
 
 
 def reproduce_profile(record, env):
@@ -139,7 +143,7 @@ def reproduce_profile(record, env):
         timings = Path(tmp) / "timings.json"
         t0 = time.perf_counter()
         subprocess.run(
-            [sys.executable, "-m", "molding.run_notebooks", "--output-dir", str(Path(tmp) / "out"),
+            [sys.executable, "-m", "molding.reporting.run_notebooks", "--output-dir", str(Path(tmp) / "out"),
              "--timings", str(timings), *notebooks],
             check=True, cwd=ROOT, stdout=subprocess.DEVNULL, env=env,
         )  # fmt: skip
@@ -164,7 +168,7 @@ def reproduce_profile(record, env):
         nbformat.write(nb, Path(tmp) / "00-startup.ipynb")
         t0 = time.perf_counter()
         subprocess.run(
-            [sys.executable, "-m", "molding.run_notebooks", str(Path(tmp) / "00-startup.ipynb")],
+            [sys.executable, "-m", "molding.reporting.run_notebooks", str(Path(tmp) / "00-startup.ipynb")],
             check=True, cwd=ROOT, stdout=subprocess.DEVNULL, env=env,
         )  # fmt: skip
         record("notebook_startup", time.perf_counter() - t0, "s", "",
@@ -186,7 +190,7 @@ def first_cycle(tree, env):
     """Seconds of the first and of the second 13 s open-loop cycle in a new process on ``tree``."""
     code = (
         "import time\n"
-        "from molding.machine import InjectionMoldingMachine, run_cycle\n"
+        "from molding.press.machine import InjectionMoldingMachine, run_cycle\n"
         "m = InjectionMoldingMachine(); t0 = time.perf_counter(); run_cycle(m, 40.0)\n"
         "t1 = time.perf_counter(); m.reset(0); run_cycle(m, 40.0)\n"
         "print(t1 - t0, time.perf_counter() - t1)"
@@ -366,9 +370,9 @@ def main():
 def supervised_cycle(record):
     """A supervised 5 s CP-2 cycle under a sensor drift (the unit of notebooks 11 and 13):
     the objects (FaultyMachine, STR, Supervisor) against the compiled cycle."""
-    from molding import reliability
+    from molding.algorithms.supervision import MONITOR
     from molding.experiments import default_theta0
-    from molding.supervision import MONITOR
+    from molding.studies import reliability
 
     theta0 = default_theta0(0)
     times = {

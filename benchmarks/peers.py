@@ -1,4 +1,4 @@
-"""Reference estimators that :func:`molding.estimation.identify_arx` is measured against.
+"""Reference estimators that :func:`molding.algorithms.estimation.identify_arx` is measured against.
 
 Used by ``make bench`` and by ``tests/test_peers.py``; the package never
 imports them (padasip, sysidentpy and mpmath are bench/test extras).
@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from molding.estimation import _regressor_matrix
-from molding.models import simulate_arx
+from molding.algorithms.estimation import _regressor_matrix
+from molding.algorithms.models import simulate_arx
 
 
 def rls_data(n=100_000, seed=0):

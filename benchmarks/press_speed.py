@@ -18,7 +18,6 @@ import time
 
 import numpy as np
 
-from molding.batch import run_closed_loop_batch
 from molding.experiments import (
     TEXT_OPENINGS,
     closed_loop_cycle,
@@ -26,7 +25,8 @@ from molding.experiments import (
     dynamic_open_loop,
     static_open_loop,
 )
-from molding.machine import InjectionMoldingMachine, load_machine_params, run_cycle
+from molding.experiments.batch import run_closed_loop_batch
+from molding.press.machine import InjectionMoldingMachine, load_machine_params, run_cycle
 
 N_BATCH = 2000
 
@@ -79,7 +79,7 @@ def main(argv):
         )  # fmt: skip
     )
     # the same cycle as closed_loop_cycle runs it by default (its own press and STR): on the
-    # pre-change tree the objects, on this one the compiled cycle of molding._faultloop
+    # pre-change tree the objects, on this one the compiled cycle of molding.experiments.compiled
     out["closed_loop_cycle_650_default"] = best_of(
         lambda: closed_loop_cycle(
             0.75, 0.5, 90.0, 3.1, observer_pole=0.6065, theta0=theta0, duration=13.0, params=params

@@ -9,18 +9,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from molding import calibration as CA
-from molding import controllers as C
-from molding import ensemble as EN
-from molding import estimation as E
 from molding import experiments as X
-from molding import faults as F
-from molding import machine as M
-from molding import models as MD
-from molding import paper as PA
-from molding import reliability as RL
-from molding import setpoint as S
-from molding import supervision as SV
+from molding.algorithms import controllers as C
+from molding.algorithms import estimation as E
+from molding.algorithms import models as MD
+from molding.algorithms import setpoint as S
+from molding.algorithms import supervision as SV
+from molding.calibration import search as CA
+from molding.ensemble import robustness as EN
+from molding.paper import tables as PA
+from molding.press import faults as F
+from molding.press import machine as M
+from molding.studies import reliability as RL
 
 NAN, INF = float("nan"), float("inf")
 GOOD_Y = np.linspace(0.0, 10.0, 50)
@@ -242,7 +242,8 @@ def test_json_wrong_value_type(tmp_path):
 
 
 def test_failed_writes_leave_nothing_behind(tmp_path, monkeypatch):
-    from molding import paths, plotting
+    from molding.reporting import plotting
+    from molding.utils import paths
 
     monkeypatch.setitem(paths._OUT, "results", tmp_path)
     with pytest.raises(TypeError):

@@ -8,10 +8,14 @@ import sys
 import numpy as np
 import pytest
 
-from molding import batch
 from molding import experiments as ex
-from molding.controllers import SelfTuningRegulator, pole_from_time_constant, solve_diophantine
-from molding.estimation import RecursiveLeastSquares
+from molding.algorithms.controllers import (
+    SelfTuningRegulator,
+    pole_from_time_constant,
+    solve_diophantine,
+)
+from molding.algorithms.estimation import RecursiveLeastSquares
+from molding.experiments import batch
 
 ALPHA = pole_from_time_constant(0.04, 0.02)
 
@@ -106,7 +110,7 @@ def test_bad_batch_arguments(kw, exc, match):
 
 def test_pure_python_batch_path_gives_the_same_cycle(tmp_path):
     code = (
-        "import sys, numpy as np; from molding import batch, _jit;"
+        "import sys, numpy as np; from molding.experiments import batch; from molding.utils import jit as _jit;"
         "b = batch.run_closed_loop_batch(1, 0.75, 0.7, 0.5, 80.0, 5.19, observer_pole=0.6,"
         " cycles=[2], duration=2.5, theta0=[-0.88, 0.14], metrics=False, progress=False);"
         "np.savez(sys.argv[1], p=b.p, u=b.u, th=b.theta, numba=_jit.HAVE_NUMBA)"

@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from molding import claims, explore, filters, rst, studies
-from molding.controllers import pole_from_time_constant
+from molding.algorithms import filters, rst
+from molding.algorithms.controllers import pole_from_time_constant
+from molding.reporting import claims, explore
+from molding.studies import sweeps as studies
 
 A1, B1 = -0.78, 0.072
 ALPHA = pole_from_time_constant(0.04, 0.02)

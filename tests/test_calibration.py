@@ -5,8 +5,8 @@ import copy
 import numpy as np
 import pytest
 
-from molding import calibration as cal
-from molding.machine import MachineParams, load_machine_params, typical_range
+from molding.calibration import search as cal
+from molding.press.machine import MachineParams, load_machine_params, typical_range
 
 
 @pytest.fixture(scope="module")

@@ -2,7 +2,7 @@ import copy
 
 import pytest
 
-from molding import claims
+from molding.reporting import claims
 
 
 def _results():

@@ -3,8 +3,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from molding import controllers as ctl
-from molding.models import simulate_arx
+from molding.algorithms import controllers as ctl
+from molding.algorithms.models import simulate_arx
 
 
 def _identity_residual(a, b, t, f, g, delay=1):

@@ -12,8 +12,12 @@ import time
 
 import pytest
 
-from molding import calibration, claims, ensemble, paths, summaries
-from molding.machine import MachineParams, load_machine_params
+from molding.calibration import search as calibration
+from molding.ensemble import robustness as ensemble
+from molding.press.machine import MachineParams, load_machine_params
+from molding.reporting import claims
+from molding.studies import summaries
+from molding.utils import paths
 
 Q = ensemble.QUICK
 RUN = {k: Q[k] for k in ("k", "maxiter", "popsize", "span")}

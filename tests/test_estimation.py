@@ -3,8 +3,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from molding import estimation as est
-from molding.models import simulate_arx
+from molding.algorithms import estimation as est
+from molding.algorithms.models import simulate_arx
 
 
 def _data(n=500, seed=0, a=(1.0, -1.5, 0.56), b=(0.05, 0.03)):

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from molding import experiments as ex
-from molding import plotting
-from molding.machine import load_machine_params
+from molding.press.machine import load_machine_params
+from molding.reporting import plotting
 
 
 @pytest.fixture(scope="module")
@@ -90,7 +90,7 @@ def test_identification_campaign_rows(params):
 
 
 def test_burn_in_scores_drop_the_first_errors(params):
-    from molding.estimation import fpe, loss_vn
+    from molding.algorithms.estimation import fpe, loss_vn
 
     rec = ex.dynamic_open_loop(seed=0, params=params)
     rows, fits = ex.identification_rows(rec, lambdas=(0.75,), burn_in=ex.BURN_IN)
@@ -107,7 +107,7 @@ def test_burn_in_scores_drop_the_first_errors(params):
 
 
 def test_write_json_is_deterministic(tmp_path):
-    from molding import paths
+    from molding.utils import paths
 
     paths.set_output(tmp_path)
     try:

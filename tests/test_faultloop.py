@@ -1,15 +1,16 @@
-"""The compiled faulty/supervised cycle (molding._faultloop) against the objects it replays."""
+"""The compiled faulty/supervised cycle (molding.experiments.compiled) against the objects it replays."""
 
 import math
 
 import numpy as np
 import pytest
 
-from molding import _faultloop as FL
 from molding import experiments as E
-from molding import reliability as R
-from molding import studies
-from molding.faults import (
+from molding.algorithms.filters import butterworth, first_order_filter
+from molding.algorithms.rst import RSTController, pi_design
+from molding.algorithms.supervision import DETECTORS, MONITOR, Thresholds
+from molding.experiments import compiled as FL
+from molding.press.faults import (
     ConstantSetpoint,
     FaultyMachine,
     PlantChange,
@@ -18,10 +19,9 @@ from molding.faults import (
     Spikes,
     StuckValve,
 )
-from molding.filters import butterworth, first_order_filter
-from molding.machine import InjectionMoldingMachine, load_machine_params
-from molding.rst import RSTController, pi_design
-from molding.supervision import DETECTORS, MONITOR, Thresholds
+from molding.press.machine import InjectionMoldingMachine, load_machine_params
+from molding.studies import reliability as R
+from molding.studies import sweeps as studies
 
 PARAMS = load_machine_params()
 SETTINGS = E.table3_settings("CP-2")

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from molding import faults as F
-from molding import reliability as rl
-from molding.machine import InjectionMoldingMachine, run_cycle
+from molding.press import faults as F
+from molding.press.machine import InjectionMoldingMachine, run_cycle
+from molding.studies import reliability as rl
 
 
 def faulty(*faults, seed=0, cycle=0):

@@ -1,9 +1,14 @@
 import json
+import re
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
-from molding import paper, paths
-from molding.run_notebooks import KERNEL_DISPLAY_NAME, join_streams, strip_volatile
+from molding.paper import tables as paper
+from molding.reporting.run_notebooks import KERNEL_DISPLAY_NAME, join_streams, strip_volatile
+from molding.utils import paths
 
 
 def test_strip_volatile_removes_run_dependent_metadata(tmp_path):
@@ -126,13 +131,13 @@ def test_a_headless_kernel_sees_the_flag(tmp_path, monkeypatch):
     nb.cells = [
         nbformat.v4.new_code_cell("interactive = True", metadata={"tags": ["parameters"]}),
         nbformat.v4.new_code_cell(
-            "from molding import paths\ninteractive = interactive and not paths.headless()\n"
+            "from molding.utils import paths\ninteractive = interactive and not paths.headless()\n"
             "print('interactive', interactive)"
         ),
     ]
     path = tmp_path / "01-probe.ipynb"
     nbformat.write(nb, path)
-    from molding import run_notebooks
+    from molding.reporting import run_notebooks
 
     monkeypatch.delenv(paths.HEADLESS_ENV, raising=False)  # restored after the test
     timings = tmp_path / "timings.json"
@@ -157,7 +162,7 @@ def _started_at(nb):
 
 
 def test_schedule_starts_the_longest_first_and_a_dependent_once_its_needs_are_done(tmp_path):
-    from molding import run_notebooks
+    from molding.reporting import run_notebooks
 
     def notebook(name, needs=()):
         path = tmp_path / f"{name}.ipynb"
@@ -179,10 +184,57 @@ def test_notebook_kernels_run_on_unix_sockets():
     """papermill's and nbval's kernels use IPC, not TCP ports two kernels could race for."""
     import nbval.kernel
 
-    from molding import run_notebooks
+    from molding.reporting import run_notebooks
 
     assert nbval.kernel.KernelManager is run_notebooks.IPCSyncKernelManager
     for cls in (run_notebooks.IPCKernelManager, run_notebooks.IPCSyncKernelManager):
         km = cls(kernel_name="python3")
         assert km.transport == "ipc" and km.ip.endswith("-ipc")
         assert "molding-kernel-" in km.ip and km.ip != cls(kernel_name="python3").ip
+
+
+def test_top_level_exports_are_the_subpackages_public_names():
+    """``molding.EXPORTS`` is each subpackage's ``__all__`` (three names renamed), and every
+    name resolves to the subpackage's own object."""
+    import importlib
+
+    import molding
+
+    for pkg, names in molding.EXPORTS.items():
+        sub = importlib.import_module(f"molding.{pkg}")
+        renamed = {there: top for top, (p, there) in molding.RENAMED.items() if p == pkg}
+        assert list(names) == [renamed.get(n, n) for n in sub.__all__], pkg
+        for top in names:
+            there = molding.RENAMED.get(top, (pkg, top))[1]
+            assert getattr(molding, top) is getattr(sub, there), top
+    assert len(set(molding.__all__)) == len(molding.__all__)  # no name exported twice
+    assert set(molding.SUBPACKAGES) == {
+        p.parent.name for p in Path(molding.__file__).parent.glob("*/__init__.py")
+    }
+
+
+def test_import_molding_is_light():
+    """``import molding`` loads no subpackage (PEP 562): neither numba, numpy nor Dask."""
+    code = (
+        "import sys, molding; heavy = {'numpy', 'numba', 'matplotlib', 'distributed', 'scipy'};"
+        "print(sorted(heavy & set(sys.modules)), [m for m in sys.modules if m.startswith('molding.')])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[] []"
+
+
+def test_readme_api_names_are_importable_from_molding():
+    """Every function, class and constant the README's API table names (outside the
+    parentheses that list methods and arguments) is a name of ``molding``."""
+    import molding
+
+    text = (paths.ROOT / "README.md").read_text(encoding="utf-8")
+    table = text.split("## API overview", 1)[1].split("\n\n", 2)[1]
+    names = set()
+    for row in table.splitlines()[2:]:
+        cell = row.split("|")[2]
+        while re.search(r"\([^()]*\)", cell):  # drop (args) and (`method`, ...) lists
+            cell = re.sub(r"\([^()]*\)", "", cell)
+        names |= set(re.findall(r"`(?!python )([A-Za-z_]\w*)", cell))
+    assert len(names) > 80
+    assert sorted(n for n in names if not hasattr(molding, n)) == []

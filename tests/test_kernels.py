@@ -4,9 +4,9 @@ the compiled eq 33 search is scipy's step for step."""
 import numpy as np
 import pytest
 
-from molding import _kernels as SK
-from molding import batch
 from molding import experiments as ex
+from molding.experiments import batch, openloop
+from molding.experiments import kernels as SK
 
 
 def lengths():
@@ -88,7 +88,7 @@ def staircase():
 
 def _windows(res):
     for rec in res.records:
-        win = ex._packing_window(rec)
+        win = openloop._packing_window(rec)
         if win is not None:
             yield rec.t[win] - rec.t[win][0], np.ascontiguousarray(rec.p[win])
 
@@ -142,7 +142,7 @@ def test_eq33_fit_and_slope_agree_with_numpys_least_squares(staircase):
         np.testing.assert_allclose(tau, np.exp(res.x), rtol=1e-6)
         np.testing.assert_allclose([p_ef, p_pp], _numpy_eq33(res.x, t, p)[1], rtol=1e-6)
     for rec in staircase.records:
-        i0, i1 = ex._phase_start(rec, "filling"), ex._phase_start(rec, "packing")
+        i0, i1 = ex.phase_start(rec, "filling"), ex.phase_start(rec, "packing")
         k = np.arange(len(rec)) - i0
         sel = (k >= 0.2 * (i1 - i0) - 1e-9) & (k <= 0.9 * (i1 - i0) + 1e-9)
         np.testing.assert_allclose(

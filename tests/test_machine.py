@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from molding import experiments as ex
-from molding.machine import (
+from molding.press.machine import (
     CycleRecord,
     InjectionMoldingMachine,
     MachineParams,
@@ -114,7 +114,7 @@ def test_policies_number_array_callable_agree(params):
 
 @pytest.fixture(scope="module")
 def accuracy(params):
-    from molding.accuracy import integrator_accuracy
+    from molding.studies.accuracy import integrator_accuracy
 
     return integrator_accuracy(params, n_cycles=20)
 
@@ -123,7 +123,7 @@ def test_integrator_accuracy_at_the_default_step(accuracy):
     """TR-BDF2 at its default step and tolerance, and at a 4x finer step (64x smaller
     tolerance), agree with the first-order Euler at 0.0625 ms and with each other:
     every static opening, the dynamic experiment and CP-1..CP-4 (tolerances and their
-    reasons in molding.accuracy)."""
+    reasons in molding.studies.accuracy)."""
     bad = [
         (r["experiment"], r["quantity"], r["new_default"], r["new_fine"], r["new_default_vs_fine"])
         for r in accuracy
@@ -174,10 +174,12 @@ def test_numba_cache_is_keyed_by_every_kernel_module():
     folder must cover every module with compiled functions."""
     from pathlib import Path
 
-    from molding import _jit
+    from molding.utils import jit as _jit
 
-    pkg = Path(_jit.__file__).parent
-    with_kernels = {p.name for p in pkg.glob("*.py") if "@njit" in p.read_text()}
+    pkg = Path(_jit.__file__).parents[1]
+    with_kernels = {
+        p.relative_to(pkg).as_posix() for p in pkg.rglob("*.py") if "@njit" in p.read_text()
+    }
     assert with_kernels <= set(_jit.KERNEL_SOURCES)
 
 
@@ -240,7 +242,7 @@ def test_compiled_press_matches_the_pure_python_path(tmp_path):
     import sys
 
     code = (
-        "import sys, numpy as np; from molding import experiments as ex, _jit;"
+        "import sys, numpy as np; from molding import experiments as ex; from molding.utils import jit as _jit;"
         "r = ex.closed_loop_cycle(**ex.table3_settings('CP-4'), theta0=[-0.9, 0.05], duration=3.0);"
         "d = ex.dynamic_open_loop(cycle=2, duration=2.0);"
         "np.savez(sys.argv[1], y=r.y, u=r.u, th=r.theta, p=d.p_true, numba=_jit.HAVE_NUMBA)"
@@ -260,7 +262,7 @@ def test_rates_carried_in_the_state_are_the_rates_at_the_state(params):
     """First same as last: the rates a step leaves in the state (F_OK set) are those of
     `rates` at the new state, to the Newton tolerance; and a step from them agrees with
     a step from freshly evaluated rates within the error tolerance."""
-    from molding import _press as K
+    from molding.press import kernel as K
 
     m = InjectionMoldingMachine(params, dt=0.02, seed=0)
     m.reset(0)
@@ -289,7 +291,7 @@ def test_rates_carried_in_the_state_are_the_rates_at_the_state(params):
 
 def test_borrowed_views_and_pointers_write_through():
     """The reference-count-free views of the compiled kernels read and write the array."""
-    from molding._jit import HAVE_NUMBA, borrowed, njit, pointer
+    from molding.utils.jit import HAVE_NUMBA, borrowed, njit, pointer
 
     @njit
     def touch(a):

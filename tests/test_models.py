@@ -2,7 +2,7 @@ import control
 import numpy as np
 import pytest
 
-from molding import models
+from molding.algorithms import models
 
 
 @pytest.mark.parametrize("gain,tau,dt", [(0.3, 0.1, 0.02), (2.0, 0.05, 0.04), (-1.0, 1.5, 0.02)])

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from molding import experiments as ex
-from molding.estimation import identify_arx
+from molding.algorithms.estimation import identify_arx
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 import peers  # noqa: E402

@@ -2,7 +2,7 @@
 
 import json
 
-from molding import readme
+from molding.reporting import readme
 
 
 def test_readme_blocks_are_fresh():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from molding.estimation import RecursiveLeastSquares
+from molding.algorithms.estimation import RecursiveLeastSquares
 
 THETA = np.array([-0.9, 0.1])
 

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from molding import paper, setpoint
+from molding.algorithms import setpoint
+from molding.paper import tables as paper
 
 
 def test_filling_and_packing_setpoints():
@@ -20,7 +21,7 @@ def test_eq34_round_trip_and_table3_slopes():
 
 def test_one_sample_paths_equal_the_array_paths():
     """The control loop's scalar shortcuts give the array results bit for bit."""
-    from molding.controllers import saturate
+    from molding.algorithms.controllers import saturate
 
     t = np.array([0.0, 0.7, 1.5, 1.5000001, 3.0])
     ramp = setpoint.cavity_setpoint(t, 0.5, 3.1, 1.5, 21.0, 0.16)
@@ -41,7 +42,7 @@ def test_one_sample_paths_equal_the_array_paths():
 def test_setpoints_equal_the_compiled_loops_bit_for_bit():
     """Scalar and array set-points are the compiled loops' (the C library's exp, not numpy's,
     which rounds differently on AVX-512 CPUs), so the objects and the kernels agree there."""
-    from molding import _kernels as SK
+    from molding.algorithms import kernels as SK
 
     rng = np.random.default_rng(3)
     t = rng.uniform(0.0, 4.0, 2000)

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from molding import reliability as rl
-from molding import supervision as S
-from molding.controllers import SelfTuningRegulator
+from molding.algorithms import supervision as S
+from molding.algorithms.controllers import SelfTuningRegulator
+from molding.studies import reliability as rl
 
 DT = 0.02
 

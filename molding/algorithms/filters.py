@@ -1,0 +1,99 @@
+"""Digital filters for the measured pressure, applied one sample at a time.
+
+Beyond the paper (its "future work"): the measured cavity pressure can be
+filtered before the controller and/or only before the estimator. Designs come
+from :mod:`scipy.signal`; :class:`DigitalFilter` runs them causally, sample by
+sample, in transposed direct form II. Time in s, pressures in MPa.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from molding.utils import validation as chk
+
+__all__ = ["DigitalFilter", "butterworth", "first_order_filter"]
+
+
+class DigitalFilter:
+    """Causal IIR filter ``A(z^-1) x_f = B(z^-1) x`` run one sample at a time.
+
+    Parameters
+    ----------
+    b, a : array_like
+        Numerator and denominator in z^-1 (``a[0] != 0``; normalised to 1).
+        The poles must lie inside the unit circle.
+
+    Notes
+    -----
+    The state starts at the steady state of the first sample
+    (:func:`scipy.signal.lfilter_zi`), so a filter switched on at a non-zero
+    pressure adds no start-up transient.
+
+    Examples
+    --------
+    >>> f = DigitalFilter(*first_order_filter(0.04, 0.02))
+    >>> [round(f.step(x), 4) for x in (1.0, 1.0, 2.0, 2.0)]
+    [1.0, 1.0, 1.3935, 1.6321]
+    """
+
+    def __init__(self, b, a):
+        b = chk.polynomial("b", b)
+        a = chk.polynomial("a", a)
+        if a[0] == 0:
+            raise ValueError("a[0] must be non-zero")
+        self.b, self.a = b / a[0], a / a[0]
+        if len(self.a) > 1 and np.any(np.abs(np.roots(self.a)) >= 1):
+            raise ValueError("a must have its roots inside the unit circle (a stable filter)")
+        n = max(len(self.b), len(self.a))
+        self.b = np.concatenate([self.b, np.zeros(n - len(self.b))])
+        self.a = np.concatenate([self.a, np.zeros(n - len(self.a))])
+        from scipy import signal  # here: scipy.signal costs a fraction of a second to import
+
+        self._zi = signal.lfilter_zi(self.b, self.a) if n > 1 else np.zeros(0)
+        self.reset()
+
+    def reset(self):
+        """Forget the past (the next sample initialises the state)."""
+        self._z = None
+
+    def step(self, x):
+        """Filter one sample ``x`` and return the output."""
+        x = chk.finite_scalar("x", x)
+        if self._z is None:
+            self._z = self._zi * x
+        if not len(self._z):
+            return float(self.b[0] * x)
+        y = self.b[0] * x + self._z[0]
+        z = self._z
+        for i in range(len(z) - 1):
+            z[i] = self.b[i + 1] * x - self.a[i + 1] * y + z[i + 1]
+        z[-1] = self.b[-1] * x - self.a[-1] * y
+        return float(y)
+
+
+def butterworth(order, cutoff, dt):
+    """Low-pass Butterworth design ``(b, a)`` of ``order`` with cutoff ``cutoff`` Hz at sampling ``dt`` s.
+
+    Examples
+    --------
+    >>> b, a = butterworth(2, 5.0, 0.02)
+    >>> round(float(np.sum(b) / np.sum(a)), 12)  # unit static gain
+    1.0
+    """
+    order = chk.nonneg_int("order", order, minimum=1)
+    dt = chk.positive("dt", dt)
+    nyquist = 0.5 / dt
+    cutoff = chk.in_range("cutoff", cutoff, 0.0, nyquist, low_open=True, high_open=True)
+    from scipy import signal
+
+    b, a = signal.butter(order, cutoff / nyquist)
+    return b, a
+
+
+def first_order_filter(tau, dt):
+    """First-order low pass ``(1 - alpha) / (1 - alpha z^-1)``, ``alpha = exp(-dt/tau)`` (tau in s)."""
+    alpha = math.exp(-chk.positive("dt", dt) / chk.positive("tau", tau))
+    return np.array([1.0 - alpha]), np.array([1.0, -alpha])

@@ -1,0 +1,293 @@
+"""Fixed-parameter RST controllers: integral action, anti-windup, PI, loop analysis.
+
+Beyond the paper. The paper's STR (eqs 20-31) has ``F = 1``: no integral
+action, so a model mismatch leaves a steady-state offset. Here the same
+pole-placement design gets an integrator (``F`` containing ``1 - z^-1``,
+solved with :func:`molding.algorithms.controllers.solve_diophantine`), and the control
+law ``F u = H r - G y`` is run either naively (the controller state is its
+own unsaturated output, so it winds up at a valve bound) or in the observer
+form of eqs (28)-(31) (Astrom-Wittenmark anti-windup)::
+
+    A_o v = H r - G y + (A_o - F) u,     u = sat(v)
+
+python-control gives the loop analysis (poles, margins) at frozen
+estimates. Polynomials in z^-1, leading coefficient first; opening in %,
+pressure in MPa, time in s.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from molding.algorithms.controllers import solve_diophantine
+from molding.utils import validation as chk
+
+__all__ = [
+    "rst_design",
+    "pi_design",
+    "RSTController",
+    "closed_loop_tf",
+    "loop_tf",
+    "loop_analysis",
+]
+
+
+def rst_design(a1, b1, t1, observer_pole=None, integral=False):
+    """Pole placement for ``y(k) + a1 y(k-1) = b1 u(k-1)`` (eq 12), optionally with an integrator.
+
+    Solves ``F A + z^-1 B G = T A_o`` (eqs 23, 28) with ``T = 1 - t1 z^-1``
+    and ``A_o = 1 - alpha_o z^-1`` (``A_o = 1`` if ``observer_pole`` is
+    None). With ``integral=True``, ``F = (1 - z^-1) F'`` and the equation
+    solved is ``F' [(1 - z^-1) A] + z^-1 B G = T A_o``. ``H = h A_o`` with
+    ``h = T(1) / B(1)`` gives unit static gain from r to y for the design
+    model; with the integrator, ``H(1) = G(1)`` so the static gain is 1 for
+    *any* plant the loop stabilises (no offset under mismatch).
+
+    Returns
+    -------
+    f, g, h : numpy.ndarray
+        Polynomials ``F`` (monic), ``G`` and ``H``.
+
+    Examples
+    --------
+    >>> f, g, h = rst_design(-0.9, 0.05, 0.7)  # the paper's eq (26)
+    >>> f.tolist(), g.round(6).tolist(), h.round(6).tolist()
+    ([1.0], [4.0], [6.0])
+    >>> f, g, h = rst_design(-0.9, 0.05, 0.7, integral=True)
+    >>> f.tolist(), round(float(g.sum()), 6) == round(float(h.sum()), 6)
+    ([1.0, -1.0], True)
+    """
+    a1 = chk.finite_scalar("a1", a1)
+    b1 = chk.finite_scalar("b1", b1)
+    t1 = chk.pole("t1", t1)
+    if b1 == 0.0:
+        raise ValueError("b1 must be non-zero (the model has no input gain)")
+    a_o = (
+        np.array([1.0])
+        if observer_pole is None
+        else np.array([1.0, -chk.pole("observer_pole", observer_pole)])
+    )
+    t = np.convolve([1.0, -t1], a_o)
+    a = np.array([1.0, a1])
+    if integral:
+        fp, g = solve_diophantine(np.convolve(a, [1.0, -1.0]), [b1], t)
+        f = np.convolve(fp, [1.0, -1.0])
+    else:
+        f, g = solve_diophantine(a, [b1], t)
+    h = (1.0 - t1) / b1 * a_o
+    return f, g, h
+
+
+def pi_design(a1, b1, dt, pole):
+    """Fixed-gain PI for the first-order model by pole placement (a double closed-loop pole).
+
+    Tuning rule: with the plant ``b1 z^-1 / (1 + a1 z^-1)`` and the PI in
+    velocity form ``u(k) = u(k-1) + Kp [e(k) - e(k-1)] + Ki dt e(k)``, the
+    characteristic polynomial ``(z - 1)(z + a1) + b1 [(Kp + Ki dt) z - Kp]``
+    is set to ``(z - pole)^2``: ``Kp = -(a1 + pole^2) / b1`` and
+    ``Ki dt = (1 - 2 pole - a1) / b1 - Kp``. Choosing ``pole = t1`` gives the
+    PI the STR's speed.
+
+    Returns
+    -------
+    dict
+        ``kp`` (% per MPa), ``ki`` (% per MPa s) and the RST polynomials
+        ``f = [1, -1]``, ``g = h = [Kp + Ki dt, -Kp]`` (error feedback).
+
+    Examples
+    --------
+    >>> d = pi_design(-0.9, 0.05, 0.02, 0.7)
+    >>> round(d["kp"], 6), round(d["ki"], 6)
+    (8.2, 90.0)
+    """
+    a1 = chk.finite_scalar("a1", a1)
+    b1 = chk.finite_scalar("b1", b1)
+    dt = chk.positive("dt", dt)
+    pole = chk.pole("pole", pole)
+    if b1 == 0.0:
+        raise ValueError("b1 must be non-zero (the model has no input gain)")
+    kp = -(a1 + pole**2) / b1
+    ki_dt = (1.0 - 2.0 * pole - a1) / b1 - kp
+    g = np.array([kp + ki_dt, -kp])
+    return {
+        "kp": float(kp),
+        "ki": float(ki_dt / dt),
+        "f": np.array([1.0, -1.0]),
+        "g": g,
+        "h": g.copy(),
+    }
+
+
+class RSTController:
+    """Fixed-parameter controller ``F u = H r - G y`` with saturation (eq 31).
+
+    Parameters
+    ----------
+    f, g, h : array_like
+        Polynomials in z^-1 (``f`` monic).
+    u_min, u_max : float
+        Valve bounds (%), ``0 <= u_min < u_max <= 100``.
+    observer : array_like, optional
+        Monic ``A_o`` for the anti-windup (observer) form
+        ``A_o v = H r - G y + (A_o - F) u``; None runs the naive form, whose
+        state is its own unsaturated output ``v`` (it winds up).
+    theta : array_like, optional
+        The model the design used, reported as :attr:`theta` (for plots).
+
+    Attributes
+    ----------
+    v : float
+        Last preliminary output (%).
+    theta : numpy.ndarray
+    n_skipped : int
+        Non-finite measurements (the last u was held).
+
+    Examples
+    --------
+    >>> f, g, h = rst_design(-0.9, 0.05, 0.7, integral=True)
+    >>> c = RSTController(f, g, h, 0.0, 100.0)
+    >>> round(c.step(1.0, 0.0), 6)  # h0 r - g0 y on the first sample
+    6.0
+    """
+
+    def __init__(self, f, g, h, u_min, u_max, observer=None, theta=None):
+        self.f = chk.polynomial("f", f, monic=True)
+        self.g = chk.polynomial("g", g)
+        self.h = chk.polynomial("h", h)
+        self.u_min, self.u_max = chk.valve_bounds(u_min, u_max)
+        self.observer = (
+            None if observer is None else chk.polynomial("observer", observer, monic=True)
+        )
+        if self.observer is not None and np.any(np.abs(np.roots(self.observer)) >= 1):
+            raise ValueError("observer must have its roots inside the unit circle (|z| < 1)")
+        self.theta = np.full(2, np.nan) if theta is None else chk.finite_array("theta", theta)
+        self.rls = None
+        n = max(
+            len(self.f), len(self.g), len(self.h), 0 if observer is None else len(self.observer)
+        )
+        self._n = n
+        self.reset()
+
+    def reset(self):
+        """Forget all past samples."""
+        n = self._n
+        self._r, self._y, self._u, self._v = (np.zeros(n) for _ in range(4))
+        self.v = float("nan")
+        self.n_skipped = 0
+        self._started = False
+
+    @staticmethod
+    def _dot(poly, current, past):
+        """``sum_i poly[i] x(k-i)`` with ``x(k) = current`` and ``past = [x(k-1), x(k-2), ...]``
+        (summed in index order, whatever the BLAS: :mod:`molding.experiments.compiled` replays it)."""
+        return poly[0] * current + float((poly[1:] * past[: len(poly) - 1]).sum())
+
+    def step(self, r, y, u_manual=None):
+        """Advance one sample: set-point ``r`` and measurement ``y`` (MPa) -> ``u`` (%).
+
+        ``u_manual`` (0-100 %) overrides the output (bumpless: the controller
+        state follows it). A non-finite ``y`` holds the last u.
+        """
+        r, y, u_manual = chk.step_inputs(r, y, u_manual)
+        if not math.isfinite(y):
+            self.n_skipped += 1
+            return self._u[0] if self._started else self.u_min
+        ff = self.f
+        if self.observer is None:
+            # naive: F v = H r - G y on the unsaturated output
+            vk = (
+                self._dot(self.h, r, self._r)
+                - self._dot(self.g, y, self._y)
+                - float((ff[1:] * self._v[: len(ff) - 1]).sum())
+            )
+        else:
+            ao = self.observer
+            m = max(len(ao), len(ff))
+            diff = np.zeros(m)
+            diff[: len(ao)] += ao
+            diff[: len(ff)] -= ff
+            vk = (
+                self._dot(self.h, r, self._r)
+                - self._dot(self.g, y, self._y)
+                + float((diff[1:] * self._u[: m - 1]).sum())
+                - float((ao[1:] * self._v[: len(ao) - 1]).sum())
+            )
+        self.v = float(vk)
+        uk = float(u_manual if u_manual is not None else min(max(vk, self.u_min), self.u_max))
+        vstate = uk if u_manual is not None else vk
+        for buf, x in ((self._r, r), (self._y, y), (self._u, uk), (self._v, vstate)):
+            buf[1:] = buf[:-1]
+            buf[0] = x
+        self._started = True
+        return uk
+
+
+def _tf(num, den, dt):
+    """Transfer function of ``num(z^-1) / den(z^-1)`` (both padded to one length)."""
+    n = max(len(num), len(den))
+    pad = lambda p: np.concatenate([p, np.zeros(n - len(p))])  # noqa: E731
+    import control  # here: python-control costs half a second to import
+
+    return control.TransferFunction(pad(np.asarray(num, float)), pad(np.asarray(den, float)), dt)
+
+
+def loop_tf(a, b, f, g, dt):
+    """Loop transfer ``L = z^-1 B G / (A F)`` of plant ``(A, B)`` and controller ``(F, G)``."""
+    return _tf(np.convolve(np.concatenate([[0.0], b]), g), np.convolve(a, f), dt)
+
+
+def closed_loop_tf(a, b, f, g, h, dt):
+    """Closed loop from r to y: ``z^-1 B H / (A F + z^-1 B G)`` (without saturation)."""
+    zb = np.concatenate([[0.0], b])
+    af = np.convolve(a, f)
+    bg = np.convolve(zb, g)
+    n = max(len(af), len(bg))
+    den = np.zeros(n)
+    den[: len(af)] += af
+    den[: len(bg)] += bg
+    return _tf(np.convolve(zb, h), den, dt)
+
+
+def _margins(a, b, f, g, dt, n=20000):
+    """Gain margin, phase margin (deg) and delay margin (s) of L = z^-1 B G / (A F).
+
+    Evaluated on a log grid up to the Nyquist frequency (so a loop integrator
+    at z = 1 needs no special case); ``inf`` where there is no crossing.
+    """
+    w = np.geomspace(1e-3, math.pi / dt, n)
+    zi = np.exp(-1j * w * dt)  # z^-1 on the unit circle
+    ev = lambda p: np.polyval(np.asarray(p, float)[::-1], zi)  # noqa: E731
+    loop = zi * ev(b) * ev(g) / (ev(a) * ev(f))
+    mag, phase = np.abs(loop), np.unwrap(np.angle(loop))
+    gm = pm = delay = math.inf
+    cross = np.flatnonzero((mag[:-1] - 1.0) * (mag[1:] - 1.0) <= 0)
+    if cross.size:
+        i = cross[0]
+        pm = float(np.degrees(phase[i]) + 180.0) % 360.0
+        delay = math.radians(pm) / w[i]
+    k = np.floor((phase + np.pi) / (2 * np.pi))  # phase crossings of -180 deg (mod 360)
+    pc = np.flatnonzero(np.diff(k) != 0)
+    if pc.size:
+        gm = float(1.0 / mag[pc[0]])
+    return gm, pm, delay
+
+
+def loop_analysis(a, b, f, g, h, dt):
+    """Closed-loop poles and static gain (python-control) and stability margins of the loop.
+
+    Returns ``{"poles", "stable", "dc_gain", "gain_margin", "phase_margin_deg",
+    "delay_margin_s"}``; margins are ``inf`` where the loop never crosses.
+    """
+    cl = closed_loop_tf(a, b, f, g, h, dt)
+    poles = cl.poles()
+    gm, pm, delay = _margins(a, b, f, g, dt)
+    return {
+        "poles": poles,
+        "stable": bool(np.all(np.abs(poles) < 1.0)),
+        "dc_gain": float(np.real(cl.dcgain())),
+        "gain_margin": gm,
+        "phase_margin_deg": pm,
+        "delay_margin_s": delay,
+    }

@@ -1,0 +1,16 @@
+"""An ensemble of admissible presses and the claims' verdicts across them, on Dask
+(:mod:`~molding.ensemble.robustness`); ``python -m molding.ensemble``.
+
+Its settings (``K``, ``MAXITER``, ``POPSIZE``, ``SPAN``, ``QUICK``, ``PRESSES``, ``EVALUATIONS``,
+``REFERENCE_ID``, ``CLAIM_QUANTITIES``) are importable here too.
+"""
+
+from __future__ import annotations
+
+from molding.ensemble import robustness
+from molding.ensemble.robustness import *  # noqa: F403
+
+#: The ensemble's settings: importable from here, not exported by ``molding``.
+SETTINGS = ("K", "MAXITER", "POPSIZE", "SPAN", "QUICK", "PRESSES", "EVALUATIONS", "REFERENCE_ID",
+            "CLAIM_QUANTITIES")  # fmt: skip
+__all__ = [name for name in robustness.__all__ if name not in SETTINGS]

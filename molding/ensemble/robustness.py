@@ -1,0 +1,609 @@
+"""An ensemble of admissible presses and the claims' verdicts across them, on Dask distributed.
+
+Usage::
+
+    python -m molding.ensemble [--k 12] [--maxiter N] [--popsize N] [--span DECADES]
+                               [--workers N | --scheduler tcp://host:port]
+                               [--presses data/presses] [--results results/ensemble]
+                               [--quick]    # the tiny ensemble of the tests
+                               [--reevaluate]  # first recompute the saved presses' reports
+
+``--reevaluate`` is for a change of how the press is integrated (not of its
+equations or parameters): every saved press keeps its parameters, its report,
+shortfalls and admissibility are recomputed against the reference
+(:func:`reevaluate`), and the claim evaluations are then redone.
+
+Every verdict of ``results/claims.csv`` rests on one calibrated press
+(``data/machine_params.json``, the *reference*). The real press is unknown
+and other parameter sets meet the paper's static facts about as well, so this
+module asks whether a verdict survives a change of press:
+
+1. **Calibrations** (one task per search seed 1..K): the search of
+   :func:`molding.calibration.calibrate` (same targets, same typical ranges)
+   in a box of ``span`` decades around the reference, from a Sobol start of
+   its own seed. Its cost is the :func:`molding.calibration.excess` of each
+   target's shortfall over the reference's, zero exactly on the admissible
+   set below, and it stops at the first generation that reaches zero (the
+   hinge cost of ``python -m molding.calibration`` trades one target against
+   another, and a press that meets the slope range but misses the eq 34
+   coefficient is no better than the reference). The press offers one structure (no
+   structural variants), so the search seed is the only thing that differs
+   between tasks. Each press is saved at once, atomically, as
+   ``data/presses/<id>.json`` with its provenance (seed, variant, command,
+   every target's value, :func:`molding.calibration.shortfalls`, the
+   admissibility verdict).
+2. **Admissibility** (:func:`admissibility`): *strict* when every required
+   target is met; *as good as the reference* when no target is missed by
+   more than the reference press misses it (it misses the eq 34 R^2 and the
+   low end of the slope range by a little, so the strict rule admits no
+   press we have found; this second rule is what the verdicts are assessed
+   on, and the reference belongs to it by definition). Otherwise the press
+   is rejected, naming the targets it misses beyond the reference.
+3. **Claim evaluations** (one task per admissible press and the
+   reference): :func:`molding.studies.summaries.press_results` and
+   :func:`molding.reporting.claims.forced_saturation` at the notebooks' full budgets,
+   saved at once as ``results/ensemble/<id>.json``. Notebook
+   ``12-verdict-robustness`` turns them into ``results/verdict_robustness.csv``
+   with :func:`verdict_table` and :func:`robustness_summary`.
+
+The engine is Dask distributed: a ``LocalCluster`` of worker processes (one
+per core, one thread each) that the command starts itself, or an existing
+scheduler (``--scheduler``). Every task is seeded by its own spec, never by
+the worker, so results are bit-identical for any number of workers; a task
+whose worker dies is rerun by the scheduler (``distributed.scheduler.
+allowed-failures``); finished outputs are skipped on a rerun (the press
+file's spec must match; an evaluation must name the press file's hash), so
+a run killed midway loses nothing already saved.
+
+Other machines: start ``dask scheduler`` on one (it prints
+``tcp://host:8786``), ``dask worker tcp://host:8786 --nthreads 1`` on each
+(one per core, in a checkout of this repository with ``pip install -e .``),
+then ``python -m molding.ensemble --scheduler tcp://host:8786``. Outputs are
+written by the command, on the machine that runs it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import os
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+from molding.calibration import search as calibration
+from molding.press.machine import MachineParams, load_machine_params
+from molding.reporting import claims
+from molding.studies import summaries
+from molding.utils import paths
+
+__all__ = [
+    "K",
+    "MAXITER",
+    "POPSIZE",
+    "SPAN",
+    "QUICK",
+    "PRESSES",
+    "EVALUATIONS",
+    "REFERENCE_ID",
+    "task_specs",
+    "admissibility",
+    "calibration_task",
+    "reevaluate_press",
+    "reevaluate",
+    "evaluation_task",
+    "run",
+    "load_members",
+    "member_claims",
+    "CLAIM_QUANTITIES",
+    "paper_quantities",
+    "claim_numbers",
+    "verdict_table",
+    "robustness_summary",
+    "robust_column",
+    "robustness_markdown",
+    "saved_robustness",
+    "parameter_spread",
+]
+
+#: Calibrations of the default ensemble.
+K = 12
+#: Search budget of each calibration (generations, population per parameter).
+MAXITER, POPSIZE = 30, 5
+#: Half-width of each search box around the reference press, decades.
+SPAN = 0.1
+#: The tiny budget of ``make test`` (``--quick``): two seeds, one generation,
+#: the notebooks' quick cycle counts.
+QUICK = {"k": 2, "maxiter": 1, "popsize": 1, "span": SPAN,
+         "budget": {"n_ident": 2, "cycles_per_opening": 2, "n_closed": 3, "n_forced": 20}}  # fmt: skip
+#: The notebooks' full cycle counts (what ``results/claims.csv`` is computed with).
+FULL_BUDGET = {"n_ident": summaries.N_IDENT, "cycles_per_opening": summaries.CYCLES_PER_OPENING,
+               "n_closed": summaries.N_CLOSED, "n_forced": 200}  # fmt: skip
+#: Where the presses are saved.
+PRESSES = paths.DATA / "presses"
+#: Where the claim evaluations are saved (``make ensemble``'s; a notebook run with another
+#: output folder still reads these).
+EVALUATIONS = paths.ROOT / "results" / "ensemble"
+#: The member id of ``data/machine_params.json``.
+REFERENCE_ID = "reference"
+STRICT, AS_REFERENCE = "strict", "as good as the reference"
+
+
+def task_specs(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN):
+    """The calibration tasks: ``[{"id", "seed", "variant", "maxiter", "popsize", "span"}]``
+    for search seeds 1..k (seed 0 is not used: the reference's own searches used low seeds,
+    and 1..k keeps the ids stable when k grows)."""
+    for name, x, lo in (("k", k, 1), ("maxiter", maxiter, 1), ("popsize", popsize, 1)):
+        if not isinstance(x, (int, np.integer)) or isinstance(x, bool) or x < lo:
+            raise ValueError(f"{name} must be an integer >= {lo}, got {x!r}")
+    if not (isinstance(span, (int, float)) and math.isfinite(span) and 0 < span <= 3):
+        raise ValueError(f"span must be in (0, 3] decades, got {span!r}")
+    return [
+        {"id": f"s{seed:02d}", "seed": seed, "variant": "search around the reference",
+         "maxiter": int(maxiter), "popsize": int(popsize), "span": float(span)}
+        for seed in range(1, k + 1)
+    ]  # fmt: skip
+
+
+def admissibility(shortfalls, reference):
+    """``(rule met or None, reasons)`` of a press from its
+    :func:`molding.calibration.shortfalls` and the reference press's.
+
+    ``"strict"`` when every shortfall is 0; ``"as good as the reference"`` when
+    none exceeds the reference's; else None, with ``reasons`` naming each
+    target missed beyond the reference (``"target: miss (reference miss)"``).
+    """
+    if set(shortfalls) != set(reference):
+        raise ValueError(f"shortfalls must name the targets {sorted(reference)}")
+    if all(x == 0 for x in shortfalls.values()):
+        return STRICT, []
+    worse = [f"{k}: {shortfalls[k]:.3g} (reference {reference[k]:.3g})"
+             for k in reference if not shortfalls[k] <= reference[k]]  # fmt: skip
+    return (AS_REFERENCE, []) if not worse else (None, worse)
+
+
+def calibration_task(spec, reference_text):
+    """Run one calibration of :func:`task_specs` around the reference press (JSON text)
+    and return the press as JSON text, with the spec, the reference's hash, the
+    shortfalls and the admissibility in its provenance."""
+    ref = MachineParams.from_json(reference_text)
+    allowed = calibration.shortfalls(ref.provenance["residuals"])
+    press = calibration.calibrate(
+        seed=spec["seed"], maxiter=spec["maxiter"], popsize=spec["popsize"], base=ref,
+        workers=1, log=None, start=ref, span=spec["span"], include_start=False, allowed=allowed,
+        stop_at=0.0,
+    )  # fmt: skip
+    press.provenance.pop("seconds")  # wall time varies; outputs stay bit-identical
+    press.provenance.update(command="python -m molding.ensemble", ensemble=spec)
+    return _judged(press, allowed, reference_text)
+
+
+def _judged(press, allowed, reference_text):
+    """``press`` as JSON text, its shortfalls, the reference's hash and its admissibility
+    against the reference's shortfalls ``allowed`` written into its provenance."""
+    miss = calibration.shortfalls(press.provenance["residuals"])
+    rule, why = admissibility(miss, allowed)
+    press.provenance.update(shortfalls=miss, reference_sha256=_digest(reference_text),
+                            admissible=rule, not_admissible_because=why)  # fmt: skip
+    return press.to_json()
+
+
+def reevaluate_press(press_text, reference_text):
+    """A saved press (JSON text) with its report, shortfalls and admissibility
+    recomputed against the reference (JSON text) on the current integration of
+    the press, parameters unchanged (:func:`molding.calibration.reevaluate`)."""
+    ref = MachineParams.from_json(reference_text)
+    press = calibration.reevaluate(MachineParams.from_json(press_text))
+    return _judged(press, calibration.shortfalls(ref.provenance["residuals"]), reference_text)
+
+
+def reevaluate(presses=PRESSES, reference=None, log=print):
+    """Re-evaluate every saved press of ``presses`` (:func:`reevaluate_press`) in place
+    against the reference press (default ``data/machine_params.json``); their claim
+    evaluations then no longer match and :func:`run` recomputes them. Returns
+    ``{id: admissibility}``."""
+    ref_text = load_machine_params(reference).to_json()
+    status = {}
+    for f in sorted(Path(presses).glob("*.json")):
+        out = reevaluate_press(f.read_text(encoding="utf-8"), ref_text)
+        paths.atomic_write_text(f, out)
+        status[f.stem] = json.loads(out)["provenance"]["admissible"]
+        log(f"{f.stem}: {status[f.stem] or 'not admissible'}")
+    return status
+
+
+def _digest(text):
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def evaluation_task(member, press_text, budget=None):
+    """The claim evaluation of one press (JSON text of :meth:`MachineParams.to_json`):
+    ``{"id", "press_sha256", "budget", "results", "forced_saturation"}``,
+    rounded as the results JSON (seed 0, the notebooks' full budget by default)."""
+    budget = dict(FULL_BUDGET if budget is None else budget)
+    params = MachineParams.from_json(press_text)
+    res = summaries.press_results(
+        params, 0, budget["n_ident"], budget["cycles_per_opening"], budget["n_closed"]
+    )
+    fs = summaries.rounded(claims.forced_saturation(budget["n_forced"], params=params))
+    return {"id": member, "press_sha256": _digest(press_text), "budget": budget,
+            "results": res, "forced_saturation": fs}  # fmt: skip
+
+
+def member_claims(evaluation):
+    """The claims rows C1-C10 and C9b of one evaluation (:func:`evaluation_task`),
+    judged now by :func:`molding.reporting.claims.evaluate_claims` from its saved summaries."""
+    fs = {float(u): r for u, r in evaluation["forced_saturation"].items()}
+    return claims.evaluate_claims(evaluation["results"]) + [claims.forced_saturation_row(fs)]
+
+
+def _read(path):
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+class _Bar:
+    """A one-line terminal progress bar over the finished tasks."""
+
+    def __init__(self, total, log):
+        self.total, self.done, self.log, self.t0 = total, 0, log, time.perf_counter()
+
+    def step(self, what):
+        self.done += 1
+        filled = int(30 * self.done / max(self.total, 1))
+        self.log(f"[{'#' * filled}{'.' * (30 - filled)}] {self.done}/{self.total} "
+                 f"{time.perf_counter() - self.t0:6.0f} s  {what}")  # fmt: skip
+
+
+def _client(workers, scheduler):
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        return Client(scheduler), None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                           dashboard_address=":0")  # fmt: skip
+    return Client(cluster), cluster
+
+
+def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=PRESSES, results=None,
+        budget=None, workers=None, scheduler=None, client=None, log=print, reference=None):  # fmt: skip
+    """Run (or resume) the ensemble; return ``{id: admissibility}`` of every press.
+
+    Parameters
+    ----------
+    k, maxiter, popsize, span
+        The calibration tasks (:func:`task_specs`).
+    presses, results : path
+        Folders of the presses (default ``data/presses``) and of the claim
+        evaluations (default ``results/ensemble``).
+    budget : dict, optional
+        Cycle counts of the evaluations (default: the notebooks' full runs).
+    workers : int, optional
+        Worker processes of the LocalCluster (default: one per core).
+    scheduler : str, optional
+        Address of an existing Dask scheduler (``tcp://host:port``) instead.
+    client : distributed.Client, optional
+        An existing client (tests); neither a cluster nor a client is closed then.
+    log : callable
+        Progress printer (the bar, the dashboard address).
+    reference : path, optional
+        The reference press (default ``data/machine_params.json``): the centre
+        of every search box and the yardstick of admissibility.
+
+    Returns
+    -------
+    dict
+        ``{member id: "strict" | "as good as the reference" | None}``,
+        the reference included.
+    """
+    from distributed import as_completed
+
+    specs = task_specs(k, maxiter, popsize, span)
+    presses = Path(presses)
+    results = Path(EVALUATIONS if results is None else results)
+    ref_text = load_machine_params(reference).to_json()
+    own = client is None
+    cluster = None
+    if own:
+        client, cluster = _client(workers, scheduler)
+    try:
+        log(f"Dask dashboard: {client.dashboard_link}")
+        status = {REFERENCE_ID: AS_REFERENCE}
+        texts = {REFERENCE_ID: ref_text}
+        todo = []
+        for s in specs:
+            saved = _read(presses / f"{s['id']}.json")
+            pv = {} if saved is None else saved["provenance"]
+            if pv.get("ensemble") == s and pv.get("reference_sha256") == _digest(ref_text):
+                status[s["id"]] = pv["admissible"]
+                texts[s["id"]] = (presses / f"{s['id']}.json").read_text(encoding="utf-8")
+            else:
+                todo.append(s)
+        evals = [m for m in texts if status[m] and not _evaluated(results, m, texts[m], budget)]
+        bar = _Bar(len(todo) + len(evals), log)
+        futures = as_completed()
+        for s in todo:
+            futures.add(
+                client.submit(calibration_task, s, ref_text, key=_key("calibrate", s["id"]))
+            )
+        for m in evals:
+            futures.add(_submit_eval(client, m, texts[m], budget))
+        for fut in futures:
+            out = fut.result()
+            if isinstance(out, str):  # a press
+                pv = json.loads(out)["provenance"]
+                member = pv["ensemble"]["id"]
+                paths.atomic_write_text(presses / f"{member}.json", out)
+                status[member], texts[member] = pv["admissible"], out
+                bar.step(f"{member}: {pv['admissible'] or 'not admissible'}")
+                if pv["admissible"]:
+                    bar.total += 1
+                    futures.add(_submit_eval(client, member, out, budget))
+            else:
+                paths.atomic_write_text(results / f"{out['id']}.json", paths.json_text(out))
+                bar.step(f"{out['id']}: claims evaluated")
+        return status
+    finally:
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def _key(kind, member):
+    """A task key the dashboard can name (unique per submission: outputs never depend on it)."""
+    return f"{kind}-{member}-{uuid.uuid4().hex[:8]}"
+
+
+def _submit_eval(client, member, text, budget):
+    return client.submit(evaluation_task, member, text, budget, key=_key("evaluate", member))
+
+
+def _evaluated(results, member, text, budget):
+    saved = _read(Path(results) / f"{member}.json")
+    want = dict(FULL_BUDGET if budget is None else budget)
+    return (saved is not None and saved.get("press_sha256") == _digest(text)
+            and saved.get("budget") == want)  # fmt: skip
+
+
+def load_members(presses=PRESSES, results=None):
+    """The saved ensemble: ``(presses, evaluations)``.
+
+    ``presses`` is ``{id: {"ensemble", "admissible", "not_admissible_because",
+    "shortfalls"}}`` from each press's provenance, sorted by id;
+    ``evaluations`` is ``{id: evaluation}`` of the reference and of the
+    admissible presses whose evaluation names the saved press's hash (a stale
+    or orphaned evaluation is left out).
+    """
+    results = Path(EVALUATIONS if results is None else results)
+    texts = {REFERENCE_ID: load_machine_params().to_json()}
+    out_p = {}
+    for f in sorted(Path(presses).glob("*.json")):
+        text = f.read_text(encoding="utf-8")
+        pv = json.loads(text)["provenance"]
+        out_p[f.stem] = {k: pv.get(k) for k in ("ensemble", "admissible",
+                                                 "not_admissible_because", "shortfalls")}  # fmt: skip
+        if pv.get("admissible"):
+            texts[f.stem] = text
+    ev = {}
+    for member, text in texts.items():
+        saved = _read(results / f"{member}.json")
+        if saved is not None and saved.get("press_sha256") == _digest(text):
+            ev[member] = saved
+    return out_p, ev
+
+
+#: The number each claim's verdict turns on: ``{id: (quantity, rule, lines)}``. The rule
+#: of :func:`molding.reporting.claims.evaluate_claims` compares the quantity with ``lines`` (one
+#: threshold, or a band); z is a paired mean difference over its standard error (a paired
+#: claim needs z > 2). Where a verdict has two conditions, the quantity is the first.
+CLAIM_QUANTITIES = {
+    "C1": ("smallest V_N(2nd)/V_N(1st) over lambda, a-priori", "> 1", (1.0,)),
+    "C2": ("smallest FPE(2nd)/FPE(1st) over lambda, a-priori", "> 1", (1.0,)),
+    "C3": ("smallest rise of V_N(1st) between lambdas, a-priori (MPa^2)", "> 0", (0.0,)),
+    "C4": ("eq 34 coefficient on the static staircase (s)", "0.54 .. 0.66", (0.54, 0.66)),
+    "C5": ("fraction of cycles with tau_p in 0.05-0.16 s", "= 1", (1.0,)),
+    "C6": ("z of the lag difference lambda 0.95 - 0.75 at 3.1 MPa/s", "> 2", (2.0,)),
+    "C7": ("z of the RMS difference lambda 0.95 - 0.75 at 1.74 MPa/s", "> 2", (2.0,)),
+    "C8": ("z of the u total-variation difference u_max 90 - 80 %", "> 2", (2.0,)),
+    "C9": ("z of the saturated-fraction difference plain - observer", "> 2", (2.0,)),
+    "C9b": ("smallest z of plain - observer saturation over the lowered bounds", "> 2", (2.0,)),
+    "C10": ("worst relative slope error of CP-1..4", "<= 0.2", (0.2,)),
+}
+
+
+def _orders(vn, fpe):
+    """C1-C3's quantities from per-row means (rows: first order by lambda, then second)."""
+    vn, fpe = np.asarray(vn, float), np.asarray(fpe, float)
+    n = len(vn) // 2
+    return {"C1": float(np.min(vn[n:] / vn[:n])), "C2": float(np.min(fpe[n:] / fpe[:n])),
+            "C3": float(np.min(np.diff(vn[:n])))}  # fmt: skip
+
+
+def paper_quantities():
+    """The quantities the paper prints: C1-C3 on Table 4, C4's eq 34 coefficient, C5's
+    "all tau_p in 0.05-0.16 s" (the other claims are qualitative)."""
+    from molding.paper import tables as paper
+
+    t4 = paper.table4()
+    return {**_orders(t4["vn_MPa2"], t4["fpe_MPa2"]), "C4": 0.6, "C5": 1.0}
+
+
+def claim_numbers(evaluation):
+    """``{claim id: quantity}`` of :data:`CLAIM_QUANTITIES` from one evaluation
+    (:func:`evaluation_task`); NaN where it cannot be computed."""
+    res, fs = evaluation["results"], evaluation["forced_saturation"]
+    ident, cp, cl = res["identification"], res["cp_runs"], res["closed_loop"]
+    pa = cl["paired"]
+    out = _orders(ident["apriori_vn_MPa2"], ident["apriori_fpe_MPa2"])
+
+    def slope_error(r):
+        s, want = r["realized_slope"], r["settings"]["slope"]
+        return math.inf if s is None else abs(s - want) / want
+
+    out.update({
+        "C4": res["static"]["eq34"]["coefficient"],
+        "C5": res["static"]["fraction_tau_in_paper_range"],
+        "C6": claims.z_score(pa["A_lag_095_minus_075"]),
+        "C7": claims.z_score(pa["D_rms_095_minus_075"]),
+        "C8": claims.z_score(pa["B_tv_90_minus_80"]),
+        "C9": claims.z_score(pa["C_sat_plain_minus_observer"]),
+        "C9b": min(claims.z_score(r["diff"]) for r in fs.values()),
+        "C10": max(slope_error(r) for r in cp.values()),
+    })  # fmt: skip
+    return {k: float(out[k]) for k in CLAIM_QUANTITIES}
+
+
+def verdict_table(evaluations):
+    """``verdict_robustness.csv`` columns, one row per claim x press: claim, press,
+    quantity, value, rule, paper_value (NaN where the paper prints none), verdict."""
+    paper_q = paper_quantities()
+    cols = {k: [] for k in ("claim", "press", "quantity", "value", "rule", "paper_value",
+                            "verdict")}  # fmt: skip
+    verdicts = {m: {r["id"]: r["verdict"] for r in member_claims(ev)}
+                for m, ev in evaluations.items()}  # fmt: skip
+    numbers = {m: claim_numbers(ev) for m, ev in evaluations.items()}
+    for cid, (quantity, rule, _) in CLAIM_QUANTITIES.items():
+        for member in evaluations:
+            row = (cid, member, quantity, numbers[member][cid], rule,
+                   paper_q.get(cid, math.nan), verdicts[member][cid])  # fmt: skip
+            for col, x in zip(cols, row, strict=True):
+                cols[col].append(x)
+    return cols
+
+
+def robustness_summary(table, reference=REFERENCE_ID):
+    """Per claim: the reference's verdict, how many presses give each verdict, the range
+    of the claim's quantity, and ``robust`` (every press gives the reference's verdict)."""
+    out = {}
+    for cid in dict.fromkeys(table["claim"]):
+        idx = [i for i, c in enumerate(table["claim"]) if c == cid]
+        verdicts = [table["verdict"][i] for i in idx]
+        values = np.array([table["value"][i] for i in idx], float)
+        ref = next(table["verdict"][i] for i in idx if table["press"][i] == reference)
+        out[cid] = {
+            "reference_verdict": ref,
+            "presses": len(idx),
+            **{v: verdicts.count(v) for v in (claims.REPRODUCED, claims.PARTIAL, claims.NOT)},
+            "value_min": float(np.nanmin(values)) if np.any(np.isfinite(values)) else math.nan,
+            "value_max": float(np.nanmax(values)) if np.any(np.isfinite(values)) else math.nan,
+            "robust": all(v == ref for v in verdicts),
+        }
+    return out
+
+
+def robustness_markdown(summary, presses):
+    """The README's robustness table: per claim the reference's verdict, the verdict
+    counts over the admissible presses, the range of the claim's quantity and whether the
+    verdict is robust; then one line per rejected press with the targets it misses."""
+    n_adm = sum(1 for p in presses.values() if p["admissible"])
+    lines = [
+        f"{len(presses)} calibrations, {n_adm} admissible "
+        f"({sum(1 for p in presses.values() if p['admissible'] == STRICT)} strictly); "
+        f"verdicts on the reference and the admissible ones.",
+        "",
+        "| claim | quantity | rule | reference verdict | reproduced | partially | not | "
+        "quantity across presses | robust |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for cid, s in summary.items():
+        quantity, rule, _ = CLAIM_QUANTITIES[cid]
+        lines.append(
+            f"| {cid} | {quantity} | {rule} | {s['reference_verdict']} | "
+            f"{s[claims.REPRODUCED]} | {s[claims.PARTIAL]} | {s[claims.NOT]} | "
+            f"{s['value_min']:.3g} .. {s['value_max']:.3g} | {'yes' if s['robust'] else '**no**'} |"
+        )
+    rejected = {m: p for m, p in presses.items() if not p["admissible"]}
+    if rejected:
+        lines += ["", "Not admissible (targets missed by more than the reference misses them):", ""]
+        lines += [f"- {m}: {'; '.join(p['not_admissible_because'])}" for m, p in rejected.items()]
+    return "\n".join(lines) + "\n"
+
+
+def saved_robustness(presses=PRESSES, results=None):
+    """``(presses, table, summary)`` of the saved ensemble (:func:`load_members`,
+    :func:`verdict_table`, :func:`robustness_summary`); ``table`` and ``summary`` are
+    None when no evaluation is saved."""
+    members, evaluations = load_members(presses, results)
+    if not evaluations:
+        return members, None, None
+    table = verdict_table(evaluations)
+    return members, table, robustness_summary(table)
+
+
+def parameter_spread(presses=PRESSES, reference=None):
+    """``{parameter: (lowest, highest)}`` of log10(admissible press / reference) over the
+    calibrated parameters of the saved admissible presses (decades; the search box is
+    ``+-span``)."""
+    ref = load_machine_params(reference)
+    rows = []
+    for f in sorted(Path(presses).glob("*.json")):
+        p = MachineParams.from_json(f)
+        if p.provenance.get("admissible"):
+            rows.append(
+                [math.log10(getattr(p, k) / getattr(ref, k)) for k in calibration.CALIBRATED]
+            )
+    if not rows:
+        return {}
+    a = np.array(rows)
+    return {k: (float(lo), float(hi))
+            for k, lo, hi in zip(calibration.CALIBRATED, a.min(0), a.max(0), strict=True)}  # fmt: skip
+
+
+def robust_column(rows, summary):
+    """The claims table's ``robust`` column for ``rows`` (:func:`molding.reporting.claims.evaluate_claims`
+    and C9b) from :func:`robustness_summary`: "yes (N presses)", "no (r/p/n of N)", or "not
+    assessed" (no ensemble saved, or the reference verdict differs from the row's)."""
+    out = []
+    for r in rows:
+        s = None if summary is None else summary.get(r["id"])
+        if s is None or s["reference_verdict"] != r["verdict"]:
+            out.append("not assessed")
+        elif s["robust"]:
+            out.append(f"yes ({s['presses']} presses)")
+        else:
+            out.append(f"no ({s[claims.REPRODUCED]} reproduced, {s[claims.PARTIAL]} partially, "
+                       f"{s[claims.NOT]} not, of {s['presses']})")  # fmt: skip
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(
+        prog="python -m molding.ensemble", description=__doc__.splitlines()[0]
+    )
+    ap.add_argument("--k", type=int, default=K, help=f"calibrations (default {K})")
+    ap.add_argument("--maxiter", type=int, default=MAXITER)
+    ap.add_argument("--popsize", type=int, default=POPSIZE)
+    ap.add_argument("--span", type=float, default=SPAN, help="decades around the reference")
+    ap.add_argument("--workers", type=int, help="LocalCluster worker processes (default: cores)")
+    ap.add_argument("--scheduler", help="an existing Dask scheduler, tcp://host:port")
+    ap.add_argument("--presses", default=str(PRESSES))
+    ap.add_argument("--results", default=None, help="default results/ensemble")
+    ap.add_argument("--quick", action="store_true", help="the tiny ensemble of make test")
+    ap.add_argument("--reevaluate", action="store_true",
+                    help="first recompute the saved presses' reports (parameters unchanged)")  # fmt: skip
+    a = ap.parse_args(argv)
+    if a.reevaluate:
+        reevaluate(a.presses)
+    kw = dict(k=a.k, maxiter=a.maxiter, popsize=a.popsize, span=a.span)
+    budget = None
+    if a.quick:
+        kw = {k: QUICK[k] for k in ("k", "maxiter", "popsize", "span")}
+        budget = QUICK["budget"]
+    status = run(**kw, presses=a.presses, results=a.results, budget=budget, workers=a.workers,
+                 scheduler=a.scheduler)  # fmt: skip
+    ok = [m for m, s in status.items() if s]
+    print(f"{len(ok)} of {len(status)} presses admissible (reference included): "
+          f"{sum(1 for s in status.values() if s == STRICT)} strictly")  # fmt: skip
+    for f in sorted(Path(a.presses).glob("*.json")):
+        pv = json.loads(f.read_text(encoding="utf-8"))["provenance"]
+        if not pv.get("admissible"):
+            print(f"  {f.stem} not admissible: {'; '.join(pv.get('not_admissible_because', []))}")
+    return 0

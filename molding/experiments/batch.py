@@ -1,0 +1,383 @@
+"""Batch engine: many closed-loop cycles (press + RLS + STR + set-point) at once.
+
+:func:`run_closed_loop_batch` replays :func:`molding.experiments.closed_loop_cycle`
+for many cycles, with the tuning (lambda, t1, alpha_o, valve bounds, slope)
+given per cycle, so that tuning maps and Monte Carlo studies take seconds.
+The cycles are independent; a numba kernel runs them in parallel over the
+cores (``prange``), on the same scalar press kernel as the one-at-a-time
+machine (:mod:`molding.press.kernel`) and on scalar forms of the RLS/STR
+arithmetic (:mod:`molding.algorithms.kernels`). Without numba (or with
+``MOLDING_NUMBA=0``) the same kernel runs as plain Python: the pure-NumPy
+path, identical in results and much slower.
+
+Cycle ``i`` agrees with ``closed_loop_cycle(seed=seed, cycle=cycles[i], ...)``
+to 1e-9 (``tests/test_batch.py``). Pressures in MPa, time in s, opening in %.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from molding.algorithms import kernels as SK
+from molding.algorithms.controllers import B1_MIN
+from molding.algorithms.setpoint import EQ34_COEFFICIENT, EQ34_INTERCEPT
+from molding.experiments.closedloop import default_theta0
+from molding.experiments.result import ClosedLoopResult, tracking_metrics
+from molding.experiments.settings import LOOP
+from molding.press import kernel as K
+from molding.press.machine import (
+    PHASES,
+    CycleRecord,
+    InjectionMoldingMachine,
+    initial_state,
+    load_machine_params,
+    params_vector,
+)
+from molding.utils import validation as v
+from molding.utils.jit import borrowed, njit, prange
+
+__all__ = ["run_closed_loop_batch", "BatchResult", "METRICS", "progress_bar"]
+
+#: Per-cycle metrics of :func:`molding.experiments.tracking_metrics`.
+METRICS = ("rms_error", "lag", "realized_slope", "saturated", "u_tv", "peak", "peak_error")
+
+
+@njit(parallel=True)
+def _kernel(
+    S0, C, prm, draws, n, dt, n_sub, method, lam, t1, alpha, u_min, u_max, slope, p_pp,
+    theta0, p0, trace_max, b1_min, u_start, start_fill, tau_p, sd, q,
+    Y, U, R, V, TH, ACT, PHC, PT, SCRATCH,
+):  # fmt: skip
+    vr = prm[K.V_RUNNER]
+    vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
+    prm = borrowed(prm)
+    for i in prange(S0.shape[0]):
+        # the cycle's state and scratch: views into the arguments without a
+        # reference count (the arguments outlive the loop), so that the calls
+        # below pass them without atomic increments
+        s = borrowed(S0[i])
+        c = borrowed(C[i])
+        w = borrowed(SCRATCH[i])
+        th = w[0:2]
+        th[:] = theta0
+        P = w[2:6].reshape((2, 2))
+        P[:] = 0.0
+        P[0, 0] = P[1, 1] = p0
+        design = w[6:9]
+        design[:] = 0.0
+        phi = w[9:11]
+        phi[:] = 0.0
+        work = w[11:15].reshape((2, 2))
+        SK.str_design(th[0], th[1], t1[i], alpha[i], b1_min, design)
+        y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[i, 0])
+        Y[i, 0] = y
+        have_prev = False
+        y_prev = u_prev = v_prev = r_prev = 0.0
+        t_start = math.nan
+        p_of = 0.0
+        t_f = math.nan
+        for k in range(n):
+            t = k * dt
+            fill = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
+            PHC[i, k] = np.int8(s[K.PHASE])
+            if math.isnan(t_start) and fill >= start_fill:
+                t_start, p_of = t, y
+            if (
+                math.isnan(t_f)
+                and s[K.PHASE] >= K.PACKING
+                and not math.isnan(t_start)
+                and t_start != 0.0
+            ):
+                t_f = max(t - t_start, dt)
+            manual = math.isnan(t_start)
+            if manual:
+                r = y
+            else:
+                tf = t_f if not math.isnan(t_f) else 1e6
+                r = SK.setpoint(t - t_start, p_of, slope[i], min(tf, 1e6), p_pp[i], tau_p)
+            if have_prev:
+                phi[0], phi[1] = -y_prev, u_prev
+                SK.rls_update(th, P, phi, y, lam[i], trace_max, work)
+                SK.str_design(th[0], th[1], t1[i], alpha[i], b1_min, design)
+            vk = SK.str_output(design, alpha[i], r, y, v_prev, r_prev, u_prev)
+            if manual:
+                uk = u_start
+                v_prev = uk
+                V[i, k] = math.nan
+            else:
+                uk = min(max(vk, u_min[i]), u_max[i])
+                v_prev = vk
+                V[i, k] = vk
+                ACT[i, k] = True
+            have_prev = True
+            y_prev, u_prev, r_prev = y, uk, r
+            R[i, k] = r
+            U[i, k] = uk
+            TH[i, k, 0] = th[0]
+            TH[i, k, 1] = th[1]
+            K.step(s, c, prm, uk, dt, n_sub, method)
+            y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[i, 1 + 2 * k])
+            Y[i, k + 1] = y
+            PT[i, k] = s[K.P]
+
+
+def _per_cycle(name, value, n, check):
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    for x in arr:
+        check(name, x)
+    return arr
+
+
+def _check_pole_or_nan(name, x):
+    if not math.isnan(x):
+        v.pole(name, x)
+
+
+def progress_bar(progress, total, desc):
+    """A tqdm bar (``progress`` True), none (False), or one shown only on a terminal (None)."""
+    if progress is False:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=desc, disable=None if progress is None else False, leave=False)
+
+
+@dataclass
+class BatchResult:
+    """Many closed-loop cycles.
+
+    Arrays over (cycle, control instant k): ``p`` the measured cavity pressure
+    the controller saw (MPa), ``u`` the opening applied (%), ``r`` the
+    set-point (MPa), ``v`` the preliminary output (%, NaN in open loop),
+    ``theta`` (cycle, k, 2: a1, b1), ``active`` (closed loop), ``phase``
+    (codes into :data:`molding.press.machine.PHASES`), ``p_true`` (true cavity
+    pressure at the end of interval k, MPa) and ``p_end`` (the measurement at
+    the end of interval k, MPa). ``t`` (s) are the control instants;
+    ``settings`` holds the per-cycle tuning arrays and ``metrics`` the
+    per-cycle :func:`~molding.experiments.tracking_metrics` (arrays).
+    """
+
+    t: np.ndarray
+    p: np.ndarray
+    u: np.ndarray
+    r: np.ndarray
+    v: np.ndarray
+    theta: np.ndarray
+    active: np.ndarray
+    phase: np.ndarray
+    p_true: np.ndarray
+    p_end: np.ndarray
+    dt: float
+    seed: int
+    cycles: np.ndarray
+    settings: dict
+    metrics: dict = field(default_factory=dict)
+
+    def __len__(self):
+        return len(self.cycles)
+
+    @property
+    def n_samples(self):
+        return self.p.shape[1]
+
+    def result(self, i):
+        """Cycle ``i`` as a :class:`~molding.experiments.ClosedLoopResult` (record
+        fields the batch does not keep, ``p_n``, ``p_h``, ``fill``, are NaN)."""
+        n = self.n_samples
+        phase = np.asarray(PHASES)[self.phase[i]]
+        nan = np.full(n, np.nan)
+        rec = CycleRecord(
+            t=self.t + self.dt,
+            u=self.u[i],
+            p=self.p_end[i],
+            p_true=self.p_true[i],
+            p_n=nan,
+            p_h=nan,
+            fill=nan,
+            phase=np.append(phase[1:], phase[-1]),
+            dt=self.dt,
+            cycle=int(self.cycles[i]),
+            seed=self.seed,
+        )
+        settings = {
+            k: (float(a[i]) if isinstance(a, np.ndarray) else a) for k, a in self.settings.items()
+        }
+        if math.isnan(settings["observer_pole"]):
+            settings["observer_pole"] = None
+        return ClosedLoopResult(
+            rec, self.t, self.p[i], self.u[i], phase, self.r[i], self.v[i], self.theta[i],
+            self.active[i], settings, {},
+        )  # fmt: skip
+
+    def compute_metrics(self, progress=False):
+        """Fill :attr:`metrics` with the per-cycle tracking metrics (arrays)."""
+        out = {k: np.empty(len(self)) for k in METRICS}
+        bar = progress_bar(progress, len(self), "metrics")
+        for i in range(len(self)):
+            m = tracking_metrics(self.result(i))
+            for k in METRICS:
+                out[k][i] = m[k]
+            if bar is not None:
+                bar.update()
+        if bar is not None:
+            bar.close()
+        self.metrics = out
+        return out
+
+
+def run_closed_loop_batch(
+    n_cycles,
+    forgetting,
+    t1,
+    u_min,
+    u_max,
+    slope,
+    observer_pole=None,
+    seed=0,
+    dt=0.02,
+    duration=13.0,
+    cycles=None,
+    u_start=LOOP.u_start,
+    start_fill=LOOP.start_fill,
+    tau_p=LOOP.tau_p,
+    theta0=None,
+    p0=LOOP.p0,
+    params=None,
+    metrics=True,
+    progress=None,
+    chunk=256,
+):
+    """Run ``n_cycles`` closed-loop cycles of Table 3 at once.
+
+    Parameters
+    ----------
+    n_cycles : int
+        Number of runs (>= 1).
+    forgetting, t1, u_min, u_max, slope : float or array_like
+        Tuning per run, broadcast to ``(n_cycles,)``: lambda in (0, 1], t1 in
+        [0, 1), valve bounds in %, slope set-point in MPa/s (> 0).
+    observer_pole : None, float or array_like
+        ``alpha_o`` in [0, 1) per run; None or NaN for the plain STR.
+    seed : int
+        Press seed.
+    dt, duration : float
+        Sampling interval and simulated time (s).
+    cycles : array_like of int, optional
+        Cycle index of each run (default ``0 .. n_cycles-1``); run ``i``
+        replays ``closed_loop_cycle(seed=seed, cycle=cycles[i])``.
+    u_start, start_fill, tau_p, theta0, p0, params
+        As :func:`molding.experiments.closed_loop_cycle` (``theta0`` default
+        :func:`~molding.experiments.default_theta0`).
+    metrics : bool
+        Compute the per-cycle tracking metrics (about 1 ms per cycle).
+    progress : bool or None
+        tqdm progress bars: True, False, or None for "only on a terminal".
+    chunk : int
+        Runs per kernel call (progress granularity).
+
+    Returns
+    -------
+    BatchResult
+
+    Examples
+    --------
+    >>> b = run_closed_loop_batch(2, 0.75, 0.7, 0.5, 90.0, [3.1, 5.19], duration=3.0, progress=False)
+    >>> b.p.shape, bool(b.metrics["realized_slope"][1] > b.metrics["realized_slope"][0])
+    ((2, 150), True)
+    """
+    n = v.nonneg_int("n_cycles", n_cycles, minimum=1)
+    lam = _per_cycle("forgetting", forgetting, n, lambda name, x: v.forgetting_factor(x))
+    t1 = _per_cycle("t1", t1, n, v.pole)
+    alpha = _per_cycle(
+        "observer_pole", np.nan if observer_pole is None else observer_pole, n, _check_pole_or_nan
+    )
+    lo = _per_cycle("u_min", u_min, n, lambda name, x: v.in_range(name, x, 0.0, 100.0))
+    hi = _per_cycle("u_max", u_max, n, lambda name, x: v.in_range(name, x, 0.0, 100.0))
+    for a, b in zip(lo, hi, strict=True):
+        v.valve_bounds(a, b)
+    slope = _per_cycle("slope", slope, n, v.positive)
+    seed = v.nonneg_int("seed", seed)
+    dt = v.positive("dt", dt)
+    steps = int(round(v.positive("duration", duration) / dt))
+    u_start = v.in_range("u_start", u_start, 0.0, 100.0)
+    start_fill = v.in_range("start_fill", start_fill, 0.0, 1.0, high_open=True)
+    tau_p = v.positive("tau_p", tau_p)
+    p0 = v.positive("p0", p0)
+    cycles = np.arange(n) if cycles is None else np.asarray(cycles)
+    if cycles.shape != (n,) or not np.issubdtype(cycles.dtype, np.integer) or cycles.min() < 0:
+        raise ValueError(f"cycles must be {n} integers >= 0, got {cycles!r}")
+    params = load_machine_params() if params is None else params
+    th0 = np.asarray(default_theta0(seed, params) if theta0 is None else theta0, dtype=float)
+    th0 = v.finite_array("theta0", th0)
+    if th0.shape != (2,):
+        raise ValueError(f"theta0 must have length 2, got {th0.shape}")
+
+    machine = InjectionMoldingMachine(params, dt=dt, seed=seed)
+    S0 = np.empty((n, K.N_STATE))
+    C = np.empty((n, K.N_CONST))
+    draws = np.empty((n, 2 * steps + 1))
+    for i, cyc in enumerate(cycles):
+        S0[i], C[i] = initial_state(params, machine.cycle_variation(int(cyc)))
+        np.random.default_rng([seed, int(cyc), 1]).standard_normal(out=draws[i])
+    p_pp = EQ34_INTERCEPT + EQ34_COEFFICIENT * slope
+    out = {
+        "Y": np.empty((n, steps + 1)),
+        "U": np.empty((n, steps)),
+        "R": np.empty((n, steps)),
+        "V": np.empty((n, steps)),
+        "TH": np.empty((n, steps, 2)),
+        "ACT": np.zeros((n, steps), dtype=bool),
+        "PHC": np.empty((n, steps), dtype=np.int8),
+        "PT": np.empty((n, steps)),
+    }
+    prm = params_vector(params)
+    # per-cycle scratch of the kernel: theta (2), P (2 x 2), design (3), phi (2), work (2 x 2)
+    scratch = np.empty((n, 15))
+    chunk = v.nonneg_int("chunk", chunk, minimum=1)
+    bar = progress_bar(progress, n, "closed-loop cycles")
+    for a in range(0, n, chunk):
+        sl = slice(a, min(a + chunk, n))
+        _kernel(
+            S0[sl], C[sl], prm, draws[sl], steps, dt, machine.n_sub, machine.method, lam[sl], t1[sl], alpha[sl],
+            lo[sl], hi[sl], slope[sl], p_pp[sl], th0, p0, 2.0 * p0, B1_MIN, u_start, start_fill,
+            tau_p, params.pressure_noise, params.quantisation,
+            *(arr[sl] for arr in out.values()), scratch[sl],
+        )  # fmt: skip
+        if bar is not None:
+            bar.update(sl.stop - sl.start)
+    if bar is not None:
+        bar.close()
+    res = BatchResult(
+        t=np.arange(steps) * dt,
+        p=out["Y"][:, :steps],
+        u=out["U"],
+        r=out["R"],
+        v=out["V"],
+        theta=out["TH"],
+        active=out["ACT"],
+        phase=out["PHC"],
+        p_true=out["PT"],
+        p_end=out["Y"][:, 1:],
+        dt=dt,
+        seed=seed,
+        cycles=cycles,
+        settings={
+            "forgetting": lam,
+            "t1": t1,
+            "observer_pole": alpha,
+            "u_min": lo,
+            "u_max": hi,
+            "slope": slope,
+            "p_pp_target": p_pp,
+            "seed": seed,
+            "p0": p0,
+            "u_start": u_start,
+            "start_fill": start_fill,
+        },
+    )
+    if metrics:
+        res.compute_metrics(progress=progress)
+    return res

@@ -1,0 +1,793 @@
+"""Compiled closed-loop cycle under faults, optionally supervised.
+
+One cycle of :func:`molding.experiments.closed_loop_cycle` on a
+:class:`molding.press.faults.FaultyMachine`, with the plain-RLS self-tuning
+regulator of :func:`molding.experiments.str_controller` (optionally with its
+measurement filter) or a fixed :class:`molding.algorithms.rst.RSTController`, and
+optionally the :class:`molding.algorithms.supervision.Supervisor` around the STR, as one
+numba kernel. Every operation is the one of the classes, in their order (the
+press kernel of :mod:`molding.press.kernel`, the RLS/STR kernels of
+:mod:`molding.algorithms.kernels`, the same transducer draws, the same fault, filter and
+detector arithmetic), so a cycle is bit-identical to the one-at-a-time objects
+(``tests/test_faultloop.py``). :func:`~molding.experiments.closed_loop_cycle`
+(with its own press and STR), :func:`molding.studies.reliability.fault_cycle` and the
+campaigns of :mod:`molding.studies.sweeps` run on it. Pressures in MPa, time in s,
+opening in %.
+
+The batch engine (:mod:`molding.experiments.batch`) keeps its own, slimmer copy of the
+loop (no faults, supervisor, filters or safeguards): calling this kernel from
+its parallel loop gave the same results and speed but tripled its compile time
+on a fresh clone.
+
+Faults are rows of ``FK`` (kind codes below) and ``FS`` (``start, stop, a,
+b``: the kind's two parameters), applied in order on each channel as the
+machine applies its fault list. A kernel that meets a case the classes answer
+with an exception (a non-finite set-point or controller output) returns a
+non-zero status instead: the caller reruns that cycle on the classes, which
+raise it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from molding.algorithms import kernels as SK
+from molding.algorithms.controllers import B1_MIN, SelfTuningRegulator
+from molding.algorithms.estimation import RecursiveLeastSquares
+from molding.algorithms.filters import DigitalFilter
+from molding.algorithms.rst import RSTController
+from molding.algorithms.setpoint import peak_for_slope
+from molding.algorithms.supervision import _CAUSE, DETECTORS, RESPONSES
+from molding.experiments.result import ClosedLoopResult, cycle_settings, tracking_metrics
+from molding.experiments.settings import LOOP
+from molding.press import kernel as K
+from molding.press.faults import (
+    ConstantSetpoint,
+    PlantChange,
+    RateLimitedValve,
+    SensorDrift,
+    SensorDropout,
+    Spikes,
+    StuckSensor,
+    StuckValve,
+)
+from molding.press.machine import PHASES, CycleRecord, InjectionMoldingMachine, params_vector
+from molding.utils.jit import njit
+
+#: Fault kind codes (``FK``) and the meaning of their ``FS`` parameters ``a, b``.
+DROPOUT, SPIKES, STUCK_SENSOR, DRIFT, STUCK_VALVE, SLOW_VALVE, PLANT, HOLD_SETPOINT = range(1, 9)
+#: Supervisor modes (``MODE``), in the strings of :attr:`Supervisor.mode`.
+MODES = ("normal", "frozen", "virtual sensor")
+#: Alarm causes (``ALARMS[:, 5]`` indexes them), as the supervisor's responses name them.
+CAUSES = tuple(RESPONSES)
+SENSOR, VALVE, RELATION_CHANGE = (CAUSES.index(c) for c in ("sensor", "valve", "relation change"))
+#: The cause of each detector, in the order of :data:`molding.algorithms.supervision.DETECTORS`.
+DETECTOR_CAUSE = np.array([CAUSES.index(_CAUSE[d]) for d in DETECTORS], dtype=np.int64)
+N_DET = len(DETECTORS)
+#: The STR's ``filter_mode`` codes (``filt``): the filtered reading in the loop, or only
+#: in the estimator.
+FILTER_LOOP, FILTER_ESTIMATOR = 1, 2
+#: Status codes.
+OK, BAD_SETPOINT, BAD_OUTPUT = 0, 1, 2
+
+
+@njit
+def _push(buf, n, cap, x):
+    """Append ``x`` to the deque ``buf[:n]`` of capacity ``cap``; return its new length."""
+    if n == cap:
+        for i in range(cap - 1):
+            buf[i] = buf[i + 1]
+        buf[cap - 1] = x
+        return n
+    buf[n] = x
+    return n + 1
+
+
+@njit
+def _span(buf, lo, n):
+    """``max - min`` of ``buf[lo:n]``."""
+    a = b = buf[lo]
+    for i in range(lo + 1, n):
+        a = max(a, buf[i])
+        b = min(b, buf[i])
+    return a - b
+
+
+@njit
+def _median(buf, n, work):
+    """``statistics.median(buf[:n])``."""
+    for i in range(n):
+        work[i] = buf[i]
+    w = np.sort(work[:n])
+    if n % 2:
+        return w[n // 2]
+    return (w[n // 2 - 1] + w[n // 2]) / 2
+
+
+@njit
+def _past(poly, past, n):
+    """``poly[1:n+1] @ past[:n]`` in the order of numpy's dot."""
+    acc = 0.0
+    for i in range(n):
+        acc += poly[i + 1] * past[i]
+    return acc
+
+
+@njit
+def _poly(poly, current, past):
+    """``RSTController._dot``: ``poly[0] current + poly[1:] @ past``."""
+    return poly[0] * current + _past(poly, past, poly.shape[0] - 1)
+
+
+@njit
+def _shift(buf, x):
+    for i in range(buf.shape[0] - 1, 0, -1):
+        buf[i] = buf[i - 1]
+    buf[0] = x
+
+
+@njit
+def _filter(b, a, zi, z, init, j, x):
+    """``DigitalFilter.step`` of filter ``j`` (state ``z[j]``, started by ``init[j]``)."""
+    n = zi.shape[0]
+    if not init[j]:
+        for i in range(n):
+            z[j, i] = zi[i] * x
+        init[j] = True
+    if n == 0:
+        return b[0] * x
+    y = b[0] * x + z[j, 0]
+    for i in range(n - 1):
+        z[j, i] = b[i + 1] * x - a[i + 1] * y + z[j, i + 1]
+    z[j, n - 1] = b[n] * x - a[n] * y
+    return y
+
+
+@njit
+def _rls_safe(th, P, phi, y, lam, trace_max, p0, opts, state):
+    """``RecursiveLeastSquares.update`` with its safeguards (all but the eigenvalue bounds),
+    in its numpy order. ``opts`` = (dead zone, outlier threshold, directional, reset
+    interval, constant trace, warm-up, longest rejected run, scale forgetting), NaN or 0
+    for an option not set; ``state`` = (updates, scale^2, rejected run)."""
+    dead, out_thr, directional, reset, ct = opts[0], opts[1], opts[2], opts[3], opts[4]
+    warmup, max_rej, a_scale = opts[5], opts[6], opts[7]
+    err = y - (phi[0] * th[0] + phi[1] * th[1])
+    if not math.isnan(dead) and abs(err) <= dead:
+        return
+    if not math.isnan(out_thr):  # RecursiveLeastSquares._is_outlier
+        limit2 = out_thr**2 * state[1]
+        outlier = state[0] >= warmup and err * err > limit2 and state[2] < max_rej
+        forced = not outlier and state[2] >= max_rej
+        if forced:
+            state[1] = err * err
+        else:
+            e2 = min(err * err, limit2) if state[0] >= warmup else err * err
+            state[1] = a_scale * state[1] + (1.0 - a_scale) * e2
+        state[2] = state[2] + 1.0 if outlier else 0.0
+        if outlier:
+            return
+    q0 = P[0, 0] * phi[0] + P[0, 1] * phi[1]
+    q1 = P[1, 0] * phi[0] + P[1, 1] * phi[1]
+    r = phi[0] * q0 + phi[1] * q1
+    a = np.empty((2, 2))
+    if directional:
+        g = err / (1.0 + r)
+        th[0], th[1] = th[0] + q0 * g, th[1] + q1 * g
+        for i in range(2):
+            for j in range(2):
+                a[i, j] = P[i, j]
+        if r > 0.0:
+            eps = lam - (1.0 - lam) / r
+            f = eps / (1.0 + eps * r)
+            a[0, 0], a[0, 1] = P[0, 0] - q0 * q0 * f, P[0, 1] - q0 * q1 * f
+            a[1, 0], a[1, 1] = P[1, 0] - q1 * q0 * f, P[1, 1] - q1 * q1 * f
+    else:
+        g0, g1 = q0 / (lam + r), q1 / (lam + r)
+        th[0], th[1] = th[0] + g0 * err, th[1] + g1 * err
+        a[0, 0], a[0, 1] = (P[0, 0] - g0 * q0) / lam, (P[0, 1] - g0 * q1) / lam
+        a[1, 0], a[1, 1] = (P[1, 0] - g1 * q0) / lam, (P[1, 1] - g1 * q1) / lam
+    for i in range(2):
+        for j in range(2):
+            P[i, j] = 0.5 * (a[i, j] + a[j, i])
+    state[0] += 1.0
+    if reset > 0 and state[0] % reset == 0:
+        for i in range(2):
+            for j in range(2):
+                P[i, j] = p0 if i == j else 0.0
+    tr = P[0, 0] + P[1, 1]
+    if not math.isnan(ct):
+        f = ct / tr
+        for i in range(2):
+            for j in range(2):
+                P[i, j] = P[i, j] * f
+    elif tr > trace_max:
+        f = trace_max / tr
+        for i in range(2):
+            for j in range(2):
+                P[i, j] *= f
+
+
+@njit
+def _active(fs, j, t):
+    return fs[j, 0] <= t < fs[j, 1]
+
+
+@njit
+def _sensor_faults(FK, FS, FH, FHAS, spikes, cursor, t, y):
+    """The machine's sensor channel: every fault's ``sensor(t, y)`` in order."""
+    for j in range(FK.shape[0]):
+        kind = FK[j]
+        if kind == DROPOUT:
+            if _active(FS, j, t):
+                y = math.nan
+        elif kind == SPIKES:
+            hit, sign = spikes[cursor[0]], spikes[cursor[0] + 1]  # two draws every sample
+            cursor[0] += 2
+            if _active(FS, j, t) and hit < FS[j, 3] and math.isfinite(y):
+                y = y + (FS[j, 2] if sign < 0.5 else -FS[j, 2])
+        elif kind == STUCK_SENSOR:
+            if _active(FS, j, t):
+                if not FHAS[j]:
+                    FH[j], FHAS[j] = y, True
+                y = FH[j]
+        elif kind == DRIFT:
+            if _active(FS, j, t):
+                y = y + FS[j, 2] + FS[j, 3] * (t - FS[j, 0])
+    return y
+
+
+@njit
+def _valve_faults(FK, FS, FH, FHAS, FL, FLHAS, t, u):
+    """The machine's valve channel; returns ``(u, plant fault active)``."""
+    plant = False
+    for j in range(FK.shape[0]):
+        kind = FK[j]
+        if kind == PLANT:
+            plant = _active(FS, j, t)
+        elif kind == STUCK_VALVE:
+            if not _active(FS, j, t):
+                FL[j] = u
+            else:
+                if not FHAS[j]:
+                    FH[j], FHAS[j] = FL[j], True
+                u = FH[j]
+        elif kind == SLOW_VALVE:
+            if _active(FS, j, t) and FLHAS[j]:
+                step = FS[j, 2] * FS[j, 3]
+                u = min(max(u, FL[j] - step), FL[j] + step)
+            FL[j], FLHAS[j] = u, True
+    return u, plant
+
+
+@njit
+def _setpoint_faults(FK, FS, FH, FHAS, t, r):
+    for j in range(FK.shape[0]):
+        if FK[j] == HOLD_SETPOINT and _active(FS, j, t):
+            if not FHAS[j]:
+                FH[j], FHAS[j] = r, True
+            r = FH[j]
+    return r
+
+
+@njit
+def fault_cycle(
+    s, c, prm, prm_fault, draws, spikes, n, dt, n_sub, method, sd, sd_n, q,
+    u_start, start_fill, slope, p_pp, tau_p,
+    lam, t1, alpha, u_min, u_max, theta0, p0, trace_max, b1_min,
+    rst, rf, rg, rh, rao, rdiff,
+    filt, fb, fa, fzi, safe, safe_opts,
+    FK, FS,
+    supervised, thr, window, chi2, clear, settle, max_virtual,
+    nozzle_move, nozzle_steady, valve_steady, valve_jump,
+    T, Y, PHC, R, V, ACT, TH, COV, U, PT, REC, STATS, SUP, MODE, YU, ALARMS,
+):  # fmt: skip
+    """Run one cycle in place into the output arrays; return ``(status, n_alarms, n_skipped)``.
+
+    ``draws`` are the press's transducer draws (``2 n + 1``: the first reading,
+    then cavity and nozzle per interval), ``spikes`` the fault generator's
+    uniform draws (two per spike fault and reading). Outputs per sample ``k``:
+    ``T`` (s), ``Y`` (reading seen), ``PHC`` (phase code), ``R``, ``V``,
+    ``ACT``, ``TH`` (n x 2), ``COV`` (n x 2 x 2), ``U`` (%), ``PT`` (true p
+    after the interval); supervised also ``STATS`` (7 x n, the detectors'
+    statistics), ``SUP``, ``MODE`` (index of :data:`MODES`), ``YU`` (reading
+    handed to the STR) and the alarm records ``ALARMS`` (rows ``t, detector,
+    evidence, threshold, cleared, cause, k``) and ``REC`` (6 x n, after each
+    interval: ``t``, the reading, the nozzle reading, ``p_h``, fill, phase code).
+
+    With ``rst`` the controller is a fixed :class:`~molding.algorithms.rst.RSTController`
+    instead of the STR (``rf, rg, rh`` its polynomials, ``rao`` its observer,
+    empty for the naive form, ``rdiff`` = ``rao - rf`` padded as the class
+    forms it); ``TH`` is then ``theta0`` (the model it reports) and ``COV`` NaN.
+    ``filt`` (:data:`FILTER_LOOP` or :data:`FILTER_ESTIMATOR`, 0 for none) runs
+    the STR with the measurement filter ``fb, fa`` (normalised and padded as
+    :class:`~molding.algorithms.filters.DigitalFilter` holds them, ``fzi`` its initial
+    state per unit input) in that ``filter_mode``. ``safe`` runs the estimator with
+    the safeguards ``safe_opts`` (:func:`_rls_safe`) instead of the plain ceiling.
+    """
+    vr = prm[K.V_RUNNER]
+    vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
+    ratio = prm[K.RATIO]
+    nf = FK.shape[0]
+    FH = np.zeros(nf)
+    FHAS = np.zeros(nf, dtype=np.bool_)
+    FL = np.zeros(nf)  # a stuck valve's last opening starts at 0
+    FLHAS = np.zeros(nf, dtype=np.bool_)
+    cursor = np.zeros(1, dtype=np.int64)
+    # the STR (SelfTuningRegulator.reset)
+    th = theta0.copy()
+    P = np.zeros((2, 2))
+    P[0, 0] = P[1, 1] = p0
+    design = np.zeros(3)
+    phi = np.zeros(2)
+    work = np.empty((2, 2))
+    SK.str_design(th[0], th[1], t1, alpha, b1_min, design)
+    have_y = False
+    y_prev = u_prev = v_prev = r_prev = 0.0
+    v_last = math.nan
+    n_skipped = 0
+    safe_state = np.zeros(3)  # the safeguarded estimator's updates, scale^2, rejected run
+    fz = np.zeros((2, fzi.shape[0]))  # the measurement filters' states (for y and for u)
+    finit = np.zeros(2, dtype=np.bool_)
+    yf_prev = uf_prev = 0.0
+    # the supervisor (Supervisor.reset)
+    pn_buf = np.empty(chi2)
+    n_pn = 0
+    drops = np.empty(window)
+    n_drops = 0
+    u_buf = np.empty(window)
+    n_u = 0
+    e2 = np.empty(chi2)
+    n_e2 = 0
+    est = np.empty((window, 6))
+    n_est = 0
+    med_work = np.empty(window)
+    steady = False
+    learnt = 0
+    have_sprev = False
+    sp_y = sp_u = sp_r = 0.0
+    run_equal = 0
+    run_n = 0
+    run_hi = run_lo = 0.0
+    run_r = 0
+    n_closed = 0
+    kk = 0
+    open_rec = np.full(N_DET, -1, dtype=np.int64)
+    below = np.zeros(N_DET, dtype=np.int64)
+    n_alarms = 0
+    mode = 0
+    stats = np.zeros(N_DET)
+    # the RST controller (RSTController.reset)
+    m_rst = max(rf.shape[0], rg.shape[0], rh.shape[0], rao.shape[0])
+    buf_r, buf_y, buf_u, buf_v = np.zeros(m_rst), np.zeros(m_rst), np.zeros(m_rst), np.zeros(m_rst)
+    started = False
+    # the loop (closed_loop_cycle on run_cycle)
+    y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[0])
+    y = _sensor_faults(FK, FS, FH, FHAS, spikes, cursor, round(s[K.T], 9), y)
+    last_nozzle = math.nan
+    t_start = math.nan
+    p_of = 0.0
+    t_f = math.nan
+    for k in range(n):
+        t = k * dt
+        fill = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
+        T[k], Y[k] = t, y
+        PHC[k] = np.int8(s[K.PHASE])
+        if math.isnan(t_start) and fill >= start_fill:
+            t_start, p_of = t, y
+        if (
+            math.isnan(t_f)
+            and s[K.PHASE] >= K.PACKING
+            and not math.isnan(t_start)
+            and t_start != 0.0
+        ):
+            t_f = max(t - t_start, dt)
+        filling = s[K.PHASE] == K.FILLING
+        manual = math.isnan(t_start)
+        if manual:
+            r = y
+            if not math.isfinite(r):
+                return BAD_SETPOINT, n_alarms, n_skipped
+        else:
+            tf = t_f if not math.isnan(t_f) else 1e6
+            r = SK.setpoint(t - t_start, p_of, slope, min(tf, 1e6), p_pp, tau_p)
+            r = _setpoint_faults(FK, FS, FH, FHAS, t, r)
+        R[k] = r
+        y_used = y
+        adapt = True
+        sensor_bad = False
+        if supervised:  # Supervisor.step up to the STR's step
+            p_n = last_nozzle
+            kk += 1
+            closed = not manual
+            n_closed = n_closed + 1 if filling and closed else 0
+            sup = n_closed > settle
+            for d in range(N_DET):
+                stats[d] = 0.0
+            if filling:  # Supervisor._statistics
+                stats[0] = 0.0 if math.isfinite(y) else 1.0
+                ok = math.isfinite(y) and math.isfinite(p_n)
+                n_pn = _push(pn_buf, n_pn, chi2, p_n)
+                finite_pn = True
+                for i in range(n_pn):
+                    finite_pn = finite_pn and math.isfinite(pn_buf[i])
+                pn_span = _span(pn_buf, 0, n_pn) if finite_pn else math.nan
+                steady = pn_span <= nozzle_steady
+                lo_u = max(n_u - chi2, 0)
+                u_span = _span(u_buf, lo_u, n_u) if n_u - lo_u > 1 else 0.0
+                u_still = n_u == window and _span(u_buf, 0, n_u) <= valve_steady
+                r_step = have_sprev and closed and abs(r - sp_r) > thr[3]
+                if u_span > valve_jump or r_step or (not steady and u_still):
+                    learnt = 0
+                if ok:
+                    stats[1] = max(0.0, y - p_n)
+                    if n_drops == window:
+                        if steady and learnt >= window:
+                            stats[3] = abs(y - (p_n - _median(drops, n_drops, med_work)))
+                        else:
+                            stats[3] = math.nan
+                if have_sprev and ok and y == sp_y:
+                    run_equal += 1
+                    run_hi = max(run_hi, p_n) if run_n else p_n
+                    run_lo = min(run_lo, p_n) if run_n else p_n
+                    run_n += 1
+                else:
+                    run_equal = 0
+                    run_n = 1 if ok else 0
+                    run_hi = run_lo = p_n
+                if run_equal and run_hi - run_lo >= nozzle_move:
+                    stats[2] = float(run_equal)
+                if have_sprev and closed and r == sp_r:
+                    run_r += 1
+                else:
+                    run_r = 0
+                stats[6] = float(run_r)
+                if have_sprev and ok and math.isfinite(sp_y):
+                    f0, f1 = -sp_y, sp_u
+                    err = y - (f0 * th[0] + f1 * th[1])
+                    q0 = f0 * P[0, 0] + f1 * P[1, 0]
+                    q1 = f0 * P[0, 1] + f1 * P[1, 1]
+                    n_e2 = _push(e2, n_e2, chi2, err * err / (1.0 + (q0 * f0 + q1 * f1)))
+                    acc = 0.0
+                    for i in range(n_e2):
+                        acc += e2[i]
+                    stats[4] = acc / n_e2
+                if n_u - lo_u >= chi2 and math.isfinite(pn_span):
+                    stats[5] = u_span / max(pn_span, nozzle_move)
+            if sup:  # Supervisor._update_alarms
+                for d in range(N_DET):
+                    if stats[d] > thr[d]:
+                        below[d] = 0
+                        if open_rec[d] < 0:
+                            a = ALARMS[n_alarms]
+                            a[0], a[1], a[2], a[3] = t, d, stats[d], thr[d]
+                            a[4], a[5], a[6] = math.nan, DETECTOR_CAUSE[d], kk
+                            open_rec[d] = n_alarms
+                            n_alarms += 1
+                    elif open_rec[d] >= 0 and not math.isnan(stats[d]):
+                        below[d] += 1
+                        if below[d] >= clear:
+                            ALARMS[open_rec[d], 4] = t
+                            open_rec[d] = -1
+            else:
+                for d in range(N_DET):
+                    if open_rec[d] >= 0:
+                        ALARMS[open_rec[d], 4] = t
+                        open_rec[d] = -1
+            rel = open_rec[3]
+            if rel >= 0 and ALARMS[rel, 5] == SENSOR and kk - ALARMS[rel, 6] >= max_virtual:
+                ALARMS[rel, 5] = RELATION_CHANGE  # relearn the relation
+                n_drops = 0
+            valve_bad = False
+            for d in range(N_DET):
+                if open_rec[d] >= 0:
+                    cause = ALARMS[open_rec[d], 5]
+                    sensor_bad = sensor_bad or cause == SENSOR
+                    valve_bad = valve_bad or cause == VALVE
+            freeze = sensor_bad or valve_bad
+            if freeze and mode == 0 and n_est:
+                back = min(chi2 if sensor_bad else window, n_est)
+                e = est[n_est - back]
+                th[0], th[1] = e[0], e[1]
+                P[0, 0], P[0, 1], P[1, 0], P[1, 1] = e[2], e[3], e[4], e[5]
+                SK.str_design(th[0], th[1], t1, alpha, b1_min, design)
+            if sensor_bad:
+                y_used = p_n - _median(drops, n_drops, med_work) if n_drops else math.nan
+            mode = 2 if sensor_bad else 1 if freeze else 0
+            adapt = not freeze
+        if rst:  # RSTController.step
+            if not math.isfinite(y_used):
+                n_skipped += 1
+                uk = buf_u[0] if started else u_min
+            else:
+                vk = _poly(rh, r, buf_r) - _poly(rg, y_used, buf_y)
+                if rao.shape[0] == 0:
+                    vk = vk - _past(rf, buf_v, rf.shape[0] - 1)
+                else:
+                    vk = vk + _past(rdiff, buf_u, rdiff.shape[0] - 1)
+                    vk = vk - _past(rao, buf_v, rao.shape[0] - 1)
+                v_last = vk
+                if manual:
+                    uk = vstate = u_start
+                else:
+                    if not math.isfinite(vk):
+                        return BAD_OUTPUT, n_alarms, n_skipped
+                    uk, vstate = min(max(vk, u_min), u_max), vk
+                _shift(buf_r, r)
+                _shift(buf_y, y_used)
+                _shift(buf_u, uk)
+                _shift(buf_v, vstate)
+                started = True
+        # SelfTuningRegulator.step
+        elif not math.isfinite(y_used):
+            n_skipped += 1
+            if not have_y:
+                u_prev = u_min
+            uk = u_prev
+        else:
+            y_ctl = y_est = y_used
+            if filt:
+                y_est = _filter(fb, fa, fzi, fz, finit, 0, y_used)
+                if filt == FILTER_LOOP:
+                    y_ctl = y_est
+            if have_y and adapt:
+                if filt == FILTER_ESTIMATOR:
+                    phi[0], phi[1] = -yf_prev, uf_prev
+                else:
+                    phi[0], phi[1] = -y_prev, u_prev
+                y_fit = y_est if filt == FILTER_ESTIMATOR else y_ctl
+                if safe:
+                    _rls_safe(th, P, phi, y_fit, lam, trace_max, p0, safe_opts, safe_state)
+                else:
+                    SK.rls_update(th, P, phi, y_fit, lam, trace_max, work)
+                SK.str_design(th[0], th[1], t1, alpha, b1_min, design)
+            vk = SK.str_output(design, alpha, r, y_ctl, v_prev, r_prev, u_prev)
+            v_last = vk
+            if manual:
+                uk = u_start
+                v_prev = uk
+            else:
+                if not math.isfinite(vk):
+                    return BAD_OUTPUT, n_alarms, n_skipped
+                uk = min(max(vk, u_min), u_max)
+                v_prev = vk
+            have_y = True
+            y_prev, u_prev, r_prev = y_ctl, uk, r
+            if filt == FILTER_ESTIMATOR:
+                yf_prev, uf_prev = y_est, _filter(fb, fa, fzi, fz, finit, 1, uk)
+        if supervised:  # the rest of Supervisor.step
+            if filling and steady and not sensor_bad and math.isfinite(y):
+                n_drops = _push(drops, n_drops, window, p_n - y)
+                learnt += 1
+            have_sprev = True
+            sp_y, sp_u, sp_r = y, uk, r  # the (y, u, r) of the last sample
+            if n_est == window:
+                for i in range(window - 1):
+                    est[i] = est[i + 1]
+                n_est -= 1
+            e = est[n_est]
+            e[0], e[1], e[2], e[3], e[4], e[5] = th[0], th[1], P[0, 0], P[0, 1], P[1, 0], P[1, 1]
+            n_est += 1
+            n_u = _push(u_buf, n_u, window, uk)
+            for d in range(N_DET):
+                STATS[d, k] = stats[d]
+            SUP[k], MODE[k], YU[k] = sup, mode, y_used
+        if not manual:
+            V[k] = v_last
+            ACT[k] = True
+        TH[k, 0], TH[k, 1] = th[0], th[1]
+        if rst:
+            COV[k] = math.nan
+        else:
+            COV[k] = P
+        U[k] = uk
+        # FaultyMachine.step, then the nozzle reading of run_cycle
+        tn = round(s[K.T], 9)
+        ua, plant = _valve_faults(FK, FS, FH, FHAS, FL, FLHAS, tn, uk)
+        K.step(s, c, prm_fault if plant else prm, ua, dt, n_sub, method)
+        y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[1 + 2 * k])
+        y = _sensor_faults(FK, FS, FH, FHAS, spikes, cursor, tn + dt, y)
+        PT[k] = s[K.P]
+        last_nozzle = K.sensor(ratio * s[K.PH], sd_n, q, draws[2 + 2 * k])
+        REC[0, k], REC[1, k], REC[2, k], REC[3, k] = s[K.T], y, last_nozzle, s[K.PH]
+        REC[4, k] = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
+        REC[5, k] = s[K.PHASE]
+    return OK, n_alarms, n_skipped
+
+
+def _fault_rows(faults):
+    """``(FK, FS)`` of a fault list, or None if it holds a fault the kernel does not know."""
+    kinds = {
+        SensorDropout: (DROPOUT, lambda f: (0.0, 0.0)),
+        Spikes: (SPIKES, lambda f: (f.size, f.rate)),
+        StuckSensor: (STUCK_SENSOR, lambda f: (0.0, 0.0)),
+        SensorDrift: (DRIFT, lambda f: (f.offset, f.rate)),
+        StuckValve: (STUCK_VALVE, lambda f: (0.0, 0.0)),
+        RateLimitedValve: (SLOW_VALVE, lambda f: (f.rate, f.dt)),
+        PlantChange: (PLANT, lambda f: (f.factor, 0.0)),
+        ConstantSetpoint: (HOLD_SETPOINT, lambda f: (0.0, 0.0)),
+    }
+    if any(type(f) not in kinds for f in faults):
+        return None
+    if sum(type(f) is PlantChange for f in faults) > 1:
+        return None
+    fk = np.array([kinds[type(f)][0] for f in faults], dtype=np.int64)
+    fs = np.array([(f.start, f.stop, *kinds[type(f)][1](f)) for f in faults], float).reshape(-1, 4)
+    return fk, fs
+
+
+#: The estimator options the kernel reads (:func:`_rls_safe`).
+RLS_OPTIONS = ("dead_zone", "outlier_threshold", "directional", "reset_interval", "constant_trace")
+
+
+def _same_str(ctl, rst, filt, settings, observer_pole, d, theta0, rls):
+    """Whether a supervisor's STR ``ctl`` is the one the kernel runs from these arguments."""
+    est = ctl.rls
+    return (
+        type(ctl) is SelfTuningRegulator
+        and rst is None
+        and filt == 0
+        and ctl._filters is None
+        and est.forgetting == float(settings["forgetting"])
+        and (ctl.u_min, ctl.u_max) == (float(settings["u_min"]), float(settings["u_max"]))
+        and ctl.t1 == d["t1"]
+        and ctl.observer_pole == observer_pole
+        and ctl.b1_min == d["b1_min"]
+        and np.array_equal(est._theta0, np.asarray(theta0, float))
+        and np.array_equal(est._p0, rls._p0)
+        and est.trace_max == 2.0 * d["p0"]
+        and all(getattr(est, k) == getattr(rls, k) for k in RLS_OPTIONS)
+    )
+
+
+def _loop_defaults():
+    """The loop's defaults (:data:`~molding.experiments.settings.LOOP`) and the STR's ``b1_min``."""
+    return {**dataclasses.asdict(LOOP), "b1_min": B1_MIN}
+
+
+def run(
+    faults, settings, observer_pole, seed, cycle, theta0, params, duration, supervisor=None,
+    controller=None, str_options=None, rls_options=None, dt=0.02, metrics=False, **loop,
+):  # fmt: skip
+    """One cycle of ``closed_loop_cycle(**settings, ...)`` on ``FaultyMachine(press, faults)``.
+
+    ``settings`` are the Table 3 settings (``forgetting, u_min, u_max,
+    slope``); the other arguments as :func:`molding.studies.reliability.fault_cycle`
+    (``theta0`` an array, ``params`` the press's); ``loop`` may set
+    ``closed_loop_cycle``'s ``t1``, ``u_start``, ``start_fill``, ``tau_p`` and
+    ``p0`` (default its defaults). With ``supervisor`` (a
+    :class:`~molding.algorithms.supervision.Supervisor` around the default STR of these
+    settings) the cycle is supervised and the supervisor's ``alarms``,
+    ``history`` and ``mode`` are left as the one-at-a-time run leaves them.
+    With ``controller`` (an :class:`~molding.algorithms.rst.RSTController`) that fixed
+    controller runs instead of the STR. ``str_options`` may give the STR a
+    ``measurement_filter`` and its ``filter_mode``, ``rls_options`` its
+    estimator's safeguards (all but ``eig_max`` and ``eig_min``, which need an
+    eigendecomposition). ``metrics`` computes
+    :func:`~molding.experiments.tracking_metrics` (default: left empty).
+
+    Returns
+    -------
+    ClosedLoopResult or None
+        As :func:`~molding.experiments.closed_loop_cycle` returns it; None
+        when the fault list holds a fault the kernel does not know or the
+        cycle meets a case the objects raise on (run it on them then).
+    """
+    d = {**_loop_defaults(), **loop}
+    rows = _fault_rows(faults)
+    if rows is None or (controller is not None and type(controller) is not RSTController):
+        return None
+    fk, fs = rows
+    n = int(round(duration / dt))
+    press = InjectionMoldingMachine(params, dt=dt, seed=seed)
+    press.reset(cycle)
+    s, c = press._s, press._c
+    draws = np.random.default_rng([seed, cycle, 1]).normal(size=2 * n + 1)
+    n_spikes = int(np.sum(fk == SPIKES))
+    spikes = np.random.default_rng([seed, cycle, 2]).random(2 * n_spikes * (n + 1))
+    prm = params_vector(params)
+    prm_fault = prm.copy()
+    for f in faults:
+        if isinstance(f, PlantChange):  # the press's params.replace(...) as a kernel vector
+            for m in PlantChange.KINDS[f.kind]:
+                prm_fault[K.FIELDS.index(m)] = getattr(params, m) * f.factor
+    rst = controller
+    polys = [np.zeros(1), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0)]
+    if rst is not None:
+        if rst._n > 8:  # numpy sums eight terms or more pairwise, the kernel in order
+            return None
+        ao = np.zeros(0) if rst.observer is None else rst.observer
+        diff = np.zeros(max(len(ao), len(rst.f)))
+        diff[: len(ao)] += ao
+        diff[: len(rst.f)] -= rst.f
+        polys = [rst.f, rst.g, rst.h, ao, diff]
+        theta0 = rst.theta
+    filt, fb, fa, fzi = 0, np.zeros(1), np.zeros(1), np.zeros(0)
+    opts = dict(str_options or {})
+    if opts.get("measurement_filter") is not None:
+        fmode = opts.pop("filter_mode", "loop")
+        filt = {"loop": FILTER_LOOP, "estimator": FILTER_ESTIMATOR}.get(fmode)
+        flt = DigitalFilter(*opts.pop("measurement_filter"))
+        fb, fa, fzi = flt.b, flt.a, flt._zi
+    opts.pop("measurement_filter", None)
+    if opts or filt is None:  # an STR option the kernel does not know
+        return None
+    rls = RecursiveLeastSquares(2, p0=d["p0"], **(rls_options or {}))  # checks the options
+    if rls.eig_max is not None or rls.eig_min is not None:
+        return None
+    nan = math.nan
+    safe_opts = np.array([
+        nan if rls.dead_zone is None else rls.dead_zone,
+        nan if rls.outlier_threshold is None else rls.outlier_threshold,
+        float(rls.directional), float(rls.reset_interval or 0),
+        nan if rls.constant_trace is None else rls.constant_trace,
+        rls._WARMUP, rls._MAX_REJECTED, rls._SCALE_FORGETTING,
+    ])  # fmt: skip
+    sup = supervisor
+    if sup is not None and not _same_str(sup.controller, rst, filt, settings, observer_pole, d,
+                                         theta0, rls):  # fmt: skip
+        return None  # the kernel runs the STR these arguments describe, not another one
+    thr = np.zeros(N_DET)
+    if sup is not None:
+        thr = np.array([getattr(sup.thresholds, name) for name in DETECTORS], float)
+    win, chi2 = (sup.window, sup.chi2_window) if sup else (2, 1)
+    t, y, u, r, pt = (np.empty(n) for _ in range(5))
+    v, phase, active = np.full(n, np.nan), np.empty(n, np.int8), np.zeros(n, bool)
+    theta, cov, rec = np.empty((n, 2)), np.empty((n, 2, 2)), np.empty((6, n))
+    stats, flags = np.zeros((7, n)), np.zeros(n, np.bool_)
+    mode, y_used, alarms = np.zeros(n, np.int64), np.zeros(n), np.empty((7 * n, 7))
+    p_pp = peak_for_slope(settings["slope"])
+    status, n_alarms, n_skipped = fault_cycle(
+        s, c, prm, prm_fault, draws, spikes, n, dt, press.n_sub, press.method,
+        params.pressure_noise, params.nozzle_noise, params.quantisation,
+        d["u_start"], d["start_fill"], float(settings["slope"]), p_pp, d["tau_p"],
+        float(settings["forgetting"]), d["t1"],
+        math.nan if observer_pole is None else float(observer_pole),
+        float(settings["u_min"]), float(settings["u_max"]), np.asarray(theta0, float), d["p0"],
+        2.0 * d["p0"], d["b1_min"], rst is not None, *polys, filt, fb, fa, fzi, not rls._plain,
+        safe_opts, fk, fs,
+        sup is not None, thr, win, chi2,
+        *((sup.clear_samples, sup.settle, sup.max_virtual, sup.nozzle_move, sup.nozzle_steady,
+           sup.valve_steady, sup.valve_jump) if sup else (1, 0, 1, 1.0, 1.0, 1.0, 1.0)),
+        t, y, phase, r, v, active, theta, cov, u, pt, rec, stats, flags, mode, y_used, alarms,
+    )  # fmt: skip
+    if status != OK:
+        return None
+    names = np.asarray(PHASES)
+    record = CycleRecord(
+        t=rec[0], u=u.copy(), p=rec[1], p_true=pt, p_n=rec[2], p_h=rec[3], fill=rec[4],
+        phase=names[rec[5].astype(np.int64)], dt=dt, cycle=cycle, seed=seed,
+    )  # fmt: skip
+    res = ClosedLoopResult(
+        record, t, y, u, names[phase], r, v, theta, active,
+        cycle_settings(**settings, t1=d["t1"], observer_pole=observer_pole, seed=seed, cycle=cycle,
+                       p0=d["p0"], u_start=d["u_start"], start_fill=d["start_fill"], p_pp=p_pp,
+                       rls_options=rls_options),
+        {}, n_skipped, cov,
+    )  # fmt: skip
+    if metrics:
+        res.metrics = tracking_metrics(res)
+    if sup is not None:
+        sup.alarms = [
+            {
+                "t": float(a[0]),
+                "detector": DETECTORS[int(a[1])],
+                "cause": CAUSES[int(a[5])],
+                "evidence": float(a[2]),
+                "threshold": getattr(sup.thresholds, DETECTORS[int(a[1])]),
+                "cleared": float(a[4]),
+                "k": int(a[6]),
+            }
+            for a in alarms[:n_alarms]
+        ]
+        sup.history = {
+            "t": t.copy(),
+            "supervised": flags,
+            "mode": np.asarray(MODES)[mode],
+            "y_used": y_used,
+            **dict(zip(DETECTORS, stats, strict=True)),
+        }
+        sup.mode = MODES[mode[-1]] if n else "normal"
+    return res

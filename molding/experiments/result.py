@@ -1,0 +1,114 @@
+"""One closed-loop cycle's result (:class:`ClosedLoopResult`) and its tracking metrics,
+whichever engine ran it. Pressures in MPa, time in s, valve opening in %.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from molding.experiments import kernels as SK
+from molding.experiments.openloop import peak_pressure
+from molding.press.machine import (
+    CycleRecord,
+)
+
+__all__ = [
+    "ClosedLoopResult",
+    "cycle_settings",
+    "tracking_metrics",
+]
+
+
+@dataclass
+class ClosedLoopResult:
+    """One closed-loop cycle.
+
+    Per control instant ``k`` (time ``t[k]``, the start of interval ``k``):
+    the measurement the controller saw ``y`` (MPa), the set-point ``r``
+    (MPa), the valve opening applied ``u`` (%), the preliminary output ``v``
+    (%, NaN in open loop), the estimates ``theta`` (N x 2: a1, b1 after the
+    update at ``k``), the covariance ``P`` (N x 2 x 2), ``active`` (closed
+    loop) and ``phase``. Also the press
+    ``record``, the ``settings`` and the :func:`tracking_metrics`.
+    """
+
+    record: CycleRecord
+    t: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    phase: np.ndarray
+    r: np.ndarray
+    v: np.ndarray
+    theta: np.ndarray
+    active: np.ndarray
+    settings: dict
+    metrics: dict
+    n_skipped: int = 0
+    P: np.ndarray | None = None
+
+
+def cycle_settings(
+    forgetting, u_min, u_max, slope, t1, observer_pole, seed, cycle, p0, u_start, start_fill, p_pp,
+    rls_options=None,
+):  # fmt: skip
+    """The ``settings`` of a :class:`ClosedLoopResult` (``p_pp`` as ``p_pp_target``, MPa)."""
+    settings = {
+        "forgetting": forgetting,
+        "u_min": u_min,
+        "u_max": u_max,
+        "slope": slope,
+        "t1": t1,
+        "observer_pole": observer_pole,
+        "seed": seed,
+        "cycle": cycle,
+        "p0": p0,
+        "u_start": u_start,
+        "start_fill": start_fill,
+        "p_pp_target": p_pp,
+    }
+    if rls_options:
+        settings["rls_options"] = dict(rls_options)
+    return settings
+
+
+def tracking_metrics(res, max_lag=0.5):
+    """Metrics of a :class:`ClosedLoopResult` over the closed-loop filling samples.
+
+    * ``rms_error`` (MPa): RMS of ``p - r``;
+    * ``lag`` (s): the shift ``s`` in ``[0, max_lag]`` minimising the RMS of
+      ``p(t) - r(t - s)`` (how far the pressure runs behind the ramp);
+    * ``realized_slope`` (MPa/s): least-squares slope of the measured pressure;
+    * ``saturated`` (fraction): samples with ``v`` outside ``[u_min, u_max]``;
+    * ``u_tv`` (%/s): total variation of u per second (oscillation index);
+    * ``peak`` (MPa, smoothed as :func:`peak_pressure`) and
+      ``peak_error`` = peak - eq (34) target;
+    * ``n_samples`` in the window;
+    * ``takeover_s`` and ``switchover_s`` (s from injection start): the
+      first closed-loop instant and the first packing instant (NaN when the
+      run ends before switch-over: its ``duration`` is too short).
+    """
+    rec, s = res.record, res.settings
+    sel = res.active & (res.phase == "filling")
+    n = int(sel.sum())
+    out = {"n_samples": n, "peak": peak_pressure(rec)}
+    for key, mask in (("takeover_s", res.active), ("switchover_s", res.phase == "packing")):
+        out[key] = float(res.t[mask][0]) if mask.any() else np.nan
+    out["peak_error"] = out["peak"] - s["p_pp_target"]
+    if n < 3:
+        out.update(
+            rms_error=np.nan, lag=np.nan, realized_slope=np.nan, saturated=np.nan, u_tv=np.nan
+        )
+        return out
+    rms, shift, saturated, tv = SK.tracking_sums(
+        *(np.ascontiguousarray(x, dtype=float) for x in (res.y, res.r, res.u, res.v)),
+        np.ascontiguousarray(res.active, dtype=bool), sel, float(s["u_min"]), float(s["u_max"]),
+        int(round(max_lag / rec.dt)),
+    )  # fmt: skip
+    out["rms_error"] = float(rms)
+    out["lag"] = shift * rec.dt
+    out["realized_slope"] = float(np.polyfit(res.t[sel], res.y[sel], 1)[0])
+    out["saturated"] = float(saturated)
+    out["u_tv"] = float(tv / (n * rec.dt))
+    return out

@@ -1,0 +1,178 @@
+"""The paper's printed tables and constants, transcribed as printed.
+
+Files live in ``data/paper/`` as CSV with a unit column or unit-suffixed
+headers. Every loader takes an optional ``path`` (default the file in
+``data/paper/``) and validates the schema: a missing file, a missing or
+misnamed column, a short line, a non-numeric or non-finite number or an
+empty unit raises ``ValueError`` naming the file and the column. Misprints are kept here; corrections live in the code and in
+``results/errata.md``.
+
+Examples
+--------
+>>> t4 = table4()
+>>> float(t4["vn_MPa2"][0])
+0.147
+>>> constant("t1")
+0.7
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from molding.utils.paths import PAPER, read_cached
+
+__all__ = [
+    "table1",
+    "table2",
+    "table2_staircase",
+    "table3",
+    "table3_experiments",
+    "table4",
+    "constants",
+    "constant",
+]
+
+
+def _csv_rows(path):
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            return tuple(csv.DictReader(fh))
+    except (UnicodeDecodeError, csv.Error) as exc:
+        raise ValueError(f"{path.name}: not a readable CSV file ({exc})") from exc
+
+
+def _read(name, required, path=None):
+    """Rows of ``data/paper/<name>`` (or ``path``), checking the file and its columns."""
+    path = PAPER / name if path is None else Path(path)
+    if not path.is_file():
+        raise ValueError(f"{name}: no such file {path}")
+    rows = [dict(row) for row in read_cached(path, _csv_rows)]  # copies: callers may edit
+    if not rows:
+        raise ValueError(f"{path.name}: no data rows; expected columns {list(required)}")
+    header = [c for c in rows[0] if c is not None]
+    missing = [c for c in required if c not in header]
+    if missing:
+        raise ValueError(f"{path.name}: missing column(s) {missing}; found {header}")
+    for i, row in enumerate(rows, start=2):
+        if None in row or any(row[c] is None for c in required):
+            raise ValueError(f"{path.name}: line {i} does not have {len(header)} fields")
+    return rows
+
+
+def _columns(name, spec, path=None):
+    """Read a table whose columns are converted by ``spec`` (name -> type)."""
+    rows = _read(name, list(spec), path)
+    out = {}
+    for col, typ in spec.items():
+        try:
+            out[col] = np.array([typ(r[col]) for r in rows])
+        except ValueError as exc:
+            raise ValueError(f"{name}: column {col!r} is not {typ.__name__}: {exc}") from exc
+        if typ is float and not np.all(np.isfinite(out[col])):
+            raise ValueError(f"{name}: column {col!r} must hold finite numbers")
+    return out
+
+
+def _with_units(name, rows, key):
+    """Every row of a unit-column table must state its unit ('1' if dimensionless)."""
+    for r in rows:
+        if not r["unit"].strip():
+            raise ValueError(
+                f"{name}: column 'unit' is empty for {key} {r[key]!r}; "
+                "every value needs a unit ('1' for dimensionless)"
+            )
+    return rows
+
+
+def _settings(name, path=None):
+    """Quantity/value/unit tables -> {quantity: (value, unit)} (value float when numeric)."""
+    rows = _with_units(name, _read(name, ["quantity", "value", "unit"], path), "quantity")
+
+    def conv(s):
+        try:
+            return float(s)
+        except ValueError:
+            return s
+
+    return {r["quantity"]: (conv(r["value"]), r["unit"]) for r in rows}
+
+
+def table1(path=None):
+    """Table 1 (dynamic open-loop conditions): ``{quantity: (value, unit)}``."""
+    return _settings("table1_dynamic_open_loop.csv", path)
+
+
+def table2(path=None):
+    """Table 2 (static open-loop conditions): ``{quantity: (value, unit)}``."""
+    return _settings("table2_static_open_loop.csv", path)
+
+
+def table2_staircase(path=None):
+    """Table 2 staircase: columns ``u_percent``, ``first_cycle``, ``last_cycle``."""
+    return _columns(
+        "table2_staircase.csv",
+        {"u_percent": float, "first_cycle": int, "last_cycle": int},
+        path,
+    )
+
+
+def table3(path=None):
+    """Table 3 common conditions: ``{quantity: (value, unit)}``."""
+    return _settings("table3_control.csv", path)
+
+
+def table3_experiments(path=None):
+    """Table 3 per experiment: ``experiment``, ``forgetting``, ``u_min_percent``,
+    ``u_max_percent``, ``slope_MPa_per_s``."""
+    return _columns(
+        "table3_experiments.csv",
+        {
+            "experiment": str,
+            "forgetting": float,
+            "u_min_percent": float,
+            "u_max_percent": float,
+            "slope_MPa_per_s": float,
+        },
+        path,
+    )
+
+
+def table4(path=None):
+    """Table 4: ``model_order``, ``equation``, ``forgetting``, ``vn_MPa2``, ``fpe_MPa2``."""
+    return _columns(
+        "table4_prediction_errors.csv",
+        {
+            "model_order": int,
+            "equation": int,
+            "forgetting": float,
+            "vn_MPa2": float,
+            "fpe_MPa2": float,
+        },
+        path,
+    )
+
+
+def constants(path=None):
+    """Printed constants: ``{name: (value, unit, source)}``."""
+    rows = _with_units(
+        "constants.csv", _read("constants.csv", ["name", "value", "unit", "source"], path), "name"
+    )
+    out = {}
+    for r in rows:
+        try:
+            out[r["name"]] = (float(r["value"]), r["unit"], r["source"])
+        except ValueError as exc:
+            raise ValueError(f"constants.csv: column 'value' of {r['name']!r}: {exc}") from exc
+    return out
+
+
+def constant(name):
+    """One printed constant's value (see :func:`constants` for units and sources)."""
+    table = constants()
+    if name not in table:
+        raise ValueError(f"name must be one of {sorted(table)}, got {name!r}")
+    return table[name][0]

@@ -1,0 +1,448 @@
+"""Plotting and result-writing helpers for the notebooks (deterministic output).
+
+Figures are saved as PNG and SVG with a fixed SVG hash salt and no date
+metadata, and tables as CSV/JSON written atomically with rounded numbers,
+so that a rerun of ``make reproduce`` is bit-identical.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import matplotlib
+
+if not os.environ.get("DISPLAY") and "MPLBACKEND" not in os.environ:
+    matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from molding.utils import paths
+
+matplotlib.rcParams.update(
+    {
+        "svg.hashsalt": "molding",
+        "figure.dpi": 100,
+        "savefig.dpi": 100,
+        "figure.figsize": (7.0, 4.2),
+        "axes.grid": True,
+        "grid.alpha": 0.3,
+    }
+)
+
+
+def save_figure(fig, name):
+    """Save ``figures/<name>.png`` and ``.svg`` deterministically; return the PNG path."""
+    png = paths.figures(f"{name}.png")
+    fig.savefig(png, metadata={"Software": None})
+    fig.savefig(paths.figures(f"{name}.svg"), metadata={"Date": None, "Creator": None})
+    return png
+
+
+def write_json(name, obj, digits=6):
+    """Write ``results/<name>`` as sorted JSON, floats to ``digits`` significant digits."""
+    return paths.atomic_write_text(paths.results(name), paths.json_text(obj, digits))
+
+
+def write_csv(name, columns, digits=6):
+    """Write ``results/<name>`` from ``{header: sequence}``; put units in the headers."""
+    keys = list(columns)
+    n = len(columns[keys[0]])
+    lines = [",".join(keys)]
+    for i in range(n):
+        cells = []
+        for k in keys:
+            x = columns[k][i]
+            if isinstance(x, (float, np.floating)):
+                cells.append("" if not math.isfinite(x) else f"{float(x):.{digits}g}")
+            else:
+                s = str(x)
+                cells.append(f'"{s}"' if ("," in s or '"' in s) else s)
+        lines.append(",".join(cells))
+    return paths.atomic_write_text(paths.results(name), "\n".join(lines) + "\n")
+
+
+def write_text(name, text):
+    """Write ``results/<name>`` (Markdown etc.)."""
+    return paths.atomic_write_text(paths.results(name), text)
+
+
+# -- figures --------------------------------------------------------------------------------------
+
+
+def plot_open_loop(record, window=None, title=None):
+    """Fig 3 style: cavity pressure (and nozzle) with the valve opening below."""
+    sel = slice(None) if window is None else window
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+    ax1.plot(record.t[sel], record.p[sel], label="cavity p (measured)")
+    ax1.plot(record.t[sel], record.p_n[sel], lw=0.8, alpha=0.7, label="nozzle p_n")
+    ax1.set_ylabel("pressure (MPa)")
+    ax1.legend(loc="upper left")
+    ax2.step(record.t[sel], record.u[sel], where="pre", color="k", lw=0.8)
+    ax2.set_ylabel("valve opening u (%)")
+    ax2.set_xlabel("time since injection start (s)")
+    if title:
+        ax1.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_theta_history(t, fits, labels, names=None, title=None):
+    """Parameter trajectories of several :class:`~molding.algorithms.estimation.ArxFit`."""
+    n = fits[0].n_params
+    names = names or [f"theta[{i}]" for i in range(n)]
+    fig, axes = plt.subplots(n, 1, sharex=True, figsize=(7, 1.6 * n + 1))
+    axes = np.atleast_1d(axes)
+    for fit, lab in zip(fits, labels, strict=True):
+        for i, ax in enumerate(axes):
+            ax.plot(t[-fit.n_samples :], fit.theta_history[:, i], label=lab)
+            ax.set_ylabel(names[i])
+    axes[0].legend(ncol=len(fits), fontsize=8)
+    axes[-1].set_xlabel("time (s)")
+    if title:
+        axes[0].set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_prediction_errors(t, fits, labels, burn_in=0, title=None):
+    """Per-sample a-priori errors ``e(k)^2 / 2`` of several fits (log scale),
+    the terms whose mean is V_N of eq (35); a shaded band marks the burn-in."""
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    for fit, lab in zip(fits, labels, strict=True):
+        tk = t[-fit.n_samples :]
+        ax.semilogy(tk, np.maximum(0.5 * fit.prediction_errors**2, 1e-8), lw=1, label=lab)
+    if burn_in:
+        tk = t[-fits[0].n_samples :]
+        ax.axvspan(tk[0], tk[min(burn_in, len(tk) - 1)], color="0.85", label=f"burn-in ({burn_in})")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("e(k)²/2 (MPa²)")
+    ax.legend(ncol=3, fontsize=8)
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_static(result, openings=None):
+    """Fig 4 style: nozzle and cavity pressure traces, first cycle of each opening."""
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    shown = set()
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for rec, u in zip(result.records, result.opening, strict=True):
+        if u in shown or (openings is not None and u not in openings):
+            continue
+        c = colors[len(shown) % len(colors)]
+        shown.add(u)
+        ax.plot(rec.t, rec.p_n, color=c, lw=0.8, ls="--")
+        ax.plot(rec.t, rec.p, color=c, lw=1.2, label=f"u = {u:g} %")
+    ax.set_xlim(0, 4)
+    ax.set_xlabel("time since injection start (s)")
+    ax.set_ylabel("pressure (MPa)")
+    ax.set_title("nozzle (dashed) and cavity (solid) pressure")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_peak_slope(slope, peak, fit, paper=(18.95, 0.6)):
+    """Eq 34: peak pressure against filling slope, our fit and the paper's line."""
+    fig, ax = plt.subplots()
+    ax.plot(slope, peak, "o", ms=4, label="virtual press, one cycle each")
+    s = np.linspace(0, np.nanmax(slope) * 1.05, 50)
+    ax.plot(
+        s,
+        fit.intercept + fit.coefficient * s,
+        label=(f"fit: {fit.intercept:.2f} + {fit.coefficient:.3f} slope (R² {fit.r2:.2f})"),
+    )
+    ax.plot(s, paper[0] + paper[1] * s, "k--", label=f"paper eq 34: {paper[0]} + {paper[1]} slope")
+    ax.set_xlabel("filling slope (MPa/s)")
+    ax.set_ylabel("peak cavity pressure (MPa)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def plot_closed_loop(result, title=None, packing=True):
+    """Figs 5-8 style: (a) cavity pressure and set-point, (b) valve opening."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
+    sel = np.isin(result.phase, ("filling", "packing", "holding") if packing else ("filling",))
+    t = result.t[sel]
+    ax1.plot(t, result.y[sel], label="cavity pressure (measured)")
+    act = sel & result.active
+    ax1.plot(result.t[act], result.r[act], "k--", label="set-point")
+    ax1.set_ylabel("pressure (MPa)")
+    ax1.legend(loc="upper left", fontsize=8)
+    ax1.set_title("(a)" if title is None else f"{title} (a)", loc="left", fontsize=10)
+    ax2.step(t, result.u[sel], where="post", color="C2")
+    s = result.settings
+    for b in (s["u_min"], s["u_max"]):
+        ax2.axhline(b, color="r", lw=0.7, ls=":")
+    ax2.set_ylabel("valve opening u (%)")
+    ax2.set_xlabel("time since injection start (s)")
+    ax2.set_title("(b)", loc="left", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_step_and_pz(systems, labels, t_end=1.0):
+    """Step responses and pole-zero maps of discrete systems (python-control)."""
+    import control
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.8))
+    for sys, lab in zip(systems, labels, strict=True):
+        n = int(round(t_end / sys.dt)) + 1
+        resp = control.step_response(sys, T=np.arange(n) * sys.dt)
+        ax1.step(resp.time, np.squeeze(resp.outputs), where="post", label=lab)
+        ax2.plot(np.real(sys.poles()), np.imag(sys.poles()), "x", ms=8, label=f"{lab} poles")
+        z = sys.zeros()
+        if len(z):
+            ax2.plot(np.real(z), np.imag(z), "o", mfc="none", ms=8, label=f"{lab} zeros")
+    th = np.linspace(0, 2 * np.pi, 200)
+    ax2.plot(np.cos(th), np.sin(th), "k:", lw=0.7)
+    ax2.set_aspect("equal")
+    ax2.set_xlabel("Re z")
+    ax2.set_ylabel("Im z")
+    ax1.set_xlabel("time (s)")
+    ax1.set_ylabel("p (MPa) per % step")
+    ax1.legend(fontsize=8)
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _run_grid(n):
+    """Figure with pressure (top) and valve (bottom) panels for ``n`` runs."""
+    fig, axes = plt.subplots(2, n, sharex=True, sharey="row", figsize=(2.6 * n + 1, 4.8))
+    return fig, np.asarray(axes).reshape(2, n)
+
+
+def _finish_run_grid(fig, axes):
+    for ax in axes[1]:
+        ax.set_xlabel("time (s)")
+    axes[0, 0].set_ylabel("pressure (MPa)")
+    axes[1, 0].set_ylabel("valve opening u (%)")
+    axes[0, 0].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    return fig
+
+
+def plot_fault_runs(runs, reference=None, spans=None):
+    """True cavity pressure, set-point and valve opening of fault runs, one column each.
+
+    ``runs``: ``{name: fault_cycle result}``; ``reference``: the fault-free
+    run (drawn thin in every panel); ``spans``: ``{name: (start, stop)}``
+    shaded (s).
+    """
+    fig, axes = _run_grid(len(runs))
+    for j, (name, run) in enumerate(runs.items()):
+        ax1, ax2 = axes[:, j]
+        act = run["active"]
+        if reference is not None:
+            ax1.plot(reference["t"], reference["true_p"], color="0.6", lw=0.8, label="fault-free p")
+            ax2.step(reference["t"], reference["u"], where="post", color="0.6", lw=0.8)
+        ax1.plot(run["t"], run["true_p"], color="C0", label="true cavity p")
+        ax1.plot(run["t"][act], run["r"][act], "k--", lw=0.8, label="set-point")
+        ax2.step(run["t"], run["u"], where="post", color="C2")
+        for ax in (ax1, ax2):
+            if spans and name in spans:
+                ax.axvspan(*spans[name], color="r", alpha=0.12)
+        ax1.set_title(name, fontsize=9)
+    return _finish_run_grid(fig, axes)
+
+
+def plot_supervised_runs(runs, spans=None, xlim=None):
+    """Unsupervised against supervised fault runs, one column per scenario.
+
+    ``runs``: ``{name: (unsupervised, supervised)}`` results of
+    :func:`molding.studies.reliability.fault_cycle` (the supervised one with its
+    ``alarms``); ``spans``: ``{name: (start, stop)}`` of the fault, shaded red
+    (s). The supervised run's alarms are shaded orange, from onset to
+    clearing. ``xlim``: the time window shown (s), default the whole run.
+    """
+    fig, axes = _run_grid(len(runs))
+    for j, (name, (plain, sup)) in enumerate(runs.items()):
+        ax1, ax2 = axes[:, j]
+        act = sup["active"]
+        ax1.plot(plain["t"], plain["true_p"], color="C0", lw=0.9, label="true p, unsupervised")
+        ax1.plot(sup["t"], sup["true_p"], color="C1", lw=0.9, label="true p, supervised")
+        ax1.plot(sup["t"][act], sup["r"][act], "k--", lw=0.8, label="set-point")
+        ax2.step(plain["t"], plain["u"], where="post", color="C0", lw=0.9)
+        ax2.step(sup["t"], sup["u"], where="post", color="C1", lw=0.9)
+        end = float(sup["t"][-1])
+        for ax in (ax1, ax2):
+            if spans and name in spans:
+                ax.axvspan(*spans[name], color="r", alpha=0.10)
+            for a in sup["alarms"]:
+                stop = a["cleared"] if math.isfinite(a["cleared"]) else end
+                ax.axvspan(a["t"], max(stop, a["t"] + 0.01), color="orange", alpha=0.25)
+        if xlim is not None:
+            ax1.set_xlim(*xlim)
+        ax1.set_title(name, fontsize=9)
+    return _finish_run_grid(fig, axes)
+
+
+def plot_safeguard_traces(traces, key, ylabel, log=False, title=None):
+    """One line per safeguard: ``traces = {name: {key: array}}`` against the sample index."""
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    for name, tr in traces.items():
+        ax.plot(tr[key], lw=1.0, label=name)
+    if log:
+        ax.set_yscale("log")
+    ax.set_xlabel("sample k")
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def plot_maps(x, y, maps, xlabel, ylabel, mark=None, region=None, title=None):
+    """Heat maps over a grid: ``maps = {label: 2-D array (len(y), len(x))}``.
+
+    ``mark = (x0, y0)`` draws a star (the paper's choice); ``region`` (bool
+    array of the same shape) outlines the recommended cells.
+    """
+    n = len(maps)
+    # two maps per row, 7.2 in wide: at the 100 dpi of the notebook display the figure fits a
+    # JupyterLab column unscaled, so 9 pt text stays about 12 px high
+    ncols = min(n, 2)
+    nrows = math.ceil(n / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(7.2, 3.0 * nrows + 0.4), squeeze=False)
+    axes = axes.ravel()
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    xi, yi = np.arange(len(x)), np.arange(len(y))
+    for ax, (label, z) in zip(axes[:n], maps.items(), strict=True):
+        im = ax.imshow(np.asarray(z, float), origin="lower", aspect="auto", cmap="viridis")
+        cb = fig.colorbar(im, ax=ax, shrink=0.9)
+        cb.ax.tick_params(labelsize=9)
+        ax.set_xticks(xi, [f"{v:g}" for v in x], fontsize=9, rotation=90)
+        ax.set_yticks(yi, [f"{v:g}" for v in y], fontsize=9)
+        ax.set_xlabel(xlabel, fontsize=9)
+        ax.set_ylabel(ylabel, fontsize=9)
+        ax.set_title(label, fontsize=10)
+        ax.grid(False)
+        if region is not None:
+            for j, i in zip(*np.nonzero(region), strict=True):
+                ax.add_patch(plt.Rectangle((i - 0.5, j - 0.5), 1, 1, fill=False, ec="w", lw=1.2))
+        if mark is not None and mark[0] in list(x) and mark[1] in list(y):
+            ax.plot(list(x).index(mark[0]), list(y).index(mark[1]), "r*", ms=11, mec="k")
+    if title:
+        fig.suptitle(title, fontsize=10, wrap=True)
+    fig.tight_layout()
+    return fig
+
+
+def plot_compare(results, title=None, t_max=None):
+    """Several closed-loop runs overlaid: measured pressure (set-point dashed) and opening."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5.2))
+    for i, (label, res) in enumerate(results.items()):
+        c = f"C{i}"
+        sel = slice(None) if t_max is None else res.t <= t_max
+        ax1.plot(res.t[sel], res.y[sel], color=c, lw=1.0, label=label)
+        act = res.active & (res.t <= (t_max if t_max is not None else np.inf))
+        ax1.plot(res.t[act], res.r[act], color=c, ls="--", lw=0.8)
+        ax2.step(res.t[sel], res.u[sel], where="post", color=c, lw=1.0)
+    ax1.set_ylabel("pressure (MPa)")
+    ax1.legend(fontsize=7, loc="upper left")
+    ax2.set_ylabel("valve opening u (%)")
+    ax2.set_xlabel("time since injection start (s)")
+    if title:
+        ax1.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_distributions(groups, xlabel, title=None, bins=40):
+    """Overlaid histograms of ``groups = {label: values}`` (NaN dropped)."""
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    finite = [np.asarray(v, float)[np.isfinite(v)] for v in groups.values()]
+    allv = np.concatenate(finite)
+    edges = np.linspace(np.min(allv), np.max(allv), bins + 1)
+    for label, vals in zip(groups, finite, strict=True):
+        ax.hist(
+            vals,
+            bins=edges,
+            histtype="step",
+            lw=1.3,
+            label=f"{label} (sd {np.std(vals, ddof=1):.3g})",
+        )
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("cycles")
+    ax.legend(fontsize=7)
+    if title:
+        ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_traces(t, runs, r=None, u_max=None, title=None):
+    """Pressure and opening of simulated runs ``{label: {"y": MPa, "u": %}}`` against ``t`` (s)."""
+    fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
+    for label, run in runs.items():
+        ax1.plot(t, run["y"], label=label)
+        ax2.step(t, run["u"], where="post")
+    if r is not None:
+        ax1.plot(t, r, "k--", lw=0.8, label="set-point")
+    if u_max is not None:
+        ax2.axhline(u_max, color="r", ls=":", lw=0.8)
+    ax1.set_ylabel("pressure (MPa)")
+    ax2.set_ylabel("valve opening u (%)")
+    ax2.set_xlabel("time (s)")
+    ax1.legend(fontsize=7)
+    if title:
+        ax1.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+#: Marker colour of each verdict.
+VERDICT_COLOURS = {
+    "reproduced": "tab:green",
+    "partially": "tab:orange",
+    "not reproduced": "tab:red",
+}
+
+
+def plot_verdict_robustness(table, lines, reference="reference"):
+    """Each claim's quantity across the presses of the ensemble (one panel per claim).
+
+    ``table`` holds the columns of :func:`molding.ensemble.verdict_table`,
+    ``lines`` maps each claim to its threshold(s) (``CLAIM_QUANTITIES``).
+    Points are coloured by verdict, the reference press is ringed, the dashed
+    lines are the verdict threshold or band and the black diamond the paper's
+    value (where it prints one).
+    """
+    claims_ = list(dict.fromkeys(table["claim"]))
+    ncol = 4
+    nrow = -(-len(claims_) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(10.0, 2.3 * nrow))
+    axes = np.atleast_1d(axes).ravel()
+    for ax, cid in zip(axes, claims_, strict=False):
+        idx = [i for i, c in enumerate(table["claim"]) if c == cid]
+        for j, i in enumerate(idx):
+            x = table["value"][i]
+            ax.scatter([x], [j], color=VERDICT_COLOURS[table["verdict"][i]], s=22, zorder=3)
+            if table["press"][i] == reference:
+                ax.scatter([x], [j], facecolors="none", edgecolors="k", s=70, zorder=4)
+        for x in lines[cid]:
+            ax.axvline(x, color="0.3", ls="--", lw=1)
+        paper_v = table["paper_value"][idx[0]]
+        if math.isfinite(paper_v):
+            ax.scatter([paper_v], [-1], marker="D", color="k", s=25, zorder=3)
+        ax.set_title(cid, fontsize=9, loc="left")
+        ax.set_ylim(-1.5, len(idx) - 0.5)
+        ax.set_yticks([])
+        ax.tick_params(labelsize=7)
+    for ax in axes[len(claims_) :]:
+        ax.axis("off")
+    handles = [plt.Line2D([], [], ls="", marker="o", color=c, label=v)
+               for v, c in VERDICT_COLOURS.items()]  # fmt: skip
+    handles += [plt.Line2D([], [], ls="", marker="D", color="k", label="the paper's value"),
+                plt.Line2D([], [], ls="--", color="0.3", label="verdict threshold"),
+                plt.Line2D([], [], ls="", marker="o", mfc="none", mec="k", label="reference press")]  # fmt: skip
+    axes[-1].legend(handles=handles, loc="center", fontsize=8, frameon=False)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,785 @@
+"""Fault table and estimator-safeguard comparison (experiments layer).
+
+Composes the press with faults (:mod:`molding.press.faults`) and the closed loop of
+:func:`molding.experiments.closed_loop_cycle`. Pressures in MPa, time in s,
+valve opening in %.
+
+The tracking metrics here use the *true* cavity pressure: under a sensor
+fault the controller tracks a wrong reading, and what matters for the part
+is the pressure in the cavity.
+"""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from molding.algorithms.estimation import RecursiveLeastSquares
+from molding.algorithms.supervision import MONITOR, Supervisor, thresholds_from_statistics
+from molding.experiments import (
+    CLOSED_LOOP_DURATION,
+    T1,
+    closed_loop_cycle,
+    default_theta0,
+    str_controller,
+    table3_settings,
+)
+from molding.experiments import compiled as _faultloop
+from molding.experiments.batch import run_closed_loop_batch
+from molding.press.faults import (
+    ConstantSetpoint,
+    FaultyMachine,
+    PlantChange,
+    RateLimitedValve,
+    SensorDrift,
+    SensorDropout,
+    Spikes,
+    StuckSensor,
+    StuckValve,
+)
+from molding.press.machine import InjectionMoldingMachine, load_machine_params
+from molding.utils import validation as v
+
+__all__ = [
+    "SCENARIOS",
+    "SAFEGUARDS",
+    "FORMS",
+    "make_faults",
+    "fault_cycle",
+    "scenario_span",
+    "fault_table",
+    "synthetic_rls",
+    "closed_loop_safeguards",
+    "TRAINING_FIRST_CYCLE",
+    "RMS_BOUND",
+    "supervisor",
+    "train_thresholds",
+    "supervision_table",
+    "false_alarm_study",
+    "alarm_records",
+    "supervision_markdown",
+]
+
+#: Fault scenarios (name -> (description, factory of fresh fault objects)).
+#: Spans in s from injection start, inside the closed-loop fill of CP-2
+#: (after take-over, before switch-over: :func:`scenario_span`, checked by
+#: notebook 11 and ``tests/test_faults.py``).
+SCENARIOS = {
+    "none": ("fault-free reference", lambda dt: []),
+    "dropout": ("sensor returns NaN 1.0-1.4 s", lambda dt: [SensorDropout(1.0, 1.4)]),
+    "spikes": (
+        "outliers of 5 MPa, 5 % of samples, 1.0-2.0 s",
+        lambda dt: [Spikes(5.0, 0.05, 1.0, 2.0)],
+    ),
+    "stuck_sensor": ("sensor frozen 1.0-1.4 s", lambda dt: [StuckSensor(1.0, 1.4)]),
+    "drift": (
+        "sensor offset 1 MPa + 2 MPa/s drift, 1.0-1.5 s",
+        lambda dt: [SensorDrift(1.0, 2.0, 1.0, 1.5)],
+    ),
+    "stuck_valve": ("valve frozen 1.0-1.4 s", lambda dt: [StuckValve(1.0, 1.4)]),
+    "slow_valve": (
+        "valve slew limited to 20 %/s from 1.0 s",
+        lambda dt: [RateLimitedValve(20.0, dt, 1.0)],
+    ),
+    "viscosity_jump": (
+        "all melt resistances x2 from 1.2 s",
+        lambda dt: [PlantChange(2.0, "viscosity", 1.2)],
+    ),
+    "gate_jump": (
+        "delivery/gate resistance x3 from 1.2 s",
+        lambda dt: [PlantChange(3.0, "gate", 1.2)],
+    ),
+    "lost_excitation": (
+        "set-point frozen 1.0-2.0 s",
+        lambda dt: [ConstantSetpoint(1.0, 2.0)],
+    ),
+}
+
+#: First cycle of the fault-free cycles the supervision thresholds are learnt
+#: on (:func:`train_thresholds`): disjoint from the cycles the fault table and
+#: the false-alarm study evaluate (0, 1, ...).
+TRAINING_FIRST_CYCLE = 10_000
+#: The bound on the supervised true-pressure RMS error, as a multiple of the
+#: fault-free run's.
+RMS_BOUND = 3.0
+
+#: The two controller forms: plain STR (eq 26-27) and observer form (eqs 28-31).
+FORMS = {"plain": None, "observer": math.exp(-0.5)}
+
+#: Estimator safeguards compared in notebook 11 (options of RecursiveLeastSquares;
+#: p0 = 100 as in the closed loop, so trace(P0) = 200).
+SAFEGUARDS = {
+    "trace ceiling (default)": {},
+    "covariance resetting": {"reset_interval": 50},
+    "constant trace": {"constant_trace": 200.0},
+    "eigenvalue ceiling/floor": {"eig_max": 100.0, "eig_min": 1e-4},
+    "directional forgetting": {"directional": True},
+    "dead zone": {"dead_zone": 0.1},
+    "outlier guard": {"outlier_threshold": 4.0},
+    "directional + outlier guard": {"directional": True, "outlier_threshold": 4.0},
+}
+
+
+def make_faults(scenario, dt=0.02):
+    """Fresh fault objects of a scenario of :data:`SCENARIOS`."""
+    if scenario not in SCENARIOS:
+        raise ValueError(f"scenario must be one of {sorted(SCENARIOS)}, got {scenario!r}")
+    return SCENARIOS[scenario][1](dt)
+
+
+def scenario_span(scenario, dt=0.02):
+    """``(start, stop)`` in s from injection start of a scenario's faults
+    (``stop`` is inf for a permanent fault, both NaN for the fault-free one)."""
+    return _span(make_faults(scenario, dt))
+
+
+def _span(faults):
+    if not faults:
+        return math.nan, math.nan
+    return min(f.start for f in faults), max(f.stop for f in faults)
+
+
+def _fault_span(faults):
+    """:func:`_span` with a permanent fault ending where it starts (for recovery)."""
+    start, stop = _span(faults)
+    return start, stop if math.isfinite(stop) else start
+
+
+def _true_pressure_at_k(res):
+    """True cavity pressure at the control instants (MPa): p_true at the end of interval k-1."""
+    p = res.record.p_true
+    return np.concatenate([[0.0], p[:-1]])
+
+
+def _true_rms(res):
+    """RMS of true cavity pressure minus set-point over the closed-loop fill (MPa)."""
+    fill = res.active & (res.phase == "filling")
+    err = _true_pressure_at_k(res) - res.r
+    return float(np.sqrt(np.mean(err[fill] ** 2))) if fill.any() else math.nan
+
+
+def _max_eig(cov):
+    """Largest eigenvalue of each 2 x 2 symmetric matrix (NaN-propagating)."""
+    tr = cov[:, 0, 0] + cov[:, 1, 1]
+    det = cov[:, 0, 0] * cov[:, 1, 1] - cov[:, 0, 1] * cov[:, 1, 0]
+    return tr / 2 + np.sqrt(np.maximum(tr * tr / 4 - det, 0.0))
+
+
+def fault_cycle(
+    scenario,
+    observer_pole=None,
+    seed=0,
+    cycle=0,
+    theta0=None,
+    experiment="CP-2",
+    rls_options=None,
+    band=0.5,
+    duration=CLOSED_LOOP_DURATION,
+    reference=None,
+    thresholds=None,
+    engine="compiled",
+):
+    """One closed-loop cycle of ``experiment`` under a fault scenario, and its metrics.
+
+    Parameters
+    ----------
+    scenario : str
+        A key of :data:`SCENARIOS`.
+    observer_pole : float or None
+        None for the plain STR, ``alpha_o`` for the observer form.
+    seed, cycle : int
+        Press (and fault) seed and cycle index.
+    theta0 : array_like, optional
+        Initial estimate (default :func:`~molding.experiments.default_theta0`).
+    experiment : str
+        Table 3 experiment giving lambda, bounds and slope.
+    rls_options : dict, optional
+        Estimator safeguards.
+    band : float
+        Tracking band (MPa): recovered once ``|p - r|`` stays below
+        ``max(band, 3 * reference RMS)`` for the rest of the closed-loop fill.
+    duration : float
+        Seconds simulated.
+    reference : dict, optional
+        The fault-free result of the same cycle (from this function), for the
+        excursion and RMS comparisons.
+    thresholds : Thresholds, optional
+        Run the STR under a :class:`molding.algorithms.supervision.Supervisor` with these
+        thresholds (:func:`supervisor`); default unsupervised.
+    engine : {"compiled", "python"}
+        ``"compiled"`` (default) runs the cycle as one numba kernel
+        (:mod:`molding.experiments.compiled`), bit-identical to the objects and several
+        times faster; ``"python"`` steps the objects themselves
+        (:class:`~molding.press.faults.FaultyMachine`, the STR, the supervisor) in
+        :func:`~molding.experiments.closed_loop_cycle`. The eigenvalue bounds
+        of the estimator (``rls_options`` ``eig_max``, ``eig_min``) always run
+        on the objects.
+
+    Returns
+    -------
+    dict
+        ``exception`` (name or ""), ``u_out_of_bounds`` (closed-loop samples
+        with u outside [u_min, u_max]), ``nonfinite`` (samples with a
+        non-finite theta or P), ``p_norm_peak`` (max ||P||_2),
+        ``theta_excursion`` (max |theta - theta_reference| over the closed
+        loop), ``recovery_time`` (s after the fault ends, NaN if not within
+        the band by the end of filling), ``rms_error`` (true p vs r over the
+        closed-loop fill, MPa) and the arrays ``theta``, ``true_p``, ``r``,
+        ``u``, ``t``, ``active``. Supervised, also ``alarms`` (the alarm
+        records), ``n_alarms`` and ``delay_samples`` (samples from the fault's
+        start to the first alarm raised while it acts; NaN if none: a missed
+        detection, or no fault).
+    """
+    if engine not in ("compiled", "python"):
+        raise ValueError(f"engine must be 'compiled' or 'python', got {engine!r}")
+    settings = table3_settings(experiment)
+    faults = make_faults(scenario)
+    out = {
+        "scenario": scenario,
+        "form": "plain" if observer_pole is None else "observer",
+        "cycle": cycle,
+        "exception": "",
+    }
+    try:
+        params = load_machine_params()
+        ctl = None
+        if thresholds is not None:
+            ctl = supervisor(experiment, observer_pole, theta0, thresholds, seed, rls_options)
+        res = None
+        if engine == "compiled":
+            th0 = default_theta0(seed, params) if theta0 is None else theta0
+            res = _faultloop.run(
+                faults, settings, observer_pole, seed, cycle, th0, params, duration, ctl,
+                rls_options=rls_options,
+            )  # fmt: skip
+        if res is None:  # an eigenvalue bound, or a case the objects raise on
+            res = closed_loop_cycle(
+                **settings,
+                observer_pole=observer_pole,
+                seed=seed,
+                cycle=cycle,
+                theta0=theta0,
+                params=params,
+                machine=FaultyMachine(InjectionMoldingMachine(params, seed=seed), faults),
+                duration=duration,
+                rls_options=rls_options,
+                controller=ctl,
+            )
+    except Exception as exc:  # counted, never hidden: the table must show 0
+        out["exception"] = f"{type(exc).__name__}: {exc}"
+        return out
+    act = res.active
+    true_p = _true_pressure_at_k(res)
+    fill = act & (res.phase == "filling")
+    err = true_p - res.r
+    lo, hi = settings["u_min"], settings["u_max"]
+    out["u_out_of_bounds"] = int(np.sum(act & ((res.u < lo) | (res.u > hi))))
+    finite = np.isfinite(res.theta).all(axis=1) & np.isfinite(res.P).all(axis=(1, 2))
+    out["nonfinite"] = int(np.sum(~finite))
+    out["p_norm_peak"] = float(np.nanmax(_max_eig(res.P)))
+    out["rms_error"] = _true_rms(res)
+    out.update(theta=res.theta, true_p=true_p, r=res.r, u=res.u, t=res.t, active=act)
+    if reference is not None and "theta" in reference:
+        dev = np.abs(res.theta - reference["theta"])[act | reference["active"]]
+        out["theta_excursion"] = float(dev.max()) if dev.size else math.nan
+        tol = max(band, 3.0 * reference["rms_error"])
+    else:
+        out["theta_excursion"] = math.nan
+        tol = band
+    _, end = _fault_span(faults)
+    out["recovery_time"] = _recovery(res.t, err, fill, end, tol)
+    if ctl is not None:
+        start, stop = _span(faults)
+        alarms = [{k: val for k, val in a.items() if k != "k"} for a in ctl.alarms]
+        late = [a["t"] for a in alarms if start - 1e-9 <= a["t"] < stop - 1e-9]
+        out["alarms"] = alarms
+        out["n_alarms"] = len(alarms)
+        out["delay_samples"] = round((late[0] - start) / res.record.dt) if late else math.nan
+    return out
+
+
+def supervisor(
+    experiment="CP-2", observer_pole=None, theta0=None, thresholds=MONITOR, seed=0, rls_options=None
+):
+    """A :class:`~molding.algorithms.supervision.Supervisor` around the STR of ``experiment``
+    (Table 3 settings, the closed loop's defaults; ``theta0`` default
+    :func:`~molding.experiments.default_theta0` of ``seed``)."""
+    st = table3_settings(experiment)
+    theta0 = default_theta0(seed) if theta0 is None else theta0
+    ctl = str_controller(
+        st["forgetting"],
+        st["u_min"],
+        st["u_max"],
+        observer_pole=observer_pole,
+        theta0=theta0,
+        rls_options=rls_options,
+    )
+    return Supervisor(ctl, thresholds)
+
+
+def _recovery(t, err, fill, end, tol):
+    """Time after ``end`` until ``|err| <= tol`` for every later filling sample."""
+    if not math.isfinite(end):
+        return math.nan
+    idx = np.flatnonzero(fill & (t >= end))
+    if not idx.size:
+        return math.nan
+    bad = np.abs(err[idx]) > tol
+    if not bad.any():
+        return 0.0
+    last_bad = np.flatnonzero(bad)[-1]
+    if last_bad == idx.size - 1:
+        return math.nan  # still outside the band when filling ends
+    return float(t[idx[last_bad + 1]] - end)
+
+
+def _run(job):
+    """All scenarios of one (form, cycle), sharing the unsupervised fault-free reference."""
+    scenarios, pole, seed, cycle, theta0, experiment, rls_options, thresholds = job
+    ref = fault_cycle("none", pole, seed, cycle, theta0, experiment, rls_options)
+    rows = []
+    for scenario in scenarios:
+        if scenario == "none" and thresholds is None:
+            row = dict(ref, theta_excursion=0.0)
+        else:
+            row = fault_cycle(
+                scenario, pole, seed, cycle, theta0, experiment, rls_options, reference=ref,
+                thresholds=thresholds,
+            )  # fmt: skip
+        row["rms_reference"] = ref.get("rms_error", math.nan)
+        for key in ("theta", "true_p", "r", "u", "t", "active"):
+            row.pop(key, None)
+        rows.append(row)
+    return rows
+
+
+def _map(fn, jobs, workers, progress):
+    """``[fn(job) for job in jobs]``, in ``workers`` processes (same result for any number)."""
+    if workers == 1:
+        it, pool = map(fn, jobs), None
+    else:
+        pool = ProcessPoolExecutor(workers)
+        it = pool.map(fn, jobs)
+    try:
+        return list(progress(it, total=len(jobs)) if progress else it)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+
+
+def fault_table(
+    n_cycles,
+    seed=0,
+    scenarios=None,
+    experiment="CP-2",
+    rls_options=None,
+    workers=1,
+    progress=None,
+    thresholds=None,
+):
+    """The fault table: every scenario x controller form over ``n_cycles`` cycles.
+
+    Returns ``(rows, per_cycle)``: one summary row per (scenario, form) with
+    ``cycles``, ``exceptions``, ``u_out_of_bounds``, ``nonfinite`` (sums, to
+    be 0), ``p_norm_peak`` (max), ``theta_excursion`` (median and max),
+    ``recovery_time`` (median of the recovered cycles, s), ``not_recovered``
+    (count), ``rms_error`` and ``rms_reference`` (mean, MPa; the reference is
+    the unsupervised fault-free run of the same cycle) and ``rms_ratio``; and
+    the per-cycle rows. With ``thresholds`` (a Thresholds, or a dict form ->
+    Thresholds as :func:`train_thresholds` returns) every run is supervised
+    (:func:`supervisor`) and the rows add ``detected`` and ``missed``
+    (cycles with and without an alarm raised while the fault acts),
+    ``delay_median_samples`` and ``alarms_per_cycle``.
+
+    ``workers`` > 1 runs the cycles in that many processes; the result does
+    not depend on it. ``progress`` is an optional wrapper of an iterable
+    (e.g. ``tqdm``) taking ``total=``.
+    """
+    n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
+    workers = v.nonneg_int("workers", workers, minimum=1)
+    scenarios = list(SCENARIOS) if scenarios is None else list(scenarios)
+    for s in scenarios:
+        make_faults(s)
+    theta0 = default_theta0(seed)
+    jobs = [
+        (scenarios, pole, seed, c, theta0, experiment, rls_options, _for_form(thresholds, form))
+        for form, pole in FORMS.items()
+        for c in range(n_cycles)
+    ]
+    per_cycle = [row for rows in _map(_run, jobs, workers, progress) for row in rows]
+    rows = [
+        _summary(s, form, [r for r in per_cycle if r["scenario"] == s and r["form"] == form])
+        for s in scenarios
+        for form in FORMS
+    ]
+    return rows, per_cycle
+
+
+def _summary(scenario, form, runs):
+    ok = [r for r in runs if not r["exception"]]
+
+    def col(key):
+        return np.array([r[key] for r in ok], float)
+
+    def stat(fn, key):
+        x = col(key)
+        x = x[np.isfinite(x)]
+        return float(fn(x)) if x.size else math.nan
+
+    rec = col("recovery_time")
+    rms, ref = stat(np.mean, "rms_error"), stat(np.mean, "rms_reference")
+    row = {
+        "scenario": scenario,
+        "description": SCENARIOS[scenario][0],
+        "form": form,
+        "cycles": len(runs),
+        "exceptions": len(runs) - len(ok),
+        "u_out_of_bounds": int(col("u_out_of_bounds").sum()),
+        "nonfinite": int(col("nonfinite").sum()),
+        "p_norm_peak": stat(np.max, "p_norm_peak"),
+        "theta_excursion_median": stat(np.median, "theta_excursion"),
+        "theta_excursion_max": stat(np.max, "theta_excursion"),
+        "recovery_time_median_s": stat(np.median, "recovery_time") if scenario != "none" else 0.0,
+        "not_recovered": int(np.sum(~np.isfinite(rec))) if scenario != "none" else 0,
+        "rms_error_MPa": rms,
+        "rms_reference_MPa": ref,
+        "rms_ratio": rms / ref if ref > 0 else math.nan,
+    }
+    if ok and "alarms" in ok[0]:
+        delay = col("delay_samples")
+        row["detected"] = int(np.isfinite(delay).sum()) if scenario != "none" else 0
+        row["missed"] = int((~np.isfinite(delay)).sum()) if scenario != "none" else 0
+        row["delay_median_samples"] = stat(np.median, "delay_samples")
+        row["alarms_per_cycle"] = float(col("n_alarms").mean())
+    return row
+
+
+# -- supervision ----------------------------------------------------------------------------------
+
+
+def _supervised_cycle(job):
+    """A fault-free supervised cycle: ``(history as arrays, alarm records, true RMS)``."""
+    pole, seed, cycle, theta0, experiment, thresholds = job
+    ctl = supervisor(experiment, pole, theta0, thresholds, seed)
+    settings = table3_settings(experiment)
+    params = load_machine_params()
+    res = _faultloop.run([], settings, pole, seed, cycle, theta0, params, CLOSED_LOOP_DURATION, ctl)
+    if res is None:  # a case the objects raise on
+        res = closed_loop_cycle(
+            **settings, observer_pole=pole, seed=seed, cycle=cycle, theta0=theta0, controller=ctl
+        )
+    history = {k: np.asarray(val) for k, val in ctl.history.items()}
+    return history, [{k: a[k] for k in a if k != "k"} for a in ctl.alarms], _true_rms(res)
+
+
+def _fault_free_jobs(n_cycles, seed, experiment, first_cycle, thresholds):
+    theta0 = default_theta0(seed)
+    return [
+        (pole, seed, first_cycle + c, theta0, experiment, _for_form(thresholds, form))
+        for form, pole in FORMS.items()
+        for c in range(n_cycles)
+    ]
+
+
+def _for_form(thresholds, form):
+    """The thresholds of controller form ``form`` (a Thresholds, a per-form dict or None)."""
+    return thresholds[form] if isinstance(thresholds, dict) else thresholds
+
+
+def train_thresholds(
+    n_cycles=100,
+    seed=0,
+    experiment="CP-2",
+    first_cycle=TRAINING_FIRST_CYCLE,
+    workers=1,
+    progress=None,
+):
+    """Supervision thresholds per controller form from ``n_cycles`` fault-free cycles each.
+
+    Runs the supervised STR of ``experiment`` in record-only mode
+    (:data:`~molding.algorithms.supervision.MONITOR`) on cycles ``first_cycle ...`` of
+    the press seed ``seed`` and applies
+    :func:`~molding.algorithms.supervision.thresholds_from_statistics` to each form's
+    cycles (the statistics depend on the controller).
+
+    Returns
+    -------
+    dict
+        Form (a key of :data:`FORMS`) -> Thresholds.
+    """
+    n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
+    workers = v.nonneg_int("workers", workers, minimum=1)
+    first_cycle = v.nonneg_int("first_cycle", first_cycle)
+    jobs = _fault_free_jobs(n_cycles, seed, experiment, first_cycle, MONITOR)
+    runs = _map(_supervised_cycle, jobs, workers, progress)
+    return {
+        form: thresholds_from_statistics(h for h, _, _ in runs[i * n_cycles : (i + 1) * n_cycles])
+        for i, form in enumerate(FORMS)
+    }
+
+
+def supervision_table(unsupervised, supervised):
+    """Unsupervised and supervised fault-table rows side by side.
+
+    Parameters
+    ----------
+    unsupervised, supervised : list of dict
+        The summary rows of :func:`fault_table` without and with
+        ``thresholds``, same scenarios and forms.
+
+    Returns
+    -------
+    list of dict
+        Per (scenario, form): ``rms_ratio_unsupervised``,
+        ``rms_ratio_supervised`` (both against the unsupervised fault-free
+        run), ``within_bound`` (supervised ratio <= :data:`RMS_BOUND`), the
+        detection columns and the supervised safety counts (``exceptions``,
+        ``u_out_of_bounds``, ``nonfinite``).
+    """
+    plain = {(r["scenario"], r["form"]): r for r in unsupervised}
+    rows = []
+    for r in supervised:
+        u = plain[(r["scenario"], r["form"])]
+        rows.append(
+            {
+                "scenario": r["scenario"],
+                "form": r["form"],
+                "cycles": r["cycles"],
+                "rms_ratio_unsupervised": u["rms_ratio"],
+                "rms_ratio_supervised": r["rms_ratio"],
+                "within_bound": bool(r["rms_ratio"] <= RMS_BOUND),
+                "detected": r["detected"],
+                "missed": r["missed"],
+                "delay_median_samples": r["delay_median_samples"],
+                "alarms_per_cycle": r["alarms_per_cycle"],
+                "exceptions": r["exceptions"],
+                "u_out_of_bounds": r["u_out_of_bounds"],
+                "nonfinite": r["nonfinite"],
+            }
+        )
+    return rows
+
+
+def alarm_records(per_cycle):
+    """The alarm records of supervised per-cycle rows of :func:`fault_table`, one
+    dict per alarm with its scenario, form and cycle."""
+    return [
+        {"scenario": r["scenario"], "form": r["form"], "cycle": r["cycle"], **a}
+        for r in per_cycle
+        for a in r.get("alarms", [])
+    ]
+
+
+def supervision_markdown(table, false_alarms, held_out=None, held_out_seed=None):
+    """Markdown of the supervised fault table beside the unsupervised one (and, if
+    given, the supervised ratios of the same table on another press seed), and of the
+    false-alarm study (``results/supervision.md``, shown in the README)."""
+
+    def num(x, fmt):
+        return "–" if not math.isfinite(x) else format(x, fmt)
+
+    held = {(r["scenario"], r["form"]): r for r in held_out or []}
+    extra = f" seed {held_out_seed}: unsupervised → supervised |" if held else ""
+    lines = [
+        "| scenario | form | RMS × unsupervised | RMS × supervised | "
+        f"≤ {RMS_BOUND:g}× | detected / missed | delay (samples, median) |" + extra,
+        "|---|---|---|---|---|---|---|" + ("---|" if held else ""),
+    ]
+    for r in table:
+        if r["scenario"] == "none":
+            continue
+        h = held.get((r["scenario"], r["form"]))
+        lines.append(
+            f"| {r['scenario']} | {r['form']} | {r['rms_ratio_unsupervised']:.2f} | "
+            f"{r['rms_ratio_supervised']:.2f} | {'yes' if r['within_bound'] else '**no**'} | "
+            f"{r['detected']} / {r['missed']} | {num(r['delay_median_samples'], '.0f')} |"
+            + (
+                f" {h['rms_ratio_unsupervised']:.2f} → {h['rms_ratio_supervised']:.2f} |"
+                if h
+                else (" – |" if held else "")
+            )
+        )
+    lines += [
+        "",
+        "| fault-free | cycles | cycles with an alarm | alarms per cycle | "
+        "RMS unsupervised (MPa) | RMS supervised (MPa) | per-cycle sd (MPa) | detectors |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in false_alarms:
+        lines.append(
+            f"| {r['form']} | {r['cycles']} | {r['cycles_with_alarm']} "
+            f"({100 * r['alarm_rate']:.1f} %) | {r['alarms_per_cycle']:.3f} | "
+            f"{r['rms_unsupervised_MPa']:.4f} | {r['rms_supervised_MPa']:.4f} | "
+            f"{r['rms_sd_MPa']:.4f} | {r['detectors'] or '–'} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def false_alarm_study(
+    n_cycles, thresholds, seed=0, experiment="CP-2", workers=1, progress=None, first_cycle=0
+):
+    """False alarms and the cost of supervision over ``n_cycles`` fault-free cycles per form.
+
+    The unsupervised cycles run on the batch engine
+    (:func:`molding.experiments.batch.run_closed_loop_batch`), the supervised ones one per
+    compiled call (:mod:`molding.experiments.compiled`, bit-identical to the
+    :class:`~molding.algorithms.supervision.Supervisor` object).
+
+    Returns
+    -------
+    list of dict
+        Per form: ``cycles``, ``cycles_with_alarm``, ``alarm_rate`` (their
+        fraction), ``alarms_per_cycle``, ``rms_unsupervised_MPa`` and
+        ``rms_supervised_MPa`` (mean true-pressure RMS error over the
+        closed-loop fill), ``rms_sd_MPa`` (the per-cycle spread, unsupervised),
+        ``rms_difference_MPa`` (mean supervised minus unsupervised) and
+        ``detectors`` (alarm counts per detector, ``name:count`` joined by
+        spaces).
+    """
+    n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
+    workers = v.nonneg_int("workers", workers, minimum=1)
+    settings = table3_settings(experiment)
+    jobs = _fault_free_jobs(n_cycles, seed, experiment, first_cycle, thresholds)
+    runs = _map(_supervised_cycle, jobs, workers, progress)
+    rows = []
+    for i, (form, pole) in enumerate(FORMS.items()):
+        batch = run_closed_loop_batch(
+            n_cycles, **settings, t1=T1, observer_pole=pole, seed=seed,
+            duration=CLOSED_LOOP_DURATION, cycles=np.arange(first_cycle, first_cycle + n_cycles),
+            theta0=jobs[0][3], metrics=False, progress=False,
+        )  # fmt: skip
+        plain = np.array([_true_rms(batch.result(c)) for c in range(n_cycles)])
+        mine = runs[i * n_cycles : (i + 1) * n_cycles]
+        sup = np.array([rms for _, _, rms in mine])
+        alarms = [a for _, recs, _ in mine for a in recs]
+        counts = {}
+        for a in alarms:
+            counts[a["detector"]] = counts.get(a["detector"], 0) + 1
+        with_alarm = sum(bool(recs) for _, recs, _ in mine)
+        rows.append(
+            {
+                "form": form,
+                "cycles": n_cycles,
+                "cycles_with_alarm": with_alarm,
+                "alarm_rate": with_alarm / n_cycles,
+                "alarms_per_cycle": len(alarms) / n_cycles,
+                "rms_unsupervised_MPa": float(plain.mean()),
+                "rms_supervised_MPa": float(sup.mean()),
+                "rms_sd_MPa": float(plain.std(ddof=1)) if n_cycles > 1 else 0.0,
+                "rms_difference_MPa": float((sup - plain).mean()),
+                "detectors": " ".join(f"{k}:{counts[k]}" for k in sorted(counts)),
+            }
+        )
+    return rows
+
+
+# -- safeguard comparison -------------------------------------------------------------------------
+
+
+def synthetic_rls(
+    options,
+    forgetting=0.75,
+    n_steps=5000,
+    excited_steps=50,
+    noise=0.05,
+    spike_size=0.0,
+    spike_rate=0.0,
+    seed=0,
+    theta=(-0.9, 0.1),
+):
+    """RLS with safeguard ``options`` on a known first-order ARX plant (eq 12).
+
+    The input is a square wave (10 / 60 %, period 10 samples) for the first
+    ``excited_steps`` samples and constant (30 %) afterwards, so that with
+    ``excited_steps < n_steps`` the regressor ``phi = [-y, u]`` stops moving
+    (lost excitation). The measurement carries Gaussian noise (``noise``
+    MPa) and, on a fraction ``spike_rate`` of the samples, spikes of
+    ``±spike_size`` MPa; all draws from ``default_rng(seed)``. The estimator
+    starts at ``0.8 a1, 1.2 b1`` with ``P0 = 100 I``.
+
+    Returns ``{"p_max": largest eigenvalue of P, "theta": estimates (N x 2),
+    "gain": b1 / (1 + a1), "error": max |theta - theta_true| per step}``.
+    """
+    n_steps = v.nonneg_int("n_steps", n_steps, minimum=2)
+    rng = np.random.default_rng(seed)
+    a1, b1 = theta
+    k = np.arange(n_steps)
+    u = np.where(k < excited_steps, np.where((k // 5) % 2, 60.0, 10.0), 30.0)
+    y = np.zeros(n_steps)
+    for i in range(1, n_steps):
+        y[i] = -a1 * y[i - 1] + b1 * u[i - 1]
+    y_meas = y + noise * rng.standard_normal(n_steps)
+    hits = rng.random(n_steps) < spike_rate
+    y_meas += hits * spike_size * np.where(rng.random(n_steps) < 0.5, 1.0, -1.0)
+    rls = RecursiveLeastSquares(
+        2, forgetting=forgetting, p0=100.0, theta0=[a1 * 0.8, b1 * 1.2], **options
+    )
+    th = np.empty((n_steps, 2))
+    pmax = np.empty(n_steps)
+    th[0], pmax[0] = rls.theta, np.linalg.eigvalsh(rls.P)[-1]
+    for i in range(1, n_steps):
+        rls.update([-y_meas[i - 1], u[i - 1]], y_meas[i])
+        th[i], pmax[i] = rls._theta, np.linalg.eigvalsh(rls._P)[-1]
+    return {
+        "p_max": pmax,
+        "theta": th,
+        "gain": th[:, 1] / (1.0 + th[:, 0]),
+        "error": np.abs(th - np.asarray(theta)).max(axis=1),
+    }
+
+
+def closed_loop_safeguards(
+    n_cycles, seed=0, experiment="CP-2", safeguards=None, observer_pole=None
+):
+    """CP runs with each estimator safeguard over ``n_cycles`` cycles.
+
+    Returns one row per safeguard: mean and sd of the (measured-pressure)
+    RMS tracking error and of the peak error, the largest |a1| and |b1|,
+    the spread of ``b1 / (1 + a1)`` (the static gain, which stays put while
+    a1 and b1 wander together) and the largest eigenvalue of P, plus the
+    CP runs themselves under ``"runs"``.
+    """
+    n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
+    safeguards = SAFEGUARDS if safeguards is None else safeguards
+    settings = table3_settings(experiment)
+    params = load_machine_params()
+    theta0 = default_theta0(seed, params)
+    machine = InjectionMoldingMachine(params, seed=seed)
+    rows = []
+    for name, opts in safeguards.items():
+        runs = [
+            closed_loop_cycle(
+                **settings,
+                observer_pole=observer_pole,
+                seed=seed,
+                cycle=c,
+                theta0=theta0,
+                params=params,
+                machine=machine,
+                rls_options=opts,
+            )
+            for c in range(n_cycles)
+        ]
+        th = np.concatenate([r.theta[r.active] for r in runs])
+        gain = th[:, 1] / (1.0 + th[:, 0])
+        rms = np.array([r.metrics["rms_error"] for r in runs])
+        peak = np.array([r.metrics["peak_error"] for r in runs])
+        pmax = max(float(np.max(_max_eig(r.P))) for r in runs)
+        rows.append(
+            {
+                "safeguard": name,
+                "options": opts,
+                "rms_error_MPa": float(np.mean(rms)),
+                "rms_error_sd_MPa": float(np.std(rms, ddof=1)) if n_cycles > 1 else 0.0,
+                "peak_error_MPa": float(np.mean(peak)),
+                "peak_error_sd_MPa": float(np.std(peak, ddof=1)) if n_cycles > 1 else 0.0,
+                "a1_abs_max": float(np.max(np.abs(th[:, 0]))),
+                "b1_abs_max": float(np.max(np.abs(th[:, 1]))),
+                "gain_iqr": float(np.subtract(*np.percentile(gain, [75, 25]))),
+                "p_max_eig": pmax,
+                "runs": runs,
+            }
+        )
+    return rows

@@ -1,0 +1,114 @@
+"""Optional numba compilation of the scalar kernels.
+
+The press (:mod:`molding.press.kernel`) and the batch closed loop
+(:mod:`molding.experiments.batch`) are written as plain scalar Python functions and
+compiled with ``numba.njit`` when numba is importable and the environment
+variable ``MOLDING_NUMBA`` is not ``0``. Without numba the very same functions
+run as plain Python (the pure-NumPy path), only slower. A compiled function
+keeps its Python original as ``.py_func`` (tests compare the two).
+
+numba counts the references of an array atomically at every call that passes
+it; the hot kernels pass :func:`pointer` s (the data pointer, indexed like the
+array) or :func:`borrowed` views (an array without a count) of arrays that
+their caller keeps alive. Without numba both return the array itself.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+__all__ = ["njit", "prange", "borrowed", "pointer", "HAVE_NUMBA"]
+
+HAVE_NUMBA = False
+if os.environ.get("MOLDING_NUMBA", "1") != "0":
+    try:
+        import numba
+
+        HAVE_NUMBA = True
+    except ImportError:  # pragma: no cover - numba is in requirements.txt
+        pass
+
+#: Modules whose compiled functions call each other. numba's on-disk cache
+#: checks only the source file of the function it caches, so a kernel that
+#: inlines another module's function (the batch engine inlines the press)
+#: would keep a stale copy after that module changes: the cache lives in a
+#: folder named by a digest of all of them instead.
+KERNEL_SOURCES = (
+    "utils/jit.py",
+    "press/kernel.py",
+    "algorithms/kernels.py",
+    "experiments/batch.py",
+    "experiments/compiled.py",
+    "experiments/kernels.py",
+)
+_HERE = Path(__file__).resolve().parents[1]  # the package's folder
+CACHE_DIR = (
+    _HERE
+    / "__pycache__"
+    / (
+        "numba-"
+        + hashlib.sha256(
+            b"".join((_HERE / name).read_bytes() for name in KERNEL_SOURCES)
+        ).hexdigest()[:16]
+    )
+)
+
+if HAVE_NUMBA:
+    prange = numba.prange
+
+    def njit(fn=None, *, parallel=False, inline="never"):
+        """``numba.njit`` with an on-disk cache in :data:`CACHE_DIR`, IEEE arithmetic
+        (no fastmath)."""
+        deco = numba.njit(cache=True, parallel=parallel, fastmath=False, inline=inline)
+
+        def wrap(f):
+            previous = numba.config.CACHE_DIR
+            numba.config.CACHE_DIR = str(CACHE_DIR)
+            try:
+                return deco(f)
+            finally:
+                numba.config.CACHE_DIR = previous
+
+        return wrap if fn is None else wrap(fn)
+
+    from numba import types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def _data_pointer(typingctx, arr):
+        def codegen(context, builder, sig, args):
+            return context.make_array(sig.args[0])(context, builder, args[0]).data
+
+        return types.CPointer(arr.dtype)(arr), codegen
+
+    @numba.njit(inline="always")
+    def borrowed(a):
+        """A view of the C-contiguous ``a`` without a reference count (the caller
+        keeps ``a`` alive): passing it to a compiled function costs no atomic
+        increment and decrement."""
+        return numba.carray(_data_pointer(a), a.shape)
+
+    @numba.njit(inline="always")
+    def pointer(a):
+        """The data pointer of the C-contiguous ``a`` (indexing reads and writes its
+        elements; no reference count and no bookkeeping at calls)."""
+        return _data_pointer(a)
+
+else:
+    prange = range
+
+    def borrowed(a):
+        return a
+
+    pointer = borrowed
+
+    def njit(fn=None, *, parallel=False, inline="never"):
+        """No numba: return the function unchanged (with ``py_func`` pointing to itself)."""
+
+        def wrap(f):
+            f.py_func = f
+            return f
+
+        return wrap if fn is None else wrap(fn)
