@@ -137,7 +137,7 @@ def test_rls_fast_path_equals_the_general_update(lam):
     rng = np.random.default_rng(1)
     fast = RecursiveLeastSquares(2, forgetting=lam, p0=100.0)
     general = RecursiveLeastSquares(2, forgetting=lam, p0=100.0, dead_zone=0.0)  # numpy path
-    assert fast._plain and not general._plain
+    assert not fast.safeguarded and general.safeguarded
     for _ in range(2000):
         phi = rng.uniform(-30, 70, 2) * (rng.random() < 0.7)  # with unexcited stretches
         y = phi @ [-0.9, 0.1] + 0.05 * rng.standard_normal()

@@ -204,7 +204,7 @@ def test_controller_campaign_runs_compiled(monkeypatch):
 
 
 @pytest.mark.parametrize(
-    "safeguard", [k for k, o in R.SAFEGUARDS.items() if o and "eig_max" not in o]
+    "safeguard", [k for k, o in R.SAFEGUARDS.items() if o]
 )
 def test_estimator_safeguards_are_bit_identical(theta0, safeguard):
     opts = R.SAFEGUARDS[safeguard]
@@ -229,7 +229,7 @@ def test_estimator_safeguards_are_bit_identical(theta0, safeguard):
         _same_result(a, b)
 
 
-def test_unknown_faults_and_safeguards_run_on_the_objects(theta0, monkeypatch):
+def test_unknown_faults_run_on_the_objects(theta0, monkeypatch):
     class Odd(Spikes):
         pass
 
@@ -238,11 +238,8 @@ def test_unknown_faults_and_safeguards_run_on_the_objects(theta0, monkeypatch):
                   PARAMS, 1.0) is None  # fmt: skip
 
     def refuse(*args, **kwargs):
-        raise AssertionError("the kernel has no estimator safeguards")
+        raise AssertionError("engine='python' must step the objects")
 
-    assert (
-        FL.run([], SETTINGS, None, 0, 0, theta0, PARAMS, 1.0, rls_options={"eig_max": 10.0}) is None
-    )
     monkeypatch.setattr(FL, "run", refuse)
     opts = R.SAFEGUARDS["eigenvalue ceiling/floor"]
     row = R.fault_cycle("spikes", None, 0, 0, theta0, rls_options=opts, engine="python")

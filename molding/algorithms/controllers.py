@@ -251,6 +251,10 @@ class SelfTuningRegulator:
 
     Attributes
     ----------
+    rls : RecursiveLeastSquares
+        The estimator of ``[a1, b1]``.
+    measurement_filter : tuple (b, a) or None
+        The measurement filter as given, run in ``filter_mode``.
     v : float
         Last preliminary controller output before saturation (%).
     n_skipped : int
@@ -295,6 +299,7 @@ class SelfTuningRegulator:
         if filter_mode not in ("loop", "estimator"):
             raise ValueError(f"filter_mode must be 'loop' or 'estimator', got {filter_mode!r}")
         self.filter_mode = filter_mode
+        self.measurement_filter = measurement_filter
         self._filters = None
         if measurement_filter is not None:
             b, a = measurement_filter
@@ -353,15 +358,11 @@ class SelfTuningRegulator:
         ValueError
             If ``theta`` is not 2 finite numbers or ``P`` not a finite 2 x 2 matrix.
         """
-        theta = chk.finite_array("theta", theta)
-        P = np.array(P, dtype=float)
-        if theta.shape != (2,) or P.shape != (2, 2) or not np.isfinite(P).all():
-            raise ValueError("theta must be 2 finite numbers and P a finite 2 x 2 matrix")
-        self.rls._theta, self.rls._P = theta.copy(), P
+        self.rls.restore(theta, P)
         self._design()
 
     def _design(self):
-        a1, b1 = self.rls._theta
+        a1, b1 = self.rls.theta
         alpha = math.nan if self.observer_pole is None else self.observer_pole
         # closed forms of eq (26) and of F A + z^-1 B G = T A_o (checked against
         # solve_diophantine in the tests), shared with the batch engine

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from molding.algorithms.kernels import rls_run, rls_update
+from molding.algorithms import kernels as SK
 from molding.utils import validation as v
 
 __all__ = [
@@ -106,6 +106,10 @@ class RecursiveLeastSquares:
 
     Attributes
     ----------
+    theta, P : ndarray
+        Current estimate and covariance (copies; :meth:`restore` sets them).
+    theta0, p0 : ndarray
+        Initial estimate and covariance (copies; :meth:`reset` takes new ones).
     n_skipped : int
         Number of updates skipped because ``y`` or ``phi`` was not finite.
     n_updates : int
@@ -116,6 +120,12 @@ class RecursiveLeastSquares:
         Updates skipped by the outlier guard.
     n_resets : int
         Covariance resets performed.
+
+    Notes
+    -----
+    The arithmetic is :func:`molding.algorithms.kernels.rls_update`, compiled: the class
+    validates and holds the state; the batch engine and the compiled closed-loop cycle
+    call the same kernel (:meth:`kernel_options` hands them these safeguards).
 
     Raises
     ------
@@ -148,10 +158,6 @@ class RecursiveLeastSquares:
     identification", *Automatica* 23 (1987) 589-600; B. Egardt, *Stability
     of Adaptive Controllers*, Springer, 1979.
     """
-
-    _SCALE_FORGETTING = 0.95
-    _WARMUP = 10
-    _MAX_REJECTED = 3
 
     def __init__(
         self,
@@ -197,22 +203,41 @@ class RecursiveLeastSquares:
         self.directional = bool(directional)
         self.dead_zone = opt(v.in_range, "dead_zone", dead_zone, 0.0, np.inf)
         self.outlier_threshold = opt(v.positive, "outlier_threshold", outlier_threshold)
-        # no safeguard beyond the trace ceiling: the compiled kernel (molding.algorithms.kernels)
-        self._work = np.empty((2, self.n_params))  # its scratch space
-        self._plain = not self.directional and (
-            all(
-                x is None
-                for x in (
-                    self.constant_trace,
-                    self.eig_max,
-                    self.eig_min,
-                    self.reset_interval,
-                    self.dead_zone,
-                    self.outlier_threshold,
-                )
+        self._work = np.empty((2, self.n_params))  # the kernel's scratch space
+        self._opts = self.kernel_options()
+        self.reset()
+
+    @property
+    def safeguarded(self):
+        """Whether any safeguard beyond the trace ceiling is on."""
+        return self.directional or any(
+            x is not None
+            for x in (
+                self.constant_trace,
+                self.eig_max,
+                self.eig_min,
+                self.reset_interval,
+                self.dead_zone,
+                self.outlier_threshold,
             )
         )
-        self.reset()
+
+    def kernel_options(self):
+        """The safeguards as the options vector of :func:`molding.algorithms.kernels.rls_update`
+        (its slots ``OPT_*``; NaN: off)."""
+        opts = SK.plain_options()
+        for slot, value in (
+            (SK.OPT_DEAD_ZONE, self.dead_zone),
+            (SK.OPT_OUTLIER, self.outlier_threshold),
+            (SK.OPT_CONSTANT_TRACE, self.constant_trace),
+            (SK.OPT_EIG_MAX, self.eig_max),
+            (SK.OPT_EIG_MIN, self.eig_min),
+        ):
+            if value is not None:
+                opts[slot] = value
+        opts[SK.OPT_DIRECTIONAL] = float(self.directional)
+        opts[SK.OPT_RESET] = float(self.reset_interval or 0)
+        return opts
 
     def _check_theta(self, theta0):
         if theta0 is None:
@@ -231,12 +256,23 @@ class RecursiveLeastSquares:
         self._theta = self._theta0.copy()
         self._P = self._p0.copy()
         self.n_skipped = 0
-        self.n_updates = 0
-        self.n_dead = 0
-        self.n_outliers = 0
-        self.n_resets = 0
-        self._scale2 = 0.0
-        self._n_rejected_run = 0
+        self._state = np.zeros(SK.N_STATE)  # the kernel's counters (its slots ST_*)
+
+    def restore(self, theta, P):
+        """Set the estimate and its covariance (e.g. back to those of an earlier sample).
+
+        Raises
+        ------
+        ValueError
+            If ``theta`` is not ``n_params`` finite numbers or ``P`` not a finite
+            ``n_params x n_params`` matrix.
+        """
+        theta = v.finite_array("theta", theta)
+        P = np.array(P, dtype=float)
+        n = self.n_params
+        if theta.shape != (n,) or P.shape != (n, n) or not np.isfinite(P).all():
+            raise ValueError(f"theta must be {n} finite numbers and P a finite {n} x {n} matrix")
+        self._theta, self._P = theta.copy(), P
 
     @property
     def theta(self):
@@ -248,6 +284,36 @@ class RecursiveLeastSquares:
         """Current covariance P(k) (a copy)."""
         return self._P.copy()
 
+    @property
+    def theta0(self):
+        """Initial estimate (a copy)."""
+        return self._theta0.copy()
+
+    @property
+    def p0(self):
+        """Initial covariance P0 (a copy)."""
+        return self._p0.copy()
+
+    @property
+    def n_updates(self):
+        """Updates performed."""
+        return int(self._state[SK.ST_UPDATES])
+
+    @property
+    def n_dead(self):
+        """Updates skipped by the dead zone."""
+        return int(self._state[SK.ST_DEAD])
+
+    @property
+    def n_outliers(self):
+        """Updates skipped by the outlier guard."""
+        return int(self._state[SK.ST_OUTLIERS])
+
+    @property
+    def n_resets(self):
+        """Covariance resets performed."""
+        return int(self._state[SK.ST_RESETS])
+
     def _phi(self, phi):
         phi = np.asarray(phi, dtype=float)
         if phi.shape != (self.n_params,):
@@ -257,25 +323,6 @@ class RecursiveLeastSquares:
     def predict(self, phi):
         """One-step prediction ``phi^T theta`` (eq 15 without e)."""
         return float(self._phi(phi) @ self._theta)
-
-    def _is_outlier(self, err):
-        if self.outlier_threshold is None:
-            return False
-        limit2 = self.outlier_threshold**2 * self._scale2
-        outlier = (
-            self.n_updates >= self._WARMUP
-            and err * err > limit2
-            and self._n_rejected_run < self._MAX_REJECTED
-        )
-        forced = not outlier and self._n_rejected_run >= self._MAX_REJECTED
-        if forced:  # a persistent change, not an outlier: restart the scale from it
-            self._scale2 = err * err
-        else:
-            e2 = min(err * err, limit2) if self.n_updates >= self._WARMUP else err * err
-            a = self._SCALE_FORGETTING
-            self._scale2 = a * self._scale2 + (1.0 - a) * e2
-        self._n_rejected_run = self._n_rejected_run + 1 if outlier else 0
-        return outlier
 
     def update(self, phi, y):
         """Process one sample and return the a-priori error ``y - phi^T theta(k-1)``.
@@ -289,56 +336,10 @@ class RecursiveLeastSquares:
         if not (math.isfinite(y) and all(map(math.isfinite, phi.tolist()))):  # one sample: no ufunc
             self.n_skipped += 1
             return float("nan")
-        if (
-            self._plain
-        ):  # no safeguard beyond the ceiling: the kernel shared with molding.experiments.batch
-            self.n_updates += 1
-            return rls_update(
-                self._theta, self._P, phi, y, self.forgetting, self.trace_max, self._work
-            )
-        err = float(y - (phi * self._theta).sum())
-        if self.dead_zone is not None and abs(err) <= self.dead_zone:
-            self.n_dead += 1
-            return err
-        if self._is_outlier(err):
-            self.n_outliers += 1
-            return err
-        P, lam = self._P, self.forgetting
-        # sums in index order, whatever the BLAS (the compiled cycle of molding.experiments.compiled
-        # replays this arithmetic)
-        p_phi = (P * phi).sum(axis=1)
-        r = float((phi * p_phi).sum())
-        if self.directional:
-            self._theta = self._theta + p_phi * (err / (1.0 + r))
-            if r > 0.0:
-                eps = lam - (1.0 - lam) / r
-                P = P - p_phi[:, None] * p_phi * (eps / (1.0 + eps * r))
-        else:
-            gain = p_phi / (lam + r)
-            self._theta = self._theta + gain * err
-            P = (P - gain[:, None] * p_phi) / lam
-        P = 0.5 * (P + P.T)
-        self.n_updates += 1
-        if self.reset_interval is not None and self.n_updates % self.reset_interval == 0:
-            P = self._p0.copy()
-            self.n_resets += 1
-        self._P = self._bound(P)
-        return err
-
-    def _bound(self, P):
-        # trace(P) bounds the largest eigenvalue: skip the eigendecomposition when it can
-        ceiling_ok = self.eig_max is None or P.trace() <= self.eig_max
-        if not ceiling_ok or self.eig_min is not None:
-            w, q = np.linalg.eigh(P)
-            w = np.clip(w, self.eig_min, self.eig_max)
-            P = (q * w) @ q.T
-            P = 0.5 * (P + P.T)
-        if self.constant_trace is not None:
-            return P * (self.constant_trace / P.trace())
-        tr = P.trace()
-        if tr > self.trace_max:
-            P *= self.trace_max / tr
-        return P
+        return SK.rls_update(
+            self._theta, self._P, phi, y, self.forgetting, self.trace_max, self._p0, self._opts,
+            self._state, self._work,
+        )  # fmt: skip
 
 
 def arx_regressor(y, u, k, na, nb):
@@ -521,8 +522,7 @@ def identify_arx(y, u, na, nb, forgetting=1.0, p0=1e4, theta0=None, trace_max=No
     history = np.empty_like(phis)
     errors = np.empty(len(targets))
     # the data are finite (checked above): the whole recursion in one compiled call
-    rls_run(rls._theta, rls._P, phis, targets, rls.forgetting, rls.trace_max, history, errors)
-    rls.n_updates = len(targets)
+    SK.rls_run(rls._theta, rls._P, phis, targets, rls.forgetting, rls.trace_max, history, errors)
     vn = loss_vn(errors)
     big_n = len(errors)
     return ArxFit(

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from molding.algorithms.kernels import filter_step
 from molding.utils import validation as chk
 
 __all__ = ["DigitalFilter", "butterworth", "first_order_filter"]
@@ -26,9 +27,18 @@ class DigitalFilter:
         Numerator and denominator in z^-1 (``a[0] != 0``; normalised to 1).
         The poles must lie inside the unit circle.
 
+    Attributes
+    ----------
+    b, a : ndarray
+        The normalised polynomials, padded to one length.
+    zi : ndarray
+        The state per unit input at steady state (``len(b) - 1``).
+    z : ndarray or None
+        The state (the filter's memory; None until the first sample sets it to ``zi x``).
+
     Notes
     -----
-    The state starts at the steady state of the first sample
+    The arithmetic is :func:`molding.algorithms.kernels.filter_step`. The state starts at the steady state of the first sample
     (:func:`scipy.signal.lfilter_zi`), so a filter switched on at a non-zero
     pressure adds no start-up transient.
 
@@ -52,26 +62,19 @@ class DigitalFilter:
         self.a = np.concatenate([self.a, np.zeros(n - len(self.a))])
         from scipy import signal  # here: scipy.signal costs a fraction of a second to import
 
-        self._zi = signal.lfilter_zi(self.b, self.a) if n > 1 else np.zeros(0)
+        self.zi = signal.lfilter_zi(self.b, self.a) if n > 1 else np.zeros(0)
         self.reset()
 
     def reset(self):
         """Forget the past (the next sample initialises the state)."""
-        self._z = None
+        self.z = None
 
     def step(self, x):
         """Filter one sample ``x`` and return the output."""
         x = chk.finite_scalar("x", x)
-        if self._z is None:
-            self._z = self._zi * x
-        if not len(self._z):
-            return float(self.b[0] * x)
-        y = self.b[0] * x + self._z[0]
-        z = self._z
-        for i in range(len(z) - 1):
-            z[i] = self.b[i + 1] * x - self.a[i + 1] * y + z[i + 1]
-        z[-1] = self.b[-1] * x - self.a[-1] * y
-        return float(y)
+        if self.z is None:
+            self.z = self.zi * x
+        return float(filter_step(self.b, self.a, self.z, x))
 
 
 def butterworth(order, cutoff, dt):

@@ -22,15 +22,81 @@ from molding.utils.jit import njit
 COND_MAX = 1e12
 
 
+#: Slots of the options vector of :func:`rls_update` (NaN: the safeguard is off), as
+#: :meth:`molding.algorithms.estimation.RecursiveLeastSquares.kernel_options` fills it.
+(OPT_DEAD_ZONE, OPT_OUTLIER, OPT_DIRECTIONAL, OPT_RESET, OPT_CONSTANT_TRACE, OPT_EIG_MAX,
+ OPT_EIG_MIN, OPT_WARMUP, OPT_MAX_REJECTED, OPT_SCALE_FORGETTING, N_OPTIONS) = range(11)  # fmt: skip
+#: Slots of the state vector of :func:`rls_update`: updates done, the outlier guard's squared
+#: scale and current run of rejections, and the updates skipped by the dead zone, by the
+#: outlier guard, and the covariance resets.
+ST_UPDATES, ST_SCALE2, ST_REJECTED, ST_DEAD, ST_OUTLIERS, ST_RESETS, N_STATE = range(7)
+#: The outlier guard's constants: its scale's forgetting factor, the updates always accepted
+#: at the start, and the longest run of rejections before a sample is accepted.
+OUTLIER_SCALE_FORGETTING, OUTLIER_WARMUP, OUTLIER_MAX_REJECTED = 0.95, 10, 3
+
+
 @njit
-def rls_update(th, P, phi, y, lam, trace_max, work):
+def _outlier(err, opts, state):
+    """The outlier guard on the a-priori error ``err``: updates its scale, returns True to
+    skip the update."""
+    limit2 = opts[OPT_OUTLIER] ** 2 * state[ST_SCALE2]
+    warm = state[ST_UPDATES] >= opts[OPT_WARMUP]
+    outlier = warm and err * err > limit2 and state[ST_REJECTED] < opts[OPT_MAX_REJECTED]
+    if not outlier and state[ST_REJECTED] >= opts[OPT_MAX_REJECTED]:
+        state[ST_SCALE2] = err * err  # a persistent change, not an outlier: restart the scale
+    else:
+        e2 = min(err * err, limit2) if warm else err * err
+        a = opts[OPT_SCALE_FORGETTING]
+        state[ST_SCALE2] = a * state[ST_SCALE2] + (1.0 - a) * e2
+    state[ST_REJECTED] = state[ST_REJECTED] + 1.0 if outlier else 0.0
+    return outlier
+
+
+@njit
+def _clip_eigenvalues(P, lo, hi):
+    """P with its eigenvalues clipped to ``[lo, hi]`` (NaN: no bound), symmetrised."""
+    w, q = np.linalg.eigh(P)
+    n = P.shape[0]
+    for i in range(n):
+        if not math.isnan(lo):
+            w[i] = max(w[i], lo)
+        if not math.isnan(hi):
+            w[i] = min(w[i], hi)
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for m in range(n):
+                acc += q[i, m] * w[m] * q[j, m]
+            P[i, j] = acc
+    for i in range(n):
+        for j in range(i + 1, n):
+            P[i, j] = P[j, i] = 0.5 * (P[i, j] + P[j, i])
+
+
+@njit
+def rls_update(th, P, phi, y, lam, trace_max, P0, opts, state, work):
     """One RLS update (eq 19) of ``th`` (n,) and ``P`` (n, n) in place; returns e(k).
 
-    With the trace ceiling of :class:`molding.algorithms.estimation.RecursiveLeastSquares`
-    (P scaled down to ``trace_max`` when its trace exceeds it). ``work`` is
-    scratch space of shape (2, n) (no allocation per sample).
+    The one implementation of :class:`molding.algorithms.estimation.RecursiveLeastSquares`
+    (which documents each safeguard), of the batch engine and of the compiled closed-loop
+    cycle. In order: the dead zone and the outlier guard (which skip the update), the update
+    with exponential or directional forgetting (P symmetrised), covariance resetting to
+    ``P0``, the eigenvalue floor and ceiling, then constant trace or the ceiling
+    ``trace_max`` on trace(P). ``opts`` (:data:`N_OPTIONS`, :func:`plain_options` for none)
+    selects the safeguards, ``state`` (:data:`N_STATE`) holds their counters, ``work`` is
+    scratch space of shape (2, n) (no allocation per sample). Sums run in index order.
     """
     n = th.shape[0]
+    pred = 0.0
+    for i in range(n):
+        pred += phi[i] * th[i]
+    err = y - pred
+    if not math.isnan(opts[OPT_DEAD_ZONE]) and abs(err) <= opts[OPT_DEAD_ZONE]:
+        state[ST_DEAD] += 1.0
+        return err
+    if not math.isnan(opts[OPT_OUTLIER]) and _outlier(err, opts, state):
+        state[ST_OUTLIERS] += 1.0
+        return err
     pphi, gain = work[0], work[1]
     for i in range(n):
         acc = 0.0
@@ -38,36 +104,92 @@ def rls_update(th, P, phi, y, lam, trace_max, work):
             acc += P[i, j] * phi[j]
         pphi[i] = acc
     r = 0.0
-    pred = 0.0
     for i in range(n):
         r += phi[i] * pphi[i]
-        pred += phi[i] * th[i]
-    inv_den = 1.0 / (lam + r)
-    err = y - pred
-    for i in range(n):
-        gain[i] = pphi[i] * inv_den
-        th[i] = th[i] + gain[i] * err
-    # (P - gain pphi^T) / lam, symmetrised: each pair (i, j), (j, i) from both halves
-    half = 0.5 / lam  # one division per update, not one per element
+    if opts[OPT_DIRECTIONAL] != 0.0:  # Kulhavy: forget only along phi
+        g = err / (1.0 + r)
+        for i in range(n):
+            th[i] = th[i] + pphi[i] * g
+        if r > 0.0:
+            eps = lam - (1.0 - lam) / r
+            f = eps / (1.0 + eps * r)
+            for i in range(n):
+                for j in range(n):
+                    P[i, j] = P[i, j] - pphi[i] * pphi[j] * f
+        for i in range(n):
+            for j in range(i + 1, n):
+                P[i, j] = P[j, i] = 0.5 * (P[i, j] + P[j, i])
+    else:
+        inv_den = 1.0 / (lam + r)
+        for i in range(n):
+            gain[i] = pphi[i] * inv_den
+            th[i] = th[i] + gain[i] * err
+        # (P - gain pphi^T) / lam, symmetrised: each pair (i, j), (j, i) from both halves
+        half = 0.5 / lam  # one division per update, not one per element
+        for i in range(n):
+            for j in range(i, n):
+                P[i, j] = P[j, i] = half * (
+                    (P[i, j] - gain[i] * pphi[j]) + (P[j, i] - gain[j] * pphi[i])
+                )
+    state[ST_UPDATES] += 1.0
+    reset = opts[OPT_RESET]
+    if reset > 0.0 and state[ST_UPDATES] % reset == 0.0:
+        P[:] = P0
+        state[ST_RESETS] += 1.0
     tr = 0.0
     for i in range(n):
-        for j in range(i, n):
-            P[i, j] = P[j, i] = half * (
-                (P[i, j] - gain[i] * pphi[j]) + (P[j, i] - gain[j] * pphi[i])
-            )
         tr += P[i, i]
-    if tr > trace_max:
+    eig_max, eig_min = opts[OPT_EIG_MAX], opts[OPT_EIG_MIN]
+    # trace(P) bounds the largest eigenvalue: no eigendecomposition when it can be skipped
+    if not math.isnan(eig_min) or (not math.isnan(eig_max) and tr > eig_max):
+        _clip_eigenvalues(P, eig_min, eig_max)
+        tr = 0.0
+        for i in range(n):
+            tr += P[i, i]
+    if not math.isnan(opts[OPT_CONSTANT_TRACE]):
+        P *= opts[OPT_CONSTANT_TRACE] / tr
+    elif tr > trace_max:
         P *= trace_max / tr
     return err
 
 
 @njit
 def rls_run(th, P, phis, targets, lam, trace_max, history, errors):
-    """:func:`rls_update` over the rows of ``phis``, recording estimates and a-priori errors."""
-    work = np.empty((2, th.shape[0]))
+    """:func:`rls_update` without safeguards over the rows of ``phis``, recording estimates
+    and a-priori errors."""
+    n = th.shape[0]
+    work = np.empty((2, n))
+    P0, opts, state = np.zeros((n, n)), plain_options(), np.zeros(N_STATE)
     for k in range(phis.shape[0]):
-        errors[k] = rls_update(th, P, phis[k], targets[k], lam, trace_max, work)
+        errors[k] = rls_update(th, P, phis[k], targets[k], lam, trace_max, P0, opts, state, work)
         history[k] = th
+
+
+@njit
+def plain_options():
+    """The options vector of :func:`rls_update` with every safeguard off (the trace ceiling
+    alone)."""
+    opts = np.full(N_OPTIONS, np.nan)
+    opts[OPT_DIRECTIONAL], opts[OPT_RESET] = 0.0, 0.0
+    opts[OPT_WARMUP], opts[OPT_MAX_REJECTED] = OUTLIER_WARMUP, OUTLIER_MAX_REJECTED
+    opts[OPT_SCALE_FORGETTING] = OUTLIER_SCALE_FORGETTING
+    return opts
+
+
+@njit
+def filter_step(b, a, z, x):
+    """One sample ``x`` through the causal IIR filter ``A(z^-1) x_f = B(z^-1) x`` (``a[0] = 1``,
+    ``b`` and ``a`` of one length, transposed direct form II as :func:`scipy.signal.lfilter`):
+    updates the state ``z`` (``len(b) - 1``) in place and returns ``x_f``. The arithmetic of
+    :class:`molding.algorithms.filters.DigitalFilter`."""
+    n = z.shape[0]
+    if n == 0:
+        return b[0] * x
+    y = b[0] * x + z[0]
+    for i in range(n - 1):
+        z[i] = b[i + 1] * x - a[i + 1] * y + z[i + 1]
+    z[n - 1] = b[n] * x - a[n] * y
+    return y
 
 
 @njit

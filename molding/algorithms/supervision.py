@@ -257,8 +257,8 @@ def _normalised_error2(rls, phi, y):
     phi = np.asarray(
         phi, float
     )  # sums in index order, whatever the BLAS (molding.experiments.compiled)
-    err = y - float((phi * rls._theta).sum())
-    return err * err / (1.0 + float(((phi[:, None] * rls._P).sum(axis=0) * phi).sum()))
+    err = y - float((phi * rls.theta).sum())
+    return err * err / (1.0 + float(((phi[:, None] * rls.P).sum(axis=0) * phi).sum()))
 
 
 class Supervisor:

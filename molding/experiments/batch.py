@@ -54,6 +54,7 @@ def _kernel(
     vr = prm[K.V_RUNNER]
     vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
     prm = borrowed(prm)
+    opts = SK.plain_options()  # the estimator's trace ceiling alone
     for i in prange(S0.shape[0]):
         # the cycle's state and scratch: views into the arguments without a
         # reference count (the arguments outlive the loop), so that the calls
@@ -71,6 +72,8 @@ def _kernel(
         phi = w[9:11]
         phi[:] = 0.0
         work = w[11:15].reshape((2, 2))
+        rls_state = w[15 : 15 + SK.N_STATE]
+        rls_state[:] = 0.0
         SK.str_design(th[0], th[1], t1[i], alpha[i], b1_min, design)
         y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[i, 0])
         Y[i, 0] = y
@@ -100,7 +103,7 @@ def _kernel(
                 r = SK.setpoint(t - t_start, p_of, slope[i], min(tf, 1e6), p_pp[i], tau_p)
             if have_prev:
                 phi[0], phi[1] = -y_prev, u_prev
-                SK.rls_update(th, P, phi, y, lam[i], trace_max, work)
+                SK.rls_update(th, P, phi, y, lam[i], trace_max, P, opts, rls_state, work)  # P0 unread: no resetting
                 SK.str_design(th[0], th[1], t1[i], alpha[i], b1_min, design)
             vk = SK.str_output(design, alpha[i], r, y, v_prev, r_prev, u_prev)
             if manual:
@@ -334,8 +337,9 @@ def run_closed_loop_batch(
         "PT": np.empty((n, steps)),
     }
     prm = params_vector(params)
-    # per-cycle scratch of the kernel: theta (2), P (2 x 2), design (3), phi (2), work (2 x 2)
-    scratch = np.empty((n, 15))
+    # per-cycle scratch of the kernel: theta (2), P (2 x 2), design (3), phi (2), work (2 x 2),
+    # the estimator's counters (SK.N_STATE)
+    scratch = np.empty((n, 15 + SK.N_STATE))
     chunk = v.nonneg_int("chunk", chunk, minimum=1)
     bar = progress_bar(progress, n, "closed-loop cycles")
     for a in range(0, n, chunk):

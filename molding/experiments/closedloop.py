@@ -139,11 +139,10 @@ def closed_loop_cycle(
     Notes
     -----
     With its own press and STR (no ``machine`` or ``controller``; a
-    ``measurement_filter`` in ``str_options`` and every estimator safeguard but
-    the eigenvalue bounds are fine) the cycle runs as one compiled call
-    (:mod:`molding.experiments.compiled`), bit-identical to stepping the objects
-    (``tests/test_faultloop.py``) and several times faster; otherwise the
-    objects are stepped one sample at a time.
+    ``measurement_filter`` in ``str_options`` and every estimator safeguard are fine)
+    the cycle runs as one compiled call (:mod:`molding.experiments.compiled`), on the
+    same kernels as the objects and bit-identical to stepping them
+    (``tests/test_faultloop.py``); otherwise the objects are stepped one sample at a time.
     """
     slope = v.positive("slope", slope)
     start_fill = v.in_range("start_fill", start_fill, 0.0, 1.0, high_open=True)
@@ -206,7 +205,7 @@ def closed_loop_cycle(
             vv[k] = ctl.v
             active[k] = True
         theta[k] = ctl.theta
-        cov[k] = ctl.rls._P if getattr(ctl, "rls", None) is not None else np.nan
+        cov[k] = ctl.rls.P if getattr(ctl, "rls", None) is not None else np.nan
         u_k[k] = u
         return u
 

@@ -132,82 +132,11 @@ def _shift(buf, x):
 @njit
 def _filter(b, a, zi, z, init, j, x):
     """``DigitalFilter.step`` of filter ``j`` (state ``z[j]``, started by ``init[j]``)."""
-    n = zi.shape[0]
     if not init[j]:
-        for i in range(n):
+        for i in range(zi.shape[0]):
             z[j, i] = zi[i] * x
         init[j] = True
-    if n == 0:
-        return b[0] * x
-    y = b[0] * x + z[j, 0]
-    for i in range(n - 1):
-        z[j, i] = b[i + 1] * x - a[i + 1] * y + z[j, i + 1]
-    z[j, n - 1] = b[n] * x - a[n] * y
-    return y
-
-
-@njit
-def _rls_safe(th, P, phi, y, lam, trace_max, p0, opts, state):
-    """``RecursiveLeastSquares.update`` with its safeguards (all but the eigenvalue bounds),
-    in its numpy order. ``opts`` = (dead zone, outlier threshold, directional, reset
-    interval, constant trace, warm-up, longest rejected run, scale forgetting), NaN or 0
-    for an option not set; ``state`` = (updates, scale^2, rejected run)."""
-    dead, out_thr, directional, reset, ct = opts[0], opts[1], opts[2], opts[3], opts[4]
-    warmup, max_rej, a_scale = opts[5], opts[6], opts[7]
-    err = y - (phi[0] * th[0] + phi[1] * th[1])
-    if not math.isnan(dead) and abs(err) <= dead:
-        return
-    if not math.isnan(out_thr):  # RecursiveLeastSquares._is_outlier
-        limit2 = out_thr**2 * state[1]
-        outlier = state[0] >= warmup and err * err > limit2 and state[2] < max_rej
-        forced = not outlier and state[2] >= max_rej
-        if forced:
-            state[1] = err * err
-        else:
-            e2 = min(err * err, limit2) if state[0] >= warmup else err * err
-            state[1] = a_scale * state[1] + (1.0 - a_scale) * e2
-        state[2] = state[2] + 1.0 if outlier else 0.0
-        if outlier:
-            return
-    q0 = P[0, 0] * phi[0] + P[0, 1] * phi[1]
-    q1 = P[1, 0] * phi[0] + P[1, 1] * phi[1]
-    r = phi[0] * q0 + phi[1] * q1
-    a = np.empty((2, 2))
-    if directional:
-        g = err / (1.0 + r)
-        th[0], th[1] = th[0] + q0 * g, th[1] + q1 * g
-        for i in range(2):
-            for j in range(2):
-                a[i, j] = P[i, j]
-        if r > 0.0:
-            eps = lam - (1.0 - lam) / r
-            f = eps / (1.0 + eps * r)
-            a[0, 0], a[0, 1] = P[0, 0] - q0 * q0 * f, P[0, 1] - q0 * q1 * f
-            a[1, 0], a[1, 1] = P[1, 0] - q1 * q0 * f, P[1, 1] - q1 * q1 * f
-    else:
-        g0, g1 = q0 / (lam + r), q1 / (lam + r)
-        th[0], th[1] = th[0] + g0 * err, th[1] + g1 * err
-        a[0, 0], a[0, 1] = (P[0, 0] - g0 * q0) / lam, (P[0, 1] - g0 * q1) / lam
-        a[1, 0], a[1, 1] = (P[1, 0] - g1 * q0) / lam, (P[1, 1] - g1 * q1) / lam
-    for i in range(2):
-        for j in range(2):
-            P[i, j] = 0.5 * (a[i, j] + a[j, i])
-    state[0] += 1.0
-    if reset > 0 and state[0] % reset == 0:
-        for i in range(2):
-            for j in range(2):
-                P[i, j] = p0 if i == j else 0.0
-    tr = P[0, 0] + P[1, 1]
-    if not math.isnan(ct):
-        f = ct / tr
-        for i in range(2):
-            for j in range(2):
-                P[i, j] = P[i, j] * f
-    elif tr > trace_max:
-        f = trace_max / tr
-        for i in range(2):
-            for j in range(2):
-                P[i, j] *= f
+    return SK.filter_step(b, a, z[j], x)
 
 
 @njit
@@ -278,7 +207,7 @@ def fault_cycle(
     u_start, start_fill, slope, p_pp, tau_p,
     lam, t1, alpha, u_min, u_max, theta0, p0, trace_max, b1_min,
     rst, rf, rg, rh, rao, rdiff,
-    filt, fb, fa, fzi, safe, safe_opts,
+    filt, fb, fa, fzi, rls_opts,
     FK, FS,
     supervised, thr, window, chi2, clear, settle, max_virtual,
     nozzle_move, nozzle_steady, valve_steady, valve_jump,
@@ -304,8 +233,8 @@ def fault_cycle(
     ``filt`` (:data:`FILTER_LOOP` or :data:`FILTER_ESTIMATOR`, 0 for none) runs
     the STR with the measurement filter ``fb, fa`` (normalised and padded as
     :class:`~molding.algorithms.filters.DigitalFilter` holds them, ``fzi`` its initial
-    state per unit input) in that ``filter_mode``. ``safe`` runs the estimator with
-    the safeguards ``safe_opts`` (:func:`_rls_safe`) instead of the plain ceiling.
+    state per unit input) in that ``filter_mode``. ``rls_opts`` are the estimator's
+    safeguards (:meth:`~molding.algorithms.estimation.RecursiveLeastSquares.kernel_options`).
     """
     vr = prm[K.V_RUNNER]
     vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
@@ -323,12 +252,13 @@ def fault_cycle(
     design = np.zeros(3)
     phi = np.zeros(2)
     work = np.empty((2, 2))
+    P0 = P.copy()
+    rls_state = np.zeros(SK.N_STATE)
     SK.str_design(th[0], th[1], t1, alpha, b1_min, design)
     have_y = False
     y_prev = u_prev = v_prev = r_prev = 0.0
     v_last = math.nan
     n_skipped = 0
-    safe_state = np.zeros(3)  # the safeguarded estimator's updates, scale^2, rejected run
     fz = np.zeros((2, fzi.shape[0]))  # the measurement filters' states (for y and for u)
     finit = np.zeros(2, dtype=np.bool_)
     yf_prev = uf_prev = 0.0
@@ -538,10 +468,7 @@ def fault_cycle(
                 else:
                     phi[0], phi[1] = -y_prev, u_prev
                 y_fit = y_est if filt == FILTER_ESTIMATOR else y_ctl
-                if safe:
-                    _rls_safe(th, P, phi, y_fit, lam, trace_max, p0, safe_opts, safe_state)
-                else:
-                    SK.rls_update(th, P, phi, y_fit, lam, trace_max, work)
+                SK.rls_update(th, P, phi, y_fit, lam, trace_max, P0, rls_opts, rls_state, work)
                 SK.str_design(th[0], th[1], t1, alpha, b1_min, design)
             vk = SK.str_output(design, alpha, r, y_ctl, v_prev, r_prev, u_prev)
             v_last = vk
@@ -618,10 +545,6 @@ def _fault_rows(faults):
     return fk, fs
 
 
-#: The estimator options the kernel reads (:func:`_rls_safe`).
-RLS_OPTIONS = ("dead_zone", "outlier_threshold", "directional", "reset_interval", "constant_trace")
-
-
 def _same_str(ctl, rst, filt, settings, observer_pole, d, theta0, rls):
     """Whether a supervisor's STR ``ctl`` is the one the kernel runs from these arguments."""
     est = ctl.rls
@@ -629,16 +552,16 @@ def _same_str(ctl, rst, filt, settings, observer_pole, d, theta0, rls):
         type(ctl) is SelfTuningRegulator
         and rst is None
         and filt == 0
-        and ctl._filters is None
+        and ctl.measurement_filter is None
         and est.forgetting == float(settings["forgetting"])
         and (ctl.u_min, ctl.u_max) == (float(settings["u_min"]), float(settings["u_max"]))
         and ctl.t1 == d["t1"]
         and ctl.observer_pole == observer_pole
         and ctl.b1_min == d["b1_min"]
-        and np.array_equal(est._theta0, np.asarray(theta0, float))
-        and np.array_equal(est._p0, rls._p0)
+        and np.array_equal(est.theta0, np.asarray(theta0, float))
+        and np.array_equal(est.p0, rls.p0)
         and est.trace_max == 2.0 * d["p0"]
-        and all(getattr(est, k) == getattr(rls, k) for k in RLS_OPTIONS)
+        and np.array_equal(est.kernel_options(), rls.kernel_options(), equal_nan=True)
     )
 
 
@@ -664,8 +587,7 @@ def run(
     With ``controller`` (an :class:`~molding.algorithms.rst.RSTController`) that fixed
     controller runs instead of the STR. ``str_options`` may give the STR a
     ``measurement_filter`` and its ``filter_mode``, ``rls_options`` its
-    estimator's safeguards (all but ``eig_max`` and ``eig_min``, which need an
-    eigendecomposition). ``metrics`` computes
+    estimator's safeguards. ``metrics`` computes
     :func:`~molding.experiments.tracking_metrics` (default: left empty).
 
     Returns
@@ -710,21 +632,11 @@ def run(
         fmode = opts.pop("filter_mode", "loop")
         filt = {"loop": FILTER_LOOP, "estimator": FILTER_ESTIMATOR}.get(fmode)
         flt = DigitalFilter(*opts.pop("measurement_filter"))
-        fb, fa, fzi = flt.b, flt.a, flt._zi
+        fb, fa, fzi = flt.b, flt.a, flt.zi
     opts.pop("measurement_filter", None)
     if opts or filt is None:  # an STR option the kernel does not know
         return None
     rls = RecursiveLeastSquares(2, p0=d["p0"], **(rls_options or {}))  # checks the options
-    if rls.eig_max is not None or rls.eig_min is not None:
-        return None
-    nan = math.nan
-    safe_opts = np.array([
-        nan if rls.dead_zone is None else rls.dead_zone,
-        nan if rls.outlier_threshold is None else rls.outlier_threshold,
-        float(rls.directional), float(rls.reset_interval or 0),
-        nan if rls.constant_trace is None else rls.constant_trace,
-        rls._WARMUP, rls._MAX_REJECTED, rls._SCALE_FORGETTING,
-    ])  # fmt: skip
     sup = supervisor
     if sup is not None and not _same_str(sup.controller, rst, filt, settings, observer_pole, d,
                                          theta0, rls):  # fmt: skip
@@ -746,8 +658,8 @@ def run(
         float(settings["forgetting"]), d["t1"],
         math.nan if observer_pole is None else float(observer_pole),
         float(settings["u_min"]), float(settings["u_max"]), np.asarray(theta0, float), d["p0"],
-        2.0 * d["p0"], d["b1_min"], rst is not None, *polys, filt, fb, fa, fzi, not rls._plain,
-        safe_opts, fk, fs,
+        2.0 * d["p0"], d["b1_min"], rst is not None, *polys, filt, fb, fa, fzi,
+        rls.kernel_options(), fk, fs,
         sup is not None, thr, win, chi2,
         *((sup.clear_samples, sup.settle, sup.max_virtual, sup.nozzle_move, sup.nozzle_steady,
            sup.valve_steady, sup.valve_jump) if sup else (1, 0, 1, 1.0, 1.0, 1.0, 1.0)),

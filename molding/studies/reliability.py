@@ -213,9 +213,7 @@ def fault_cycle(
         (:mod:`molding.experiments.compiled`), bit-identical to the objects and several
         times faster; ``"python"`` steps the objects themselves
         (:class:`~molding.press.faults.FaultyMachine`, the STR, the supervisor) in
-        :func:`~molding.experiments.closed_loop_cycle`. The eigenvalue bounds
-        of the estimator (``rls_options`` ``eig_max``, ``eig_min``) always run
-        on the objects.
+        :func:`~molding.experiments.closed_loop_cycle`.
 
     Returns
     -------
@@ -254,7 +252,7 @@ def fault_cycle(
                 faults, settings, observer_pole, seed, cycle, th0, params, duration, ctl,
                 rls_options=rls_options,
             )  # fmt: skip
-        if res is None:  # an eigenvalue bound, or a case the objects raise on
+        if res is None:  # a case the objects raise on
             res = closed_loop_cycle(
                 **settings,
                 observer_pole=observer_pole,
@@ -721,7 +719,7 @@ def synthetic_rls(
     th[0], pmax[0] = rls.theta, np.linalg.eigvalsh(rls.P)[-1]
     for i in range(1, n_steps):
         rls.update([-y_meas[i - 1], u[i - 1]], y_meas[i])
-        th[i], pmax[i] = rls._theta, np.linalg.eigvalsh(rls._P)[-1]
+        th[i], pmax[i] = rls.theta, np.linalg.eigvalsh(rls.P)[-1]
     return {
         "p_max": pmax,
         "theta": th,
