@@ -203,9 +203,7 @@ def test_controller_campaign_runs_compiled(monkeypatch):
         np.testing.assert_array_equal(fast[key], slow[key], err_msg=key)
 
 
-@pytest.mark.parametrize(
-    "safeguard", [k for k, o in R.SAFEGUARDS.items() if o]
-)
+@pytest.mark.parametrize("safeguard", [k for k, o in R.SAFEGUARDS.items() if o])
 def test_estimator_safeguards_are_bit_identical(theta0, safeguard):
     opts = R.SAFEGUARDS[safeguard]
     for faults, pole, thresholds in (

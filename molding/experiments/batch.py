@@ -103,7 +103,9 @@ def _kernel(
                 r = SK.setpoint(t - t_start, p_of, slope[i], min(tf, 1e6), p_pp[i], tau_p)
             if have_prev:
                 phi[0], phi[1] = -y_prev, u_prev
-                SK.rls_update(th, P, phi, y, lam[i], trace_max, P, opts, rls_state, work)  # P0 unread: no resetting
+                SK.rls_update(
+                    th, P, phi, y, lam[i], trace_max, P, opts, rls_state, work
+                )  # P0 unread: no resetting
                 SK.str_design(th[0], th[1], t1[i], alpha[i], b1_min, design)
             vk = SK.str_output(design, alpha[i], r, y, v_prev, r_prev, u_prev)
             if manual:
