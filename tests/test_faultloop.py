@@ -175,9 +175,12 @@ def test_measurement_filter_is_bit_identical(theta0, mode, order):
             b = FL.run(faults, SETTINGS, pole, 0, 1, theta0, PARAMS, E.CLOSED_LOOP_DURATION,
                        str_options=opts, metrics=True)  # fmt: skip
             _same_result(a, b)
-    assert (
-        FL.run([], SETTINGS, None, 0, 0, theta0, PARAMS, 1.0, str_options={"b1_min": 1.0}) is None
-    )
+    # any other option of the STR runs compiled too (the kernel runs the STR it builds)
+    opts = {"b1_min": 1.0}
+    a = E.closed_loop_cycle(**SETTINGS, seed=0, cycle=0, theta0=theta0, params=PARAMS,
+                            str_options=opts, machine=InjectionMoldingMachine(PARAMS, seed=0))  # fmt: skip
+    _same_result(a, FL.run([], SETTINGS, None, 0, 0, theta0, PARAMS, E.CLOSED_LOOP_DURATION,
+                           str_options=opts, metrics=True))  # fmt: skip
 
 
 def test_controller_campaign_runs_compiled(monkeypatch):
@@ -244,15 +247,20 @@ def test_unknown_faults_run_on_the_objects(theta0, monkeypatch):
     assert row["exception"] == "" and np.isfinite(row["rms_error"])
 
 
-def test_a_supervisor_around_another_str_runs_on_the_objects(theta0):
-    """The kernel runs the STR its arguments describe; a supervisor of a different one is declined."""
-    for pole, other in ((None, 0.5), (0.5, None)):
-        sup = R.supervisor("CP-2", other, theta0, ALARMING, 0)
-        assert FL.run([], SETTINGS, pole, 0, 0, theta0, PARAMS, 1.0, sup) is None
-    sup = R.supervisor("CP-2", None, np.zeros(2), ALARMING, 0)
-    assert FL.run([], SETTINGS, None, 0, 0, theta0, PARAMS, 1.0, sup) is None
-    sup = R.supervisor("CP-2", None, theta0, ALARMING, 0)
-    assert FL.run([], SETTINGS, None, 0, 0, theta0, PARAMS, 1.0, sup) is not None
+def test_a_supervisor_runs_its_own_str(theta0):
+    """With a supervisor the kernel runs the supervisor's STR, as ``closed_loop_cycle`` with
+    it as the controller does (whatever the other arguments say)."""
+    for pole, other, th0 in ((None, 0.5, theta0), (0.5, None, theta0), (None, None, [-0.9, 0.1])):
+        sup = R.supervisor("CP-2", other, th0, ALARMING, 0)
+        a = E.closed_loop_cycle(**SETTINGS, observer_pole=pole, seed=0, cycle=0, theta0=theta0,
+                                params=PARAMS, machine=InjectionMoldingMachine(PARAMS, seed=0),
+                                controller=sup)  # fmt: skip
+        alarms = list(sup.alarms)
+        b = FL.run([], SETTINGS, pole, 0, 0, theta0, PARAMS, E.CLOSED_LOOP_DURATION, sup,
+                   metrics=True)  # fmt: skip
+        _same_result(a, b)
+        assert [x["detector"] for x in sup.alarms] == [x["detector"] for x in alarms]
+        assert (a.engine, b.engine) == ("objects", "compiled")
 
 
 def test_engine_is_checked(theta0):

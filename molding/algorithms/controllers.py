@@ -11,9 +11,9 @@ import math
 
 import numpy as np
 
+from molding.algorithms import kernels as SK
 from molding.algorithms.estimation import RecursiveLeastSquares
 from molding.algorithms.filters import DigitalFilter
-from molding.algorithms.kernels import str_design
 from molding.utils import validation as chk
 
 __all__ = [
@@ -255,10 +255,22 @@ class SelfTuningRegulator:
         The estimator of ``[a1, b1]``.
     measurement_filter : tuple (b, a) or None
         The measurement filter as given, run in ``filter_mode``.
+    kernel_filter : tuple (b, a, zi)
+        That filter as the kernel runs it (normalised and padded, ``zi`` its state per unit
+        input; ``(0, 0, [])`` without one).
+    settings, memory : numpy.ndarray
+        The kernel's settings and memory vectors (slots ``CFG_*`` and ``MEM_*`` of
+        :mod:`molding.algorithms.kernels`).
     v : float
         Last preliminary controller output before saturation (%).
     n_skipped : int
         Samples with a non-finite measurement (the last u was held).
+
+    Notes
+    -----
+    The per-sample logic is :func:`molding.algorithms.kernels.str_step`, compiled: the
+    class validates and holds the state; the compiled closed-loop cycle and the batch
+    engine run the same kernel.
 
     Examples
     --------
@@ -300,10 +312,13 @@ class SelfTuningRegulator:
             raise ValueError(f"filter_mode must be 'loop' or 'estimator', got {filter_mode!r}")
         self.filter_mode = filter_mode
         self.measurement_filter = measurement_filter
-        self._filters = None
-        if measurement_filter is not None:
-            b, a = measurement_filter
-            self._filters = (DigitalFilter(b, a), DigitalFilter(b, a))  # for y and for u
+        # the filter as the kernel runs it (normalised, padded), one state each for y and u
+        flt = None if measurement_filter is None else DigitalFilter(*measurement_filter)
+        self.kernel_filter = (
+            (np.zeros(1), np.zeros(1), np.zeros(0)) if flt is None else (flt.b, flt.a, flt.zi)
+        )
+        self._fz = np.zeros((2, len(self.kernel_filter[2])))
+        self._work = np.zeros((3, 2))  # the kernel's scratch
         if rls_options is not None and not isinstance(rls_options, dict):
             raise TypeError(f"rls_options must be a dict, got {type(rls_options).__name__}")
         self.rls = RecursiveLeastSquares(
@@ -313,6 +328,19 @@ class SelfTuningRegulator:
             theta0=theta0,
             trace_max=trace_max,
             **(rls_options or {}),
+        )
+        self.settings = np.zeros(SK.N_CFG)  # the kernel's settings vector (slots CFG_*)
+        cfg = self.settings
+        cfg[SK.CFG_FORGETTING], cfg[SK.CFG_TRACE_MAX] = self.rls.forgetting, self.rls.trace_max
+        cfg[SK.CFG_T1], cfg[SK.CFG_B1_MIN] = self.t1, self.b1_min
+        cfg[SK.CFG_ALPHA] = math.nan if self.observer_pole is None else self.observer_pole
+        cfg[SK.CFG_U_MIN], cfg[SK.CFG_U_MAX] = self.u_min, self.u_max
+        cfg[SK.CFG_FILTER] = (
+            SK.FILTER_NONE
+            if flt is None
+            else SK.FILTER_LOOP
+            if filter_mode == "loop"
+            else SK.FILTER_ESTIMATOR
         )
         self.reset()
 
@@ -337,17 +365,25 @@ class SelfTuningRegulator:
     def reset(self):
         """Restart: RLS to ``theta0``/``p0``, no past samples, controller redesigned."""
         self.rls.reset()
-        self._y_prev = None
-        self._u_prev = 0.0
-        self._v_prev = 0.0
-        self._r_prev = 0.0
-        self.v = float("nan")
-        self.n_skipped = 0
-        self._yf_prev = self._uf_prev = None
-        if self._filters is not None:
-            for f in self._filters:
-                f.reset()
+        self.memory = np.zeros(SK.N_MEM)  # the kernel's memory (slots MEM_*)
+        self.memory[SK.MEM_V_OUT] = np.nan
+        self._fz[:] = 0.0
         self._design()
+
+    @property
+    def v(self):
+        """Last preliminary controller output before saturation (%; NaN before the first)."""
+        return float(self.memory[SK.MEM_V_OUT])
+
+    @property
+    def n_skipped(self):
+        """Samples with a non-finite measurement (the last u was held)."""
+        return int(self.memory[SK.MEM_SKIPPED])
+
+    @property
+    def design(self):
+        """The current design ``[h, g0, f1]`` (a copy; eq 26, or the observer form's)."""
+        return self._design_vec.copy()
 
     def restore_estimate(self, theta, P):
         """Set the estimate ``[a1, b1]`` and its covariance ``P`` (2 x 2) and redesign:
@@ -363,10 +399,10 @@ class SelfTuningRegulator:
 
     def _design(self):
         a1, b1 = self.rls.theta
-        alpha = math.nan if self.observer_pole is None else self.observer_pole
+        alpha = self.settings[SK.CFG_ALPHA]
         # closed forms of eq (26) and of F A + z^-1 B G = T A_o (checked against
         # solve_diophantine in the tests), shared with the batch engine
-        if not str_design(a1, b1, self.t1, alpha, self.b1_min, self._design_vec):
+        if not SK.str_design(a1, b1, self.t1, alpha, self.b1_min, self._design_vec):
             if self._designed:
                 return  # a1 ~ 0 makes A and z^-1 B share a root: keep the last design
             raise ValueError(
@@ -401,37 +437,10 @@ class SelfTuningRegulator:
             ``u(k)`` in %; within ``[u_min, u_max]`` unless ``u_manual`` is given.
         """
         r, y, u_manual = chk.step_inputs(r, y, u_manual)
-        if not math.isfinite(y):
-            self.n_skipped += 1
-            if self._y_prev is None:  # nothing applied yet: start from the lower bound
-                self._u_prev = self.u_min
-            return self._u_prev
-        y_est = y
-        if self._filters is not None:
-            y_est = self._filters[0].step(y)
-            if self.filter_mode == "loop":
-                y = y_est
-        if self._y_prev is not None and adapt:
-            if self._filters is not None and self.filter_mode == "estimator":
-                self.rls.update(np.array([-self._yf_prev, self._uf_prev]), y_est)
-            else:
-                self.rls.update(np.array([-self._y_prev, self._u_prev]), y)
-            self._design()
-        h, g0, f1 = self._design_vec
-        if self.observer_pole is None:
-            vk = h * r - g0 * y
-        else:
-            alpha = self.observer_pole
-            vk = (
-                alpha * self._v_prev
-                + h * (r - alpha * self._r_prev)
-                - g0 * y
-                - (alpha + f1) * self._u_prev
-            )
-        self.v = float(vk)
-        uk = u_manual if u_manual is not None else saturate(vk, self.u_min, self.u_max)
-        self._v_prev = uk if u_manual is not None else vk
-        self._y_prev, self._u_prev, self._r_prev = y, uk, r
-        if self._filters is not None and self.filter_mode == "estimator":
-            self._yf_prev, self._uf_prev = y_est, self._filters[1].step(uk)
-        return uk
+        uk = SK.str_step(
+            self.settings, self.memory, self._design_vec, *self.rls.kernel_arrays(), self._work,
+            *self.kernel_filter, self._fz, r, y, math.nan if u_manual is None else u_manual, adapt,
+        )  # fmt: skip
+        if self.memory[SK.MEM_STATUS] == SK.STEP_BAD_OUTPUT:
+            raise ValueError("v must be finite")
+        return float(uk)

@@ -274,6 +274,13 @@ class RecursiveLeastSquares:
             raise ValueError(f"theta must be {n} finite numbers and P a finite {n} x {n} matrix")
         self._theta, self._P = theta.copy(), P
 
+    def kernel_arrays(self):
+        """The live arrays ``(theta, P, P0, options, state)`` that
+        :func:`molding.algorithms.kernels.rls_update` updates in place, for a compiled
+        caller that runs this estimator (valid until the next :meth:`reset` or
+        :meth:`restore`)."""
+        return self._theta, self._P, self._p0, self._opts, self._state
+
     @property
     def theta(self):
         """Current estimate theta(k) (a copy)."""

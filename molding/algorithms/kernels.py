@@ -237,6 +237,156 @@ def str_output(design, alpha, r, y, v_prev, r_prev, u_prev):
     return alpha * v_prev + h * (r - alpha * r_prev) - g0 * y - (alpha + f1) * u_prev
 
 
+#: Slots of the STR's settings vector (``cfg``) of :func:`str_step`.
+(CFG_FORGETTING, CFG_TRACE_MAX, CFG_T1, CFG_ALPHA, CFG_U_MIN, CFG_U_MAX, CFG_B1_MIN, CFG_FILTER,
+ N_CFG) = range(9)  # fmt: skip
+#: Slots of the STR's memory (``mem``) of :func:`str_step`: whether a measurement was used,
+#: the last (y, u, v, r) and the estimator's filtered (y, u), the last preliminary output v,
+#: the samples skipped for a non-finite y, whether each measurement filter has started, and
+#: the status of the last step.
+(MEM_HAVE_Y, MEM_Y, MEM_U, MEM_V, MEM_R, MEM_YF, MEM_UF, MEM_V_OUT, MEM_SKIPPED, MEM_FY_ON,
+ MEM_FU_ON, MEM_STATUS, N_MEM) = range(13)  # fmt: skip
+#: ``CFG_FILTER`` codes: no measurement filter, the filtered reading in the loop, or only in
+#: the estimator (same filter on y and u).
+FILTER_NONE, FILTER_LOOP, FILTER_ESTIMATOR = 0, 1, 2
+#: ``MEM_STATUS`` codes: a step done, or a non-finite output outside manual (the class raises).
+STEP_OK, STEP_BAD_OUTPUT = 0, 1
+
+
+@njit
+def _filtered(fb, fa, fzi, fz, mem, j, x):
+    """Measurement filter ``j`` (0: y, 1: u) on ``x``, started at steady state on its first
+    sample (:class:`molding.algorithms.filters.DigitalFilter`)."""
+    z = fz[j]
+    if mem[MEM_FY_ON + j] == 0.0:
+        for i in range(fzi.shape[0]):
+            z[i] = fzi[i] * x
+        mem[MEM_FY_ON + j] = 1.0
+    return filter_step(fb, fa, z, x)
+
+
+@njit(inline="always")
+def str_step(cfg, mem, design, th, P, P0, opts, state, work, fb, fa, fzi, fz, r, y, u_manual,
+             adapt):  # fmt: skip
+    """One sample of the self-tuning regulator: measurement ``y(k)`` (MPa, NaN: missing),
+    set-point ``r(k)`` (MPa) -> ``u(k)`` (%).
+
+    The per-sample logic of :class:`molding.algorithms.controllers.SelfTuningRegulator`
+    (which documents it), of the compiled closed-loop cycle and of the batch engine: a
+    non-finite ``y`` holds the last u (the lower bound before any), the measurement filter
+    (``cfg[CFG_FILTER]``), the estimator update with ``phi = [-y(k-1), u(k-1)]``
+    (:func:`rls_update`, skipped when ``adapt`` is False), the redesign (:func:`str_design`),
+    the control law (:func:`str_output`) and the saturation (eq 31); ``u_manual`` (not NaN)
+    is applied instead, the controller state following it. ``mem`` (:data:`N_MEM`) and
+    ``design`` are updated in place, and ``th, P, P0, opts, state`` are the estimator's;
+    ``work`` is scratch of shape (3, 2); ``fb, fa, fzi`` the filter (``fz`` its two states,
+    for y and for u). ``mem[MEM_STATUS]`` says whether the step was done.
+    """
+    mem[MEM_STATUS] = STEP_OK
+    if not math.isfinite(y):
+        mem[MEM_SKIPPED] += 1.0
+        if mem[MEM_HAVE_Y] == 0.0:  # nothing applied yet: start from the lower bound
+            mem[MEM_U] = cfg[CFG_U_MIN]
+        return mem[MEM_U]
+    filt = cfg[CFG_FILTER]
+    y_ctl = y_est = y
+    if filt != FILTER_NONE:
+        y_est = _filtered(fb, fa, fzi, fz, mem, 0, y)
+        if filt == FILTER_LOOP:
+            y_ctl = y_est
+    alpha = cfg[CFG_ALPHA]
+    if mem[MEM_HAVE_Y] != 0.0 and adapt:
+        phi = work[2]
+        if filt == FILTER_ESTIMATOR:
+            phi[0], phi[1] = -mem[MEM_YF], mem[MEM_UF]
+        else:
+            phi[0], phi[1] = -mem[MEM_Y], mem[MEM_U]
+        rls_update(th, P, phi, y_est if filt == FILTER_ESTIMATOR else y_ctl, cfg[CFG_FORGETTING],
+                   cfg[CFG_TRACE_MAX], P0, opts, state, work)  # fmt: skip
+        str_design(th[0], th[1], cfg[CFG_T1], alpha, cfg[CFG_B1_MIN], design)
+    vk = str_output(design, alpha, r, y_ctl, mem[MEM_V], mem[MEM_R], mem[MEM_U])
+    mem[MEM_V_OUT] = vk
+    if not math.isnan(u_manual):
+        uk = u_manual
+        mem[MEM_V] = uk
+    else:
+        if not math.isfinite(vk):
+            mem[MEM_STATUS] = STEP_BAD_OUTPUT
+            return math.nan
+        uk = min(max(vk, cfg[CFG_U_MIN]), cfg[CFG_U_MAX])
+        mem[MEM_V] = vk
+    mem[MEM_HAVE_Y] = 1.0
+    mem[MEM_Y], mem[MEM_U], mem[MEM_R] = y_ctl, uk, r
+    if filt == FILTER_ESTIMATOR:
+        mem[MEM_YF], mem[MEM_UF] = y_est, _filtered(fb, fa, fzi, fz, mem, 1, uk)
+    return uk
+
+
+@njit
+def _past(poly, past, n):
+    """``poly[1:n+1] @ past[:n]`` in the order of numpy's dot."""
+    acc = 0.0
+    for i in range(n):
+        acc += poly[i + 1] * past[i]
+    return acc
+
+
+@njit
+def _poly(poly, current, past):
+    """``poly[0] current + poly[1:] @ past``."""
+    return poly[0] * current + _past(poly, past, poly.shape[0] - 1)
+
+
+@njit
+def _shift(buf, x):
+    for i in range(buf.shape[0] - 1, 0, -1):
+        buf[i] = buf[i - 1]
+    buf[0] = x
+
+
+#: Slots of the RST controller's memory (``mem``) of :func:`rst_step`: whether a sample was
+#: used, the last preliminary output v, the samples skipped for a non-finite y, the status.
+RST_STARTED, RST_V, RST_SKIPPED, RST_STATUS, N_RST_MEM = range(5)
+
+
+@njit(inline="always")
+def rst_step(f, g, h, ao, diff, buf, mem, r, y, u_manual, u_min, u_max):
+    """One sample of the fixed controller ``F u = H r - G y`` with saturation (eq 31), or of
+    its observer form ``A_o v = H r - G y + (A_o - F) u`` when ``ao`` is not empty (``diff``
+    is ``A_o - F``, padded): set-point ``r``, measurement ``y`` (MPa) -> ``u`` (%).
+
+    The arithmetic of :class:`molding.algorithms.rst.RSTController` and of the compiled
+    closed-loop cycle. ``buf`` (4 x order) holds the past r, y, u and v (the naive form's
+    state is its own unsaturated v), newest first; ``mem`` (:data:`N_RST_MEM`). A non-finite
+    ``y`` holds the last u; ``u_manual`` (not NaN) is applied, the state following it.
+    """
+    buf_r, buf_y, buf_u, buf_v = buf[0], buf[1], buf[2], buf[3]
+    mem[RST_STATUS] = STEP_OK
+    if not math.isfinite(y):
+        mem[RST_SKIPPED] += 1.0
+        return buf_u[0] if mem[RST_STARTED] != 0.0 else u_min
+    vk = _poly(h, r, buf_r) - _poly(g, y, buf_y)
+    if ao.shape[0] == 0:
+        vk = vk - _past(f, buf_v, f.shape[0] - 1)
+    else:
+        vk = vk + _past(diff, buf_u, diff.shape[0] - 1)
+        vk = vk - _past(ao, buf_v, ao.shape[0] - 1)
+    mem[RST_V] = vk
+    if not math.isnan(u_manual):
+        uk = vstate = u_manual
+    else:
+        if not math.isfinite(vk):
+            mem[RST_STATUS] = STEP_BAD_OUTPUT
+            return math.nan
+        uk, vstate = min(max(vk, u_min), u_max), vk
+    _shift(buf_r, r)
+    _shift(buf_y, y)
+    _shift(buf_u, uk)
+    _shift(buf_v, vstate)
+    mem[RST_STARTED] = 1.0
+    return uk
+
+
 @njit
 def setpoint(tau, p_of, slope, t_f, p_pp, tau_p):
     """Eqs (32)-(33): ramp ``p_of + slope tau`` up to ``t_f``, then the packing rise (MPa)."""
@@ -244,3 +394,32 @@ def setpoint(tau, p_of, slope, t_f, p_pp, tau_p):
         return p_of + slope * tau
     p_ef = p_of + slope * t_f
     return p_ef + (p_pp - p_ef) * (1.0 - math.exp(-max(tau - t_f, 0.0) / tau_p))
+
+
+#: Slots of the set-point schedule's state (:func:`setpoint_schedule`): the take-over time
+#: (s from injection start), the measured pressure then (MPa) and the filling time from
+#: take-over to switch-over (s); NaN until they happen.
+SCHED_T_START, SCHED_P_OF, SCHED_T_F, N_SCHED = range(4)
+
+
+@njit
+def setpoint_schedule(sched, t, y, fill, packing, dt, slope, p_pp, tau_p, start_fill):
+    """The set-point (MPa) of a closed-loop cycle at ``t`` (s from injection start).
+
+    Open loop (the measurement ``y`` itself) until the screw has filled ``start_fill`` of
+    the cavity (``fill``, fraction); then the ramp of eq (32) from the pressure measured at
+    take-over with ``slope`` (MPa/s) and, from the first ``packing`` sample, eq (33) towards
+    ``p_pp`` with ``tau_p`` (s) (:func:`setpoint`). ``sched`` (:data:`N_SCHED`, NaN at the
+    start of a cycle) keeps the take-over and switch-over instants; the schedule of every
+    engine of the closed loop.
+    """
+    if math.isnan(sched[SCHED_T_START]) and fill >= start_fill:
+        sched[SCHED_T_START], sched[SCHED_P_OF] = t, y
+    t_start = sched[SCHED_T_START]
+    if math.isnan(sched[SCHED_T_F]) and packing and not math.isnan(t_start) and t_start != 0.0:
+        sched[SCHED_T_F] = max(t - t_start, dt)
+    if math.isnan(t_start):
+        return y
+    t_f = sched[SCHED_T_F]
+    return setpoint(t - t_start, sched[SCHED_P_OF], slope, min(1e6 if math.isnan(t_f) else t_f, 1e6),
+                    p_pp, tau_p)  # fmt: skip

@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from molding.algorithms import kernels as SK
 from molding.algorithms.controllers import solve_diophantine
 from molding.utils import validation as chk
 
@@ -143,6 +144,14 @@ class RSTController:
     theta : numpy.ndarray
     n_skipped : int
         Non-finite measurements (the last u was held).
+    order : int
+        Length of the longest polynomial (of the past kept).
+    memory : numpy.ndarray
+        The past r (MPa), y (MPa), u (%) and v (%), newest first (4 x order).
+
+    Notes
+    -----
+    The arithmetic is :func:`molding.algorithms.kernels.rst_step`, compiled.
 
     Examples
     --------
@@ -164,64 +173,52 @@ class RSTController:
             raise ValueError("observer must have its roots inside the unit circle (|z| < 1)")
         self.theta = np.full(2, np.nan) if theta is None else chk.finite_array("theta", theta)
         self.rls = None
-        n = max(
+        self.order = max(
             len(self.f), len(self.g), len(self.h), 0 if observer is None else len(self.observer)
         )
-        self._n = n
+        ao = np.zeros(0) if self.observer is None else self.observer
+        diff = np.zeros(max(len(ao), len(self.f)))
+        diff[: len(ao)] += ao
+        diff[: len(self.f)] -= self.f
+        self.difference = diff  # A_o - F, padded (the observer form's u coefficients)
         self.reset()
 
     def reset(self):
         """Forget all past samples."""
-        n = self._n
-        self._r, self._y, self._u, self._v = (np.zeros(n) for _ in range(4))
-        self.v = float("nan")
-        self.n_skipped = 0
-        self._started = False
+        self.memory = np.zeros((4, self.order))  # past r, y, u, v, newest first
+        self._mem = np.zeros(SK.N_RST_MEM)
+        self._mem[SK.RST_V] = np.nan
 
-    @staticmethod
-    def _dot(poly, current, past):
-        """``sum_i poly[i] x(k-i)`` with ``x(k) = current`` and ``past = [x(k-1), x(k-2), ...]``
-        (summed in index order, whatever the BLAS: :mod:`molding.experiments.compiled` replays it)."""
-        return poly[0] * current + float((poly[1:] * past[: len(poly) - 1]).sum())
+    v = property(lambda self: float(self._mem[SK.RST_V]), doc="Last preliminary output (%).")
+    n_skipped = property(
+        lambda self: int(self._mem[SK.RST_SKIPPED]), doc="Non-finite measurements (u held)."
+    )
+
+    def kernel_polynomials(self):
+        """``(F, G, H, A_o, A_o - F)`` as :func:`molding.algorithms.kernels.rst_step` takes
+        them (``A_o`` empty for the naive form)."""
+        ao = np.zeros(0) if self.observer is None else self.observer
+        return self.f, self.g, self.h, ao, self.difference
 
     def step(self, r, y, u_manual=None):
         """Advance one sample: set-point ``r`` and measurement ``y`` (MPa) -> ``u`` (%).
 
         ``u_manual`` (0-100 %) overrides the output (bumpless: the controller
         state follows it). A non-finite ``y`` holds the last u.
+
+        Raises
+        ------
+        ValueError
+            If the preliminary output is not finite outside manual.
         """
         r, y, u_manual = chk.step_inputs(r, y, u_manual)
-        if not math.isfinite(y):
-            self.n_skipped += 1
-            return self._u[0] if self._started else self.u_min
-        ff = self.f
-        if self.observer is None:
-            # naive: F v = H r - G y on the unsaturated output
-            vk = (
-                self._dot(self.h, r, self._r)
-                - self._dot(self.g, y, self._y)
-                - float((ff[1:] * self._v[: len(ff) - 1]).sum())
-            )
-        else:
-            ao = self.observer
-            m = max(len(ao), len(ff))
-            diff = np.zeros(m)
-            diff[: len(ao)] += ao
-            diff[: len(ff)] -= ff
-            vk = (
-                self._dot(self.h, r, self._r)
-                - self._dot(self.g, y, self._y)
-                + float((diff[1:] * self._u[: m - 1]).sum())
-                - float((ao[1:] * self._v[: len(ao) - 1]).sum())
-            )
-        self.v = float(vk)
-        uk = float(u_manual if u_manual is not None else min(max(vk, self.u_min), self.u_max))
-        vstate = uk if u_manual is not None else vk
-        for buf, x in ((self._r, r), (self._y, y), (self._u, uk), (self._v, vstate)):
-            buf[1:] = buf[:-1]
-            buf[0] = x
-        self._started = True
-        return uk
+        uk = SK.rst_step(
+            *self.kernel_polynomials(), self.memory, self._mem, r, y,
+            math.nan if u_manual is None else u_manual, self.u_min, self.u_max,
+        )  # fmt: skip
+        if self._mem[SK.RST_STATUS] == SK.STEP_BAD_OUTPUT:
+            raise ValueError("v must be finite")
+        return float(uk)
 
 
 def _tf(num, den, dt):

@@ -47,20 +47,22 @@ METRICS = ("rms_error", "lag", "realized_slope", "saturated", "u_tv", "peak", "p
 
 @njit(parallel=True)
 def _kernel(
-    S0, C, prm, draws, n, dt, n_sub, method, lam, t1, alpha, u_min, u_max, slope, p_pp,
-    theta0, p0, trace_max, b1_min, u_start, start_fill, tau_p, sd, q,
+    S0, C, prm, draws, n, dt, n_sub, method, CFG, slope, p_pp,
+    theta0, p0, u_start, start_fill, tau_p, sd, q,
     Y, U, R, V, TH, ACT, PHC, PT, SCRATCH,
 ):  # fmt: skip
     vr = prm[K.V_RUNNER]
     vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
     prm = borrowed(prm)
     opts = SK.plain_options()  # the estimator's trace ceiling alone
+    fb, fa, fzi, fz = np.zeros(1), np.zeros(1), np.zeros(0), np.zeros((2, 0))  # no filter
     for i in prange(S0.shape[0]):
         # the cycle's state and scratch: views into the arguments without a
         # reference count (the arguments outlive the loop), so that the calls
         # below pass them without atomic increments
         s = borrowed(S0[i])
         c = borrowed(C[i])
+        cfg = borrowed(CFG[i])
         w = borrowed(SCRATCH[i])
         th = w[0:2]
         th[:] = theta0
@@ -69,56 +71,33 @@ def _kernel(
         P[0, 0] = P[1, 1] = p0
         design = w[6:9]
         design[:] = 0.0
-        phi = w[9:11]
-        phi[:] = 0.0
-        work = w[11:15].reshape((2, 2))
+        work = w[9:15].reshape((3, 2))
         rls_state = w[15 : 15 + SK.N_STATE]
         rls_state[:] = 0.0
-        SK.str_design(th[0], th[1], t1[i], alpha[i], b1_min, design)
+        mem = w[15 + SK.N_STATE : 15 + SK.N_STATE + SK.N_MEM]
+        mem[:] = 0.0
+        mem[SK.MEM_V_OUT] = math.nan
+        SK.str_design(th[0], th[1], cfg[SK.CFG_T1], cfg[SK.CFG_ALPHA], cfg[SK.CFG_B1_MIN], design)
         y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[i, 0])
         Y[i, 0] = y
-        have_prev = False
-        y_prev = u_prev = v_prev = r_prev = 0.0
-        t_start = math.nan
-        p_of = 0.0
-        t_f = math.nan
+        sched = w[15 + SK.N_STATE + SK.N_MEM : 15 + SK.N_STATE + SK.N_MEM + SK.N_SCHED]
+        sched[:] = math.nan
         for k in range(n):
             t = k * dt
             fill = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
             PHC[i, k] = np.int8(s[K.PHASE])
-            if math.isnan(t_start) and fill >= start_fill:
-                t_start, p_of = t, y
-            if (
-                math.isnan(t_f)
-                and s[K.PHASE] >= K.PACKING
-                and not math.isnan(t_start)
-                and t_start != 0.0
-            ):
-                t_f = max(t - t_start, dt)
-            manual = math.isnan(t_start)
+            r = SK.setpoint_schedule(
+                sched, t, y, fill, s[K.PHASE] >= K.PACKING, dt, slope[i], p_pp[i], tau_p, start_fill
+            )
+            manual = math.isnan(sched[SK.SCHED_T_START])
+            # P0 is not read: no covariance resetting here
+            uk = SK.str_step(cfg, mem, design, th, P, P, opts, rls_state, work, fb, fa, fzi, fz,
+                             r, y, u_start if manual else math.nan, True)  # fmt: skip
             if manual:
-                r = y
-            else:
-                tf = t_f if not math.isnan(t_f) else 1e6
-                r = SK.setpoint(t - t_start, p_of, slope[i], min(tf, 1e6), p_pp[i], tau_p)
-            if have_prev:
-                phi[0], phi[1] = -y_prev, u_prev
-                SK.rls_update(
-                    th, P, phi, y, lam[i], trace_max, P, opts, rls_state, work
-                )  # P0 unread: no resetting
-                SK.str_design(th[0], th[1], t1[i], alpha[i], b1_min, design)
-            vk = SK.str_output(design, alpha[i], r, y, v_prev, r_prev, u_prev)
-            if manual:
-                uk = u_start
-                v_prev = uk
                 V[i, k] = math.nan
             else:
-                uk = min(max(vk, u_min[i]), u_max[i])
-                v_prev = vk
-                V[i, k] = vk
+                V[i, k] = mem[SK.MEM_V_OUT]
                 ACT[i, k] = True
-            have_prev = True
-            y_prev, u_prev, r_prev = y, uk, r
             R[i, k] = r
             U[i, k] = uk
             TH[i, k, 0] = th[0]
@@ -214,7 +193,7 @@ class BatchResult:
             settings["observer_pole"] = None
         return ClosedLoopResult(
             rec, self.t, self.p[i], self.u[i], phase, self.r[i], self.v[i], self.theta[i],
-            self.active[i], settings, {},
+            self.active[i], settings, {}, engine="batch",
         )  # fmt: skip
 
     def compute_metrics(self, progress=False):
@@ -339,17 +318,23 @@ def run_closed_loop_batch(
         "PT": np.empty((n, steps)),
     }
     prm = params_vector(params)
-    # per-cycle scratch of the kernel: theta (2), P (2 x 2), design (3), phi (2), work (2 x 2),
-    # the estimator's counters (SK.N_STATE)
-    scratch = np.empty((n, 15 + SK.N_STATE))
+    # per-cycle settings of the STR (slots CFG_* of molding.algorithms.kernels)
+    cfg = np.zeros((n, SK.N_CFG))
+    cfg[:, SK.CFG_FORGETTING], cfg[:, SK.CFG_TRACE_MAX], cfg[:, SK.CFG_B1_MIN] = lam, 2 * p0, B1_MIN
+    cfg[:, SK.CFG_T1], cfg[:, SK.CFG_ALPHA], cfg[:, SK.CFG_U_MIN], cfg[:, SK.CFG_U_MAX] = (
+        t1, alpha, lo, hi,
+    )  # fmt: skip
+    # per-cycle scratch of the kernel: theta (2), P (2 x 2), design (3), work (3 x 2), the
+    # estimator's counters, the STR's memory and the set-point schedule
+    scratch = np.empty((n, 15 + SK.N_STATE + SK.N_MEM + SK.N_SCHED))
     chunk = v.nonneg_int("chunk", chunk, minimum=1)
     bar = progress_bar(progress, n, "closed-loop cycles")
     for a in range(0, n, chunk):
         sl = slice(a, min(a + chunk, n))
         _kernel(
-            S0[sl], C[sl], prm, draws[sl], steps, dt, machine.n_sub, machine.method, lam[sl], t1[sl], alpha[sl],
-            lo[sl], hi[sl], slope[sl], p_pp[sl], th0, p0, 2.0 * p0, B1_MIN, u_start, start_fill,
-            tau_p, params.pressure_noise, params.quantisation,
+            S0[sl], C[sl], prm, draws[sl], steps, dt, machine.n_sub, machine.method, cfg[sl],
+            slope[sl], p_pp[sl], th0, p0, u_start, start_fill, tau_p, params.pressure_noise,
+            params.quantisation,
             *(arr[sl] for arr in out.values()), scratch[sl],
         )  # fmt: skip
         if bar is not None:

@@ -9,9 +9,10 @@ import math
 
 import numpy as np
 
+from molding.algorithms import kernels as SK
 from molding.algorithms.controllers import SelfTuningRegulator
 from molding.algorithms.estimation import identify_arx
-from molding.algorithms.setpoint import cavity_setpoint, peak_for_slope
+from molding.algorithms.setpoint import peak_for_slope
 from molding.experiments import compiled
 from molding.experiments.openloop import dynamic_open_loop
 from molding.experiments.result import ClosedLoopResult, cycle_settings, tracking_metrics
@@ -181,24 +182,20 @@ def closed_loop_cycle(
     active = np.zeros(n, bool)
     t_k, y_k, u_k = np.empty(n), np.empty(n), np.empty(n)
     phase = np.empty(n, dtype="<U8")
-    state = {"t_start": None, "p_of": 0.0, "t_f": None}
+    sched = np.full(SK.N_SCHED, np.nan)
 
     def policy(k, t, y):
         st = machine.state
         t_k[k], y_k[k], phase[k] = t, y, st.phase
-        if state["t_start"] is None and st.fill >= start_fill:
-            state["t_start"], state["p_of"] = t, y
-        if state["t_f"] is None and st.phase in ("packing", "holding") and state["t_start"]:
-            state["t_f"] = max(t - state["t_start"], machine.dt)
+        r[k] = SK.setpoint_schedule(
+            sched, t, y, st.fill, st.phase in ("packing", "holding"), machine.dt, slope, p_pp,
+            tau_p, start_fill,
+        )  # fmt: skip
         if hasattr(ctl, "observe"):  # a supervisor reads the nozzle transducer and the phase
             ctl.observe(t, getattr(machine, "last_nozzle", math.nan), st.phase == "filling")
-        if state["t_start"] is None:
-            r[k] = y
+        if math.isnan(sched[SK.SCHED_T_START]):  # open loop until take-over
             u = ctl.step(y, y, u_manual=u_start)
         else:
-            tau = t - state["t_start"]
-            t_f = state["t_f"] if state["t_f"] is not None else np.inf
-            r[k] = cavity_setpoint(tau, state["p_of"], slope, min(t_f, 1e6), p_pp, tau_p)
             if hasattr(machine, "setpoint"):
                 r[k] = machine.setpoint(t, r[k])
             u = ctl.step(r[k], y)

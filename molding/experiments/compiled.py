@@ -35,9 +35,7 @@ import math
 import numpy as np
 
 from molding.algorithms import kernels as SK
-from molding.algorithms.controllers import B1_MIN, SelfTuningRegulator
-from molding.algorithms.estimation import RecursiveLeastSquares
-from molding.algorithms.filters import DigitalFilter
+from molding.algorithms.controllers import SelfTuningRegulator
 from molding.algorithms.rst import RSTController
 from molding.algorithms.setpoint import peak_for_slope
 from molding.algorithms.supervision import _CAUSE, DETECTORS, RESPONSES
@@ -67,9 +65,6 @@ SENSOR, VALVE, RELATION_CHANGE = (CAUSES.index(c) for c in ("sensor", "valve", "
 #: The cause of each detector, in the order of :data:`molding.algorithms.supervision.DETECTORS`.
 DETECTOR_CAUSE = np.array([CAUSES.index(_CAUSE[d]) for d in DETECTORS], dtype=np.int64)
 N_DET = len(DETECTORS)
-#: The STR's ``filter_mode`` codes (``filt``): the filtered reading in the loop, or only
-#: in the estimator.
-FILTER_LOOP, FILTER_ESTIMATOR = 1, 2
 #: Status codes.
 OK, BAD_SETPOINT, BAD_OUTPUT = 0, 1, 2
 
@@ -105,38 +100,6 @@ def _median(buf, n, work):
     if n % 2:
         return w[n // 2]
     return (w[n // 2 - 1] + w[n // 2]) / 2
-
-
-@njit
-def _past(poly, past, n):
-    """``poly[1:n+1] @ past[:n]`` in the order of numpy's dot."""
-    acc = 0.0
-    for i in range(n):
-        acc += poly[i + 1] * past[i]
-    return acc
-
-
-@njit
-def _poly(poly, current, past):
-    """``RSTController._dot``: ``poly[0] current + poly[1:] @ past``."""
-    return poly[0] * current + _past(poly, past, poly.shape[0] - 1)
-
-
-@njit
-def _shift(buf, x):
-    for i in range(buf.shape[0] - 1, 0, -1):
-        buf[i] = buf[i - 1]
-    buf[0] = x
-
-
-@njit
-def _filter(b, a, zi, z, init, j, x):
-    """``DigitalFilter.step`` of filter ``j`` (state ``z[j]``, started by ``init[j]``)."""
-    if not init[j]:
-        for i in range(zi.shape[0]):
-            z[j, i] = zi[i] * x
-        init[j] = True
-    return SK.filter_step(b, a, z[j], x)
 
 
 @njit
@@ -205,9 +168,8 @@ def _setpoint_faults(FK, FS, FH, FHAS, t, r):
 def fault_cycle(
     s, c, prm, prm_fault, draws, spikes, n, dt, n_sub, method, sd, sd_n, q,
     u_start, start_fill, slope, p_pp, tau_p,
-    lam, t1, alpha, u_min, u_max, theta0, p0, trace_max, b1_min,
+    cfg, theta0, P0, rls_opts, fb, fa, fzi,
     rst, rf, rg, rh, rao, rdiff,
-    filt, fb, fa, fzi, rls_opts,
     FK, FS,
     supervised, thr, window, chi2, clear, settle, max_virtual,
     nozzle_move, nozzle_steady, valve_steady, valve_jump,
@@ -226,15 +188,14 @@ def fault_cycle(
     evidence, threshold, cleared, cause, k``) and ``REC`` (6 x n, after each
     interval: ``t``, the reading, the nozzle reading, ``p_h``, fill, phase code).
 
-    With ``rst`` the controller is a fixed :class:`~molding.algorithms.rst.RSTController`
-    instead of the STR (``rf, rg, rh`` its polynomials, ``rao`` its observer,
-    empty for the naive form, ``rdiff`` = ``rao - rf`` padded as the class
-    forms it); ``TH`` is then ``theta0`` (the model it reports) and ``COV`` NaN.
-    ``filt`` (:data:`FILTER_LOOP` or :data:`FILTER_ESTIMATOR`, 0 for none) runs
-    the STR with the measurement filter ``fb, fa`` (normalised and padded as
-    :class:`~molding.algorithms.filters.DigitalFilter` holds them, ``fzi`` its initial
-    state per unit input) in that ``filter_mode``. ``rls_opts`` are the estimator's
-    safeguards (:meth:`~molding.algorithms.estimation.RecursiveLeastSquares.kernel_options`).
+    The STR is :func:`molding.algorithms.kernels.str_step` with the settings ``cfg``
+    (:attr:`~molding.algorithms.controllers.SelfTuningRegulator.settings`), the estimator
+    started at ``theta0`` and ``P0`` with the safeguards ``rls_opts``
+    (:meth:`~molding.algorithms.estimation.RecursiveLeastSquares.kernel_options`) and the
+    measurement filter ``fb, fa, fzi`` (as the STR holds it). With ``rst`` the controller
+    is a fixed :class:`~molding.algorithms.rst.RSTController` instead
+    (:func:`molding.algorithms.kernels.rst_step` on its ``kernel_polynomials``); ``TH`` is
+    then ``theta0`` (the model it reports) and ``COV`` NaN.
     """
     vr = prm[K.V_RUNNER]
     vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
@@ -246,22 +207,17 @@ def fault_cycle(
     FLHAS = np.zeros(nf, dtype=np.bool_)
     cursor = np.zeros(1, dtype=np.int64)
     # the STR (SelfTuningRegulator.reset)
+    t1, alpha, b1_min = cfg[SK.CFG_T1], cfg[SK.CFG_ALPHA], cfg[SK.CFG_B1_MIN]
+    u_min, u_max = cfg[SK.CFG_U_MIN], cfg[SK.CFG_U_MAX]
     th = theta0.copy()
-    P = np.zeros((2, 2))
-    P[0, 0] = P[1, 1] = p0
-    design = np.zeros(3)
-    phi = np.zeros(2)
-    work = np.empty((2, 2))
-    P0 = P.copy()
+    P = P0.copy()
     rls_state = np.zeros(SK.N_STATE)
-    SK.str_design(th[0], th[1], t1, alpha, b1_min, design)
-    have_y = False
-    y_prev = u_prev = v_prev = r_prev = 0.0
-    v_last = math.nan
-    n_skipped = 0
+    design = np.zeros(3)
+    work = np.zeros((3, 2))
+    mem = np.zeros(SK.N_MEM)
+    mem[SK.MEM_V_OUT] = math.nan
     fz = np.zeros((2, fzi.shape[0]))  # the measurement filters' states (for y and for u)
-    finit = np.zeros(2, dtype=np.bool_)
-    yf_prev = uf_prev = 0.0
+    SK.str_design(th[0], th[1], t1, alpha, b1_min, design)
     # the supervisor (Supervisor.reset)
     pn_buf = np.empty(chi2)
     n_pn = 0
@@ -290,39 +246,28 @@ def fault_cycle(
     mode = 0
     stats = np.zeros(N_DET)
     # the RST controller (RSTController.reset)
-    m_rst = max(rf.shape[0], rg.shape[0], rh.shape[0], rao.shape[0])
-    buf_r, buf_y, buf_u, buf_v = np.zeros(m_rst), np.zeros(m_rst), np.zeros(m_rst), np.zeros(m_rst)
-    started = False
+    rbuf = np.zeros((4, max(rf.shape[0], rg.shape[0], rh.shape[0], rao.shape[0])))
+    rmem = np.zeros(SK.N_RST_MEM)
+    rmem[SK.RST_V] = math.nan
     # the loop (closed_loop_cycle on run_cycle)
     y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[0])
     y = _sensor_faults(FK, FS, FH, FHAS, spikes, cursor, round(s[K.T], 9), y)
     last_nozzle = math.nan
-    t_start = math.nan
-    p_of = 0.0
-    t_f = math.nan
+    sched = np.full(SK.N_SCHED, math.nan)
     for k in range(n):
         t = k * dt
         fill = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
         T[k], Y[k] = t, y
         PHC[k] = np.int8(s[K.PHASE])
-        if math.isnan(t_start) and fill >= start_fill:
-            t_start, p_of = t, y
-        if (
-            math.isnan(t_f)
-            and s[K.PHASE] >= K.PACKING
-            and not math.isnan(t_start)
-            and t_start != 0.0
-        ):
-            t_f = max(t - t_start, dt)
+        r = SK.setpoint_schedule(
+            sched, t, y, fill, s[K.PHASE] >= K.PACKING, dt, slope, p_pp, tau_p, start_fill
+        )
         filling = s[K.PHASE] == K.FILLING
-        manual = math.isnan(t_start)
+        manual = math.isnan(sched[SK.SCHED_T_START])
         if manual:
-            r = y
             if not math.isfinite(r):
-                return BAD_SETPOINT, n_alarms, n_skipped
+                return BAD_SETPOINT, n_alarms, int(mem[SK.MEM_SKIPPED] + rmem[SK.RST_SKIPPED])
         else:
-            tf = t_f if not math.isnan(t_f) else 1e6
-            r = SK.setpoint(t - t_start, p_of, slope, min(tf, 1e6), p_pp, tau_p)
             r = _setpoint_faults(FK, FS, FH, FHAS, t, r)
         R[k] = r
         y_used = y
@@ -427,63 +372,16 @@ def fault_cycle(
                 y_used = p_n - _median(drops, n_drops, med_work) if n_drops else math.nan
             mode = 2 if sensor_bad else 1 if freeze else 0
             adapt = not freeze
+        u_manual = u_start if manual else math.nan
         if rst:  # RSTController.step
-            if not math.isfinite(y_used):
-                n_skipped += 1
-                uk = buf_u[0] if started else u_min
-            else:
-                vk = _poly(rh, r, buf_r) - _poly(rg, y_used, buf_y)
-                if rao.shape[0] == 0:
-                    vk = vk - _past(rf, buf_v, rf.shape[0] - 1)
-                else:
-                    vk = vk + _past(rdiff, buf_u, rdiff.shape[0] - 1)
-                    vk = vk - _past(rao, buf_v, rao.shape[0] - 1)
-                v_last = vk
-                if manual:
-                    uk = vstate = u_start
-                else:
-                    if not math.isfinite(vk):
-                        return BAD_OUTPUT, n_alarms, n_skipped
-                    uk, vstate = min(max(vk, u_min), u_max), vk
-                _shift(buf_r, r)
-                _shift(buf_y, y_used)
-                _shift(buf_u, uk)
-                _shift(buf_v, vstate)
-                started = True
-        # SelfTuningRegulator.step
-        elif not math.isfinite(y_used):
-            n_skipped += 1
-            if not have_y:
-                u_prev = u_min
-            uk = u_prev
-        else:
-            y_ctl = y_est = y_used
-            if filt:
-                y_est = _filter(fb, fa, fzi, fz, finit, 0, y_used)
-                if filt == FILTER_LOOP:
-                    y_ctl = y_est
-            if have_y and adapt:
-                if filt == FILTER_ESTIMATOR:
-                    phi[0], phi[1] = -yf_prev, uf_prev
-                else:
-                    phi[0], phi[1] = -y_prev, u_prev
-                y_fit = y_est if filt == FILTER_ESTIMATOR else y_ctl
-                SK.rls_update(th, P, phi, y_fit, lam, trace_max, P0, rls_opts, rls_state, work)
-                SK.str_design(th[0], th[1], t1, alpha, b1_min, design)
-            vk = SK.str_output(design, alpha, r, y_ctl, v_prev, r_prev, u_prev)
-            v_last = vk
-            if manual:
-                uk = u_start
-                v_prev = uk
-            else:
-                if not math.isfinite(vk):
-                    return BAD_OUTPUT, n_alarms, n_skipped
-                uk = min(max(vk, u_min), u_max)
-                v_prev = vk
-            have_y = True
-            y_prev, u_prev, r_prev = y_ctl, uk, r
-            if filt == FILTER_ESTIMATOR:
-                yf_prev, uf_prev = y_est, _filter(fb, fa, fzi, fz, finit, 1, uk)
+            uk = SK.rst_step(rf, rg, rh, rao, rdiff, rbuf, rmem, r, y_used, u_manual, u_min, u_max)
+            status, v_last = rmem[SK.RST_STATUS], rmem[SK.RST_V]
+        else:  # SelfTuningRegulator.step
+            uk = SK.str_step(cfg, mem, design, th, P, P0, rls_opts, rls_state, work, fb, fa, fzi,
+                             fz, r, y_used, u_manual, adapt)  # fmt: skip
+            status, v_last = mem[SK.MEM_STATUS], mem[SK.MEM_V_OUT]
+        if status == SK.STEP_BAD_OUTPUT:
+            return BAD_OUTPUT, n_alarms, int(mem[SK.MEM_SKIPPED] + rmem[SK.RST_SKIPPED])
         if supervised:  # the rest of Supervisor.step
             if filling and steady and not sensor_bad and math.isfinite(y):
                 n_drops = _push(drops, n_drops, window, p_n - y)
@@ -521,7 +419,7 @@ def fault_cycle(
         REC[0, k], REC[1, k], REC[2, k], REC[3, k] = s[K.T], y, last_nozzle, s[K.PH]
         REC[4, k] = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
         REC[5, k] = s[K.PHASE]
-    return OK, n_alarms, n_skipped
+    return OK, n_alarms, int(mem[SK.MEM_SKIPPED] + rmem[SK.RST_SKIPPED])
 
 
 def _fault_rows(faults):
@@ -543,31 +441,6 @@ def _fault_rows(faults):
     fk = np.array([kinds[type(f)][0] for f in faults], dtype=np.int64)
     fs = np.array([(f.start, f.stop, *kinds[type(f)][1](f)) for f in faults], float).reshape(-1, 4)
     return fk, fs
-
-
-def _same_str(ctl, rst, filt, settings, observer_pole, d, theta0, rls):
-    """Whether a supervisor's STR ``ctl`` is the one the kernel runs from these arguments."""
-    est = ctl.rls
-    return (
-        type(ctl) is SelfTuningRegulator
-        and rst is None
-        and filt == 0
-        and ctl.measurement_filter is None
-        and est.forgetting == float(settings["forgetting"])
-        and (ctl.u_min, ctl.u_max) == (float(settings["u_min"]), float(settings["u_max"]))
-        and ctl.t1 == d["t1"]
-        and ctl.observer_pole == observer_pole
-        and ctl.b1_min == d["b1_min"]
-        and np.array_equal(est.theta0, np.asarray(theta0, float))
-        and np.array_equal(est.p0, rls.p0)
-        and est.trace_max == 2.0 * d["p0"]
-        and np.array_equal(est.kernel_options(), rls.kernel_options(), equal_nan=True)
-    )
-
-
-def _loop_defaults():
-    """The loop's defaults (:data:`~molding.experiments.settings.LOOP`) and the STR's ``b1_min``."""
-    return {**dataclasses.asdict(LOOP), "b1_min": B1_MIN}
 
 
 def run(
@@ -597,7 +470,7 @@ def run(
         when the fault list holds a fault the kernel does not know or the
         cycle meets a case the objects raise on (run it on them then).
     """
-    d = {**_loop_defaults(), **loop}
+    d = {**dataclasses.asdict(LOOP), **loop}
     rows = _fault_rows(faults)
     if rows is None or (controller is not None and type(controller) is not RSTController):
         return None
@@ -615,32 +488,26 @@ def run(
         if isinstance(f, PlantChange):  # the press's params.replace(...) as a kernel vector
             for m in PlantChange.KINDS[f.kind]:
                 prm_fault[K.FIELDS.index(m)] = getattr(params, m) * f.factor
-    rst = controller
-    polys = [np.zeros(1), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0)]
+    rst, sup = controller, supervisor
     if rst is not None:
-        if rst._n > 8:  # numpy sums eight terms or more pairwise, the kernel in order
-            return None
-        ao = np.zeros(0) if rst.observer is None else rst.observer
-        diff = np.zeros(max(len(ao), len(rst.f)))
-        diff[: len(ao)] += ao
-        diff[: len(rst.f)] -= rst.f
-        polys = [rst.f, rst.g, rst.h, ao, diff]
+        polys, ctl = rst.kernel_polynomials(), None
         theta0 = rst.theta
-    filt, fb, fa, fzi = 0, np.zeros(1), np.zeros(1), np.zeros(0)
-    opts = dict(str_options or {})
-    if opts.get("measurement_filter") is not None:
-        fmode = opts.pop("filter_mode", "loop")
-        filt = {"loop": FILTER_LOOP, "estimator": FILTER_ESTIMATOR}.get(fmode)
-        flt = DigitalFilter(*opts.pop("measurement_filter"))
-        fb, fa, fzi = flt.b, flt.a, flt.zi
-    opts.pop("measurement_filter", None)
-    if opts or filt is None:  # an STR option the kernel does not know
-        return None
-    rls = RecursiveLeastSquares(2, p0=d["p0"], **(rls_options or {}))  # checks the options
-    sup = supervisor
-    if sup is not None and not _same_str(sup.controller, rst, filt, settings, observer_pole, d,
-                                         theta0, rls):  # fmt: skip
-        return None  # the kernel runs the STR these arguments describe, not another one
+        cfg = np.zeros(SK.N_CFG)
+        cfg[SK.CFG_U_MIN], cfg[SK.CFG_U_MAX] = float(settings["u_min"]), float(settings["u_max"])
+        P0, rls_opts, flt = (
+            np.zeros((2, 2)),
+            SK.plain_options(),
+            (np.zeros(1),) * 2 + (np.zeros(0),),
+        )
+    else:  # the supervisor's STR, or the one of closed_loop_cycle with these arguments
+        polys = (np.zeros(1), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0))
+        ctl = sup.controller if sup is not None else SelfTuningRegulator(
+            float(settings["forgetting"]), d["t1"], float(settings["u_min"]),
+            float(settings["u_max"]), theta0=theta0, p0=d["p0"], observer_pole=observer_pole,
+            rls_options=rls_options, **(str_options or {}),
+        )  # fmt: skip
+        theta0, P0, rls_opts = ctl.rls.theta0, ctl.rls.p0, ctl.rls.kernel_options()
+        cfg, flt = ctl.settings, ctl.kernel_filter
     thr = np.zeros(N_DET)
     if sup is not None:
         thr = np.array([getattr(sup.thresholds, name) for name in DETECTORS], float)
@@ -655,11 +522,7 @@ def run(
         s, c, prm, prm_fault, draws, spikes, n, dt, press.n_sub, press.method,
         params.pressure_noise, params.nozzle_noise, params.quantisation,
         d["u_start"], d["start_fill"], float(settings["slope"]), p_pp, d["tau_p"],
-        float(settings["forgetting"]), d["t1"],
-        math.nan if observer_pole is None else float(observer_pole),
-        float(settings["u_min"]), float(settings["u_max"]), np.asarray(theta0, float), d["p0"],
-        2.0 * d["p0"], d["b1_min"], rst is not None, *polys, filt, fb, fa, fzi,
-        rls.kernel_options(), fk, fs,
+        cfg, np.asarray(theta0, float), P0, rls_opts, *flt, rst is not None, *polys, fk, fs,
         sup is not None, thr, win, chi2,
         *((sup.clear_samples, sup.settle, sup.max_virtual, sup.nozzle_move, sup.nozzle_steady,
            sup.valve_steady, sup.valve_jump) if sup else (1, 0, 1, 1.0, 1.0, 1.0, 1.0)),
@@ -677,7 +540,7 @@ def run(
         cycle_settings(**settings, t1=d["t1"], observer_pole=observer_pole, seed=seed, cycle=cycle,
                        p0=d["p0"], u_start=d["u_start"], start_fill=d["start_fill"], p_pp=p_pp,
                        rls_options=rls_options),
-        {}, n_skipped, cov,
+        {}, n_skipped, cov, "compiled",
     )  # fmt: skip
     if metrics:
         res.metrics = tracking_metrics(res)

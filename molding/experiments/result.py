@@ -31,7 +31,11 @@ class ClosedLoopResult:
     (%, NaN in open loop), the estimates ``theta`` (N x 2: a1, b1 after the
     update at ``k``), the covariance ``P`` (N x 2 x 2), ``active`` (closed
     loop) and ``phase``. Also the press
-    ``record``, the ``settings`` and the :func:`tracking_metrics`.
+    ``record``, the ``settings``, the :func:`tracking_metrics` and the ``engine`` that ran
+    the cycle: ``"compiled"`` (one compiled call, :mod:`molding.experiments.compiled`),
+    ``"batch"`` (:mod:`molding.experiments.batch`) or ``"objects"`` (the press, controller
+    and faults stepped one sample at a time, for a controller or fault the compiled cycle
+    does not know).
     """
 
     record: CycleRecord
@@ -47,6 +51,7 @@ class ClosedLoopResult:
     metrics: dict
     n_skipped: int = 0
     P: np.ndarray | None = None
+    engine: str = "objects"
 
 
 def cycle_settings(
