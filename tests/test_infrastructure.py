@@ -194,23 +194,27 @@ def test_notebook_kernels_run_on_unix_sockets():
 
 
 def test_top_level_exports_are_the_subpackages_public_names():
-    """``molding.EXPORTS`` is each subpackage's ``__all__`` (three names renamed), and every
-    name resolves to the subpackage's own object."""
+    """Every name of a subpackage's ``__all__`` is a name of ``molding`` (three renamed), the
+    subpackage's own object; no two subpackages export one name."""
     import importlib
 
     import molding
 
-    for pkg, names in molding.EXPORTS.items():
+    seen = []
+    for pkg in molding.SUBPACKAGES:
         sub = importlib.import_module(f"molding.{pkg}")
         renamed = {there: top for top, (p, there) in molding.RENAMED.items() if p == pkg}
-        assert list(names) == [renamed.get(n, n) for n in sub.__all__], pkg
-        for top in names:
-            there = molding.RENAMED.get(top, (pkg, top))[1]
-            assert getattr(molding, top) is getattr(sub, there), top
-    assert len(set(molding.__all__)) == len(molding.__all__)  # no name exported twice
+        for name in getattr(sub, "__all__", ()):
+            top = renamed.get(name, name)
+            assert getattr(molding, top) is getattr(sub, name), (pkg, name)
+            seen.append(top)
+    assert len(set(seen)) == len(seen)  # no name exported twice
+    assert molding.__all__ == [*molding.SUBPACKAGES, *seen]
     assert set(molding.SUBPACKAGES) == {
         p.parent.name for p in Path(molding.__file__).parent.glob("*/__init__.py")
     }
+    with pytest.raises(AttributeError, match="no attribute 'not_a_name'"):
+        molding.not_a_name  # noqa: B018
 
 
 def test_import_molding_is_light():
