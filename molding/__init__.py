@@ -44,7 +44,6 @@ RENAMED = {
 }
 
 
-
 def _exports():
     """``{name: subpackage}`` of every public name: each subpackage's ``__all__`` (this imports
     them all; :data:`RENAMED` names a name that two subpackages share)."""

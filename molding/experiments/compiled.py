@@ -1,30 +1,28 @@
 """Compiled closed-loop cycle under faults, optionally supervised.
 
 One cycle of :func:`molding.experiments.closed_loop_cycle` on a
-:class:`molding.press.faults.FaultyMachine`, with the plain-RLS self-tuning
-regulator of :func:`molding.experiments.str_controller` (optionally with its
-measurement filter) or a fixed :class:`molding.algorithms.rst.RSTController`, and
-optionally the :class:`molding.algorithms.supervision.Supervisor` around the STR, as one
-numba kernel. Every operation is the one of the classes, in their order (the
-press kernel of :mod:`molding.press.kernel`, the RLS/STR kernels of
-:mod:`molding.algorithms.kernels`, the same transducer draws, the same fault, filter and
-detector arithmetic), so a cycle is bit-identical to the one-at-a-time objects
-(``tests/test_faultloop.py``). :func:`~molding.experiments.closed_loop_cycle`
-(with its own press and STR), :func:`molding.studies.reliability.fault_cycle` and the
-campaigns of :mod:`molding.studies.sweeps` run on it. Pressures in MPa, time in s,
-opening in %.
+:class:`molding.press.faults.FaultyMachine`, with the self-tuning regulator (any of its
+options: measurement filter, estimator safeguards) or a fixed
+:class:`molding.algorithms.rst.RSTController`, optionally under the
+:class:`molding.algorithms.supervision.Supervisor`, as one numba kernel. It composes the
+blocks' own kernels: the press (:mod:`molding.press.kernel`), the faults
+(:func:`~molding.press.faults.sensor_fault` and its twins), the STR, RST controller, filter
+and set-point schedule (:mod:`molding.algorithms.kernels`), with the press's transducer
+draws, so a cycle is bit-identical to the objects stepped one at a time
+(``tests/test_faultloop.py``). :func:`~molding.experiments.closed_loop_cycle` (with its own
+press), :func:`molding.studies.reliability.fault_cycle` and the campaigns of
+:mod:`molding.studies.sweeps` run on it. Pressures in MPa, time in s, opening in %.
 
-The batch engine (:mod:`molding.experiments.batch`) keeps its own, slimmer copy of the
-loop (no faults, supervisor, filters or safeguards): calling this kernel from
-its parallel loop gave the same results and speed but tripled its compile time
-on a fresh clone.
+The batch engine (:mod:`molding.experiments.batch`) runs the same STR and schedule kernels
+over many cycles in its own parallel loop (no faults, supervisor or filter).
 
-Faults are rows of ``FK`` (kind codes below) and ``FS`` (``start, stop, a,
-b``: the kind's two parameters), applied in order on each channel as the
-machine applies its fault list. A kernel that meets a case the classes answer
-with an exception (a non-finite set-point or controller output) returns a
-non-zero status instead: the caller reruns that cycle on the classes, which
-raise it.
+Faults are rows of ``FK`` (kind codes of :mod:`molding.press.faults`) and ``FS``
+(:attr:`~molding.press.faults.Fault.spec`), applied in order on each channel as the
+machine applies its fault list. Still a second implementation here: the supervisor's
+detectors and responses (the arithmetic of :class:`~molding.algorithms.supervision.Supervisor`,
+replayed in its order). A kernel that meets a case the classes answer with an exception
+(a non-finite set-point or controller output) returns a non-zero status instead: the
+caller reruns that cycle on the classes, which raise it.
 """
 
 from __future__ import annotations
@@ -43,20 +41,18 @@ from molding.experiments.result import ClosedLoopResult, cycle_settings, trackin
 from molding.experiments.settings import LOOP
 from molding.press import kernel as K
 from molding.press.faults import (
-    ConstantSetpoint,
+    N_FAULT_STATE,
+    PLANT,
+    SPIKES,
     PlantChange,
-    RateLimitedValve,
-    SensorDrift,
-    SensorDropout,
-    Spikes,
-    StuckSensor,
-    StuckValve,
+    fault_rows,
+    sensor_fault,
+    setpoint_fault,
+    valve_fault,
 )
 from molding.press.machine import PHASES, CycleRecord, InjectionMoldingMachine, params_vector
 from molding.utils.jit import njit
 
-#: Fault kind codes (``FK``) and the meaning of their ``FS`` parameters ``a, b``.
-DROPOUT, SPIKES, STUCK_SENSOR, DRIFT, STUCK_VALVE, SLOW_VALVE, PLANT, HOLD_SETPOINT = range(1, 9)
 #: Supervisor modes (``MODE``), in the strings of :attr:`Supervisor.mode`.
 MODES = ("normal", "frozen", "virtual sensor")
 #: Alarm causes (``ALARMS[:, 5]`` indexes them), as the supervisor's responses name them.
@@ -103,64 +99,34 @@ def _median(buf, n, work):
 
 
 @njit
-def _active(fs, j, t):
-    return fs[j, 0] <= t < fs[j, 1]
-
-
-@njit
-def _sensor_faults(FK, FS, FH, FHAS, spikes, cursor, t, y):
-    """The machine's sensor channel: every fault's ``sensor(t, y)`` in order."""
+def _sensor_channel(FK, FS, FST, spikes, cursor, t, y):
+    """The machine's sensor channel: every fault's :func:`~molding.press.faults.sensor_fault`
+    in order (a spike fault takes its two draws from ``spikes`` at every reading)."""
     for j in range(FK.shape[0]):
-        kind = FK[j]
-        if kind == DROPOUT:
-            if _active(FS, j, t):
-                y = math.nan
-        elif kind == SPIKES:
-            hit, sign = spikes[cursor[0]], spikes[cursor[0] + 1]  # two draws every sample
+        hit = sign = 0.0
+        if FK[j] == SPIKES:
+            hit, sign = spikes[cursor[0]], spikes[cursor[0] + 1]
             cursor[0] += 2
-            if _active(FS, j, t) and hit < FS[j, 3] and math.isfinite(y):
-                y = y + (FS[j, 2] if sign < 0.5 else -FS[j, 2])
-        elif kind == STUCK_SENSOR:
-            if _active(FS, j, t):
-                if not FHAS[j]:
-                    FH[j], FHAS[j] = y, True
-                y = FH[j]
-        elif kind == DRIFT:
-            if _active(FS, j, t):
-                y = y + FS[j, 2] + FS[j, 3] * (t - FS[j, 0])
+        y = sensor_fault(FK[j], FS[j], FST[j], t, y, hit, sign)
     return y
 
 
 @njit
-def _valve_faults(FK, FS, FH, FHAS, FL, FLHAS, t, u):
-    """The machine's valve channel; returns ``(u, plant fault active)``."""
+def _valve_channel(FK, FS, FST, t, u):
+    """The machine's valve channel; returns ``(u, plant change active)``."""
     plant = False
     for j in range(FK.shape[0]):
-        kind = FK[j]
-        if kind == PLANT:
-            plant = _active(FS, j, t)
-        elif kind == STUCK_VALVE:
-            if not _active(FS, j, t):
-                FL[j] = u
-            else:
-                if not FHAS[j]:
-                    FH[j], FHAS[j] = FL[j], True
-                u = FH[j]
-        elif kind == SLOW_VALVE:
-            if _active(FS, j, t) and FLHAS[j]:
-                step = FS[j, 2] * FS[j, 3]
-                u = min(max(u, FL[j] - step), FL[j] + step)
-            FL[j], FLHAS[j] = u, True
+        if FK[j] == PLANT:
+            plant = FS[j, 0] <= t < FS[j, 1]
+        else:
+            u = valve_fault(FK[j], FS[j], FST[j], t, u)
     return u, plant
 
 
 @njit
-def _setpoint_faults(FK, FS, FH, FHAS, t, r):
+def _setpoint_channel(FK, FS, FST, t, r):
     for j in range(FK.shape[0]):
-        if FK[j] == HOLD_SETPOINT and _active(FS, j, t):
-            if not FHAS[j]:
-                FH[j], FHAS[j] = r, True
-            r = FH[j]
+        r = setpoint_fault(FK[j], FS[j], FST[j], t, r)
     return r
 
 
@@ -200,11 +166,8 @@ def fault_cycle(
     vr = prm[K.V_RUNNER]
     vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
     ratio = prm[K.RATIO]
-    nf = FK.shape[0]
-    FH = np.zeros(nf)
-    FHAS = np.zeros(nf, dtype=np.bool_)
-    FL = np.zeros(nf)  # a stuck valve's last opening starts at 0
-    FLHAS = np.zeros(nf, dtype=np.bool_)
+    FST = np.zeros((FK.shape[0], N_FAULT_STATE))  # the faults' states (a stuck valve's last
+    # opening starts at 0)
     cursor = np.zeros(1, dtype=np.int64)
     # the STR (SelfTuningRegulator.reset)
     t1, alpha, b1_min = cfg[SK.CFG_T1], cfg[SK.CFG_ALPHA], cfg[SK.CFG_B1_MIN]
@@ -251,7 +214,7 @@ def fault_cycle(
     rmem[SK.RST_V] = math.nan
     # the loop (closed_loop_cycle on run_cycle)
     y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[0])
-    y = _sensor_faults(FK, FS, FH, FHAS, spikes, cursor, round(s[K.T], 9), y)
+    y = _sensor_channel(FK, FS, FST, spikes, cursor, round(s[K.T], 9), y)
     last_nozzle = math.nan
     sched = np.full(SK.N_SCHED, math.nan)
     for k in range(n):
@@ -268,7 +231,7 @@ def fault_cycle(
             if not math.isfinite(r):
                 return BAD_SETPOINT, n_alarms, int(mem[SK.MEM_SKIPPED] + rmem[SK.RST_SKIPPED])
         else:
-            r = _setpoint_faults(FK, FS, FH, FHAS, t, r)
+            r = _setpoint_channel(FK, FS, FST, t, r)
         R[k] = r
         y_used = y
         adapt = True
@@ -410,37 +373,16 @@ def fault_cycle(
         U[k] = uk
         # FaultyMachine.step, then the nozzle reading of run_cycle
         tn = round(s[K.T], 9)
-        ua, plant = _valve_faults(FK, FS, FH, FHAS, FL, FLHAS, tn, uk)
+        ua, plant = _valve_channel(FK, FS, FST, tn, uk)
         K.step(s, c, prm_fault if plant else prm, ua, dt, n_sub, method)
         y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[1 + 2 * k])
-        y = _sensor_faults(FK, FS, FH, FHAS, spikes, cursor, tn + dt, y)
+        y = _sensor_channel(FK, FS, FST, spikes, cursor, tn + dt, y)
         PT[k] = s[K.P]
         last_nozzle = K.sensor(ratio * s[K.PH], sd_n, q, draws[2 + 2 * k])
         REC[0, k], REC[1, k], REC[2, k], REC[3, k] = s[K.T], y, last_nozzle, s[K.PH]
         REC[4, k] = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
         REC[5, k] = s[K.PHASE]
     return OK, n_alarms, int(mem[SK.MEM_SKIPPED] + rmem[SK.RST_SKIPPED])
-
-
-def _fault_rows(faults):
-    """``(FK, FS)`` of a fault list, or None if it holds a fault the kernel does not know."""
-    kinds = {
-        SensorDropout: (DROPOUT, lambda f: (0.0, 0.0)),
-        Spikes: (SPIKES, lambda f: (f.size, f.rate)),
-        StuckSensor: (STUCK_SENSOR, lambda f: (0.0, 0.0)),
-        SensorDrift: (DRIFT, lambda f: (f.offset, f.rate)),
-        StuckValve: (STUCK_VALVE, lambda f: (0.0, 0.0)),
-        RateLimitedValve: (SLOW_VALVE, lambda f: (f.rate, f.dt)),
-        PlantChange: (PLANT, lambda f: (f.factor, 0.0)),
-        ConstantSetpoint: (HOLD_SETPOINT, lambda f: (0.0, 0.0)),
-    }
-    if any(type(f) not in kinds for f in faults):
-        return None
-    if sum(type(f) is PlantChange for f in faults) > 1:
-        return None
-    fk = np.array([kinds[type(f)][0] for f in faults], dtype=np.int64)
-    fs = np.array([(f.start, f.stop, *kinds[type(f)][1](f)) for f in faults], float).reshape(-1, 4)
-    return fk, fs
 
 
 def run(
@@ -471,7 +413,7 @@ def run(
         cycle meets a case the objects raise on (run it on them then).
     """
     d = {**dataclasses.asdict(LOOP), **loop}
-    rows = _fault_rows(faults)
+    rows = fault_rows(faults)
     if rows is None or (controller is not None and type(controller) is not RSTController):
         return None
     fk, fs = rows
@@ -483,11 +425,9 @@ def run(
     n_spikes = int(np.sum(fk == SPIKES))
     spikes = np.random.default_rng([seed, cycle, 2]).random(2 * n_spikes * (n + 1))
     prm = params_vector(params)
-    prm_fault = prm.copy()
-    for f in faults:
-        if isinstance(f, PlantChange):  # the press's params.replace(...) as a kernel vector
-            for m in PlantChange.KINDS[f.kind]:
-                prm_fault[K.FIELDS.index(m)] = getattr(params, m) * f.factor
+    prm_fault = next(
+        (params_vector(f.changed(params)) for f in faults if isinstance(f, PlantChange)), prm
+    )
     rst, sup = controller, supervisor
     if rst is not None:
         polys, ctl = rst.kernel_polynomials(), None

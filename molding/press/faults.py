@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 from molding.utils import validation as v
+from molding.utils.jit import njit
 
 __all__ = [
     "Fault",
@@ -41,7 +42,71 @@ __all__ = [
     "PlantChange",
     "ConstantSetpoint",
     "FaultyMachine",
+    "fault_rows",
 ]
+
+#: Kind codes of the built-in faults (:attr:`Fault.KIND`), as the compiled closed-loop
+#: cycle reads a fault list (:func:`fault_rows`).
+DROPOUT, SPIKES, STUCK_SENSOR, DRIFT, STUCK_VALVE, SLOW_VALVE, PLANT, HOLD_SETPOINT = range(1, 9)
+#: Slots of a fault's state (:func:`sensor_fault`, :func:`valve_fault`,
+#: :func:`setpoint_fault`): a held value and whether it is held, the last valve opening and
+#: whether there is one.
+HELD, HAS_HELD, LAST, HAS_LAST, N_FAULT_STATE = range(5)
+
+
+@njit
+def _active(spec, t):
+    return spec[0] <= t < spec[1]
+
+
+@njit
+def sensor_fault(kind, spec, st, t, y, hit, sign):
+    """The cavity pressure reading ``y`` (MPa) at ``t`` (s) through one fault: ``spec`` is
+    ``(start, stop, a, b)`` (:attr:`Fault.spec`), ``st`` its state (:data:`N_FAULT_STATE`),
+    ``hit`` and ``sign`` the two uniform draws every spike fault takes per reading."""
+    if kind == DROPOUT:
+        if _active(spec, t):
+            y = math.nan
+    elif kind == SPIKES:
+        if _active(spec, t) and hit < spec[3] and math.isfinite(y):
+            y = y + (spec[2] if sign < 0.5 else -spec[2])
+    elif kind == STUCK_SENSOR:
+        if _active(spec, t):
+            if st[HAS_HELD] == 0.0:
+                st[HELD], st[HAS_HELD] = y, 1.0
+            y = st[HELD]
+    elif kind == DRIFT:
+        if _active(spec, t):
+            y = y + spec[2] + spec[3] * (t - spec[0])
+    return y
+
+
+@njit
+def valve_fault(kind, spec, st, t, u):
+    """The valve command ``u`` (%) at ``t`` (s) through one fault (see :func:`sensor_fault`)."""
+    if kind == STUCK_VALVE:
+        if not _active(spec, t):
+            st[LAST] = u
+        else:
+            if st[HAS_HELD] == 0.0:
+                st[HELD], st[HAS_HELD] = st[LAST], 1.0
+            u = st[HELD]
+    elif kind == SLOW_VALVE:
+        if _active(spec, t) and st[HAS_LAST] != 0.0:
+            step = spec[2] * spec[3]
+            u = min(max(u, st[LAST] - step), st[LAST] + step)
+        st[LAST], st[HAS_LAST] = u, 1.0
+    return u
+
+
+@njit
+def setpoint_fault(kind, spec, st, t, r):
+    """The set-point ``r`` (MPa) at ``t`` (s) through one fault (see :func:`sensor_fault`)."""
+    if kind == HOLD_SETPOINT and _active(spec, t):
+        if st[HAS_HELD] == 0.0:
+            st[HELD], st[HAS_HELD] = r, 1.0
+        r = st[HELD]
+    return r
 
 
 class Fault:
@@ -66,13 +131,28 @@ class Fault:
         if stop <= self.start:
             raise ValueError(f"stop must be > start = {self.start} s, got {stop}")
         self.stop = float(stop)
+        self.state = np.zeros(N_FAULT_STATE)
+
+    #: The kind code of a built-in fault (0: a fault of its own, run by its methods).
+    KIND = 0
+
+    def parameters(self):
+        """The kind's two parameters ``(a, b)`` of :attr:`spec`."""
+        return 0.0, 0.0
+
+    @property
+    def spec(self):
+        """``(start, stop, a, b)``: the span (s) and :meth:`parameters`, as the fault kernels
+        (:func:`sensor_fault`, :func:`valve_fault`, :func:`setpoint_fault`) take it."""
+        return np.array([self.start, self.stop, *self.parameters()])
 
     def active(self, t):
         """True while the fault acts at time ``t`` (s)."""
         return self.start <= t < self.stop
 
     def reset(self, rng):
-        """Start a new cycle (``rng``: the cycle's seeded generator)."""
+        """Start a new cycle (``rng``: the cycle's seeded generator); clears :attr:`state`."""
+        self.state[:] = 0.0
 
     def valve(self, t, u):
         return u
@@ -87,15 +167,25 @@ class Fault:
         return r
 
     def __repr__(self):
-        args = ", ".join(f"{k}={val!r}" for k, val in vars(self).items() if not k.startswith("_"))
+        args = ", ".join(
+            f"{k}={val!r}"
+            for k, val in vars(self).items()
+            if not k.startswith("_") and k != "state"
+        )
         return f"{type(self).__name__}({args})"
 
 
-class SensorDropout(Fault):
-    """The cavity pressure transducer returns NaN (a dead channel)."""
+class _SensorFault(Fault):
+    """A built-in fault of the sensor channel (:func:`sensor_fault`)."""
 
     def sensor(self, t, y):
-        return math.nan if self.active(t) else y
+        return sensor_fault(self.KIND, self.spec, self.state, t, y, 0.0, 0.0)
+
+
+class SensorDropout(_SensorFault):
+    """The cavity pressure transducer returns NaN (a dead channel)."""
+
+    KIND = DROPOUT
 
 
 class Spikes(Fault):
@@ -117,39 +207,27 @@ class Spikes(Fault):
         self.rate = v.in_range("rate", rate, 0.0, 1.0, low_open=True)
         self._rng = np.random.default_rng(0)
 
+    KIND = SPIKES
+
+    def parameters(self):
+        return self.size, self.rate
+
     def reset(self, rng):
+        super().reset(rng)
         self._rng = rng
 
     def sensor(self, t, y):
         hit, sign = self._rng.random(), self._rng.random()  # two draws every sample
-        if self.active(t) and hit < self.rate and math.isfinite(y):
-            return y + (self.size if sign < 0.5 else -self.size)
-        return y
+        return sensor_fault(self.KIND, self.spec, self.state, t, y, hit, sign)
 
 
-class _Hold(Fault):
-    """A fault that, while active, returns the value it first held at ``start``."""
-
-    def reset(self, rng):
-        self._held = None
-
-    def _hold(self, t, first, current):
-        """``first`` (held from the first active call on) while active, else ``current``."""
-        if not self.active(t):
-            return current
-        if self._held is None:
-            self._held = first
-        return self._held
-
-
-class StuckSensor(_Hold):
+class StuckSensor(_SensorFault):
     """The transducer freezes at its reading at ``start``."""
 
-    def sensor(self, t, y):
-        return self._hold(t, y, y)
+    KIND = STUCK_SENSOR
 
 
-class SensorDrift(Fault):
+class SensorDrift(_SensorFault):
     """An offset ``offset`` (MPa) plus a drift ``rate`` (MPa/s) from ``start``."""
 
     def __init__(self, offset=0.0, rate=0.0, start=0.0, stop=math.inf):
@@ -157,26 +235,27 @@ class SensorDrift(Fault):
         self.offset = v.finite_scalar("offset", offset)
         self.rate = v.finite_scalar("rate", rate)
 
-    def sensor(self, t, y):
-        if self.active(t):
-            return y + self.offset + self.rate * (t - self.start)
-        return y
+    KIND = DRIFT
+
+    def parameters(self):
+        return self.offset, self.rate
 
 
-class StuckValve(_Hold):
-    """The servo-valve ignores its command and stays at the last opening before ``start``."""
-
-    def reset(self, rng):
-        super().reset(rng)
-        self._last = 0.0
+class _ValveFault(Fault):
+    """A built-in fault of the valve channel (:func:`valve_fault`)."""
 
     def valve(self, t, u):
-        if not self.active(t):
-            self._last = u
-        return self._hold(t, self._last, u)
+        return valve_fault(self.KIND, self.spec, self.state, t, u)
 
 
-class RateLimitedValve(Fault):
+class StuckValve(_ValveFault):
+    """The servo-valve ignores its command and stays at the last opening before ``start``
+    (0 % if the command never came before it)."""
+
+    KIND = STUCK_VALVE
+
+
+class RateLimitedValve(_ValveFault):
     """The valve opening changes by at most ``rate`` %/s (a slow or sticky spool).
 
     Parameters
@@ -192,15 +271,10 @@ class RateLimitedValve(Fault):
         self.rate = v.positive("rate", rate)
         self.dt = v.positive("dt", dt)
 
-    def reset(self, rng):
-        self._last = None
+    KIND = SLOW_VALVE
 
-    def valve(self, t, u):
-        if self.active(t) and self._last is not None:
-            step = self.rate * self.dt
-            u = min(max(u, self._last - step), self._last + step)
-        self._last = u
-        return u
+    def parameters(self):
+        return self.rate, self.dt
 
 
 #: Zero-shear resistances scaled by a viscosity change.
@@ -223,6 +297,7 @@ class PlantChange(Fault):
     """
 
     KINDS = {"viscosity": VISCOUS, "gate": ("delivery_resistance",)}
+    KIND = PLANT
 
     def __init__(self, factor, kind="viscosity", start=0.0, stop=math.inf):
         super().__init__(start, stop)
@@ -231,24 +306,52 @@ class PlantChange(Fault):
             raise ValueError(f"kind must be one of {sorted(self.KINDS)}, got {kind!r}")
         self.kind = kind
 
+    def parameters(self):
+        return self.factor, 0.0
+
     def reset(self, rng):
+        super().reset(rng)
         self._base = None
+
+    def changed(self, params):
+        """``params`` with this fault's resistances scaled by :attr:`factor`."""
+        return params.replace(
+            **{n: getattr(params, n) * self.factor for n in self.KINDS[self.kind]}
+        )
 
     def plant(self, t, machine):
         on = self.active(t)
         if on and self._base is None:
             self._base = machine.params
-            changes = {n: getattr(self._base, n) * self.factor for n in self.KINDS[self.kind]}
-            machine.params = self._base.replace(**changes)
+            machine.params = self.changed(self._base)
         elif not on and self._base is not None:
             machine.params, self._base = self._base, None
 
 
-class ConstantSetpoint(_Hold):
+class ConstantSetpoint(Fault):
     """Lost excitation: the set-point freezes at its value at ``start``."""
 
+    KIND = HOLD_SETPOINT
+
     def setpoint(self, t, r):
-        return self._hold(t, r, r)
+        return setpoint_fault(self.KIND, self.spec, self.state, t, r)
+
+
+#: The built-in faults: those the compiled closed-loop cycle runs (:func:`fault_rows`).
+BUILT_IN = (SensorDropout, Spikes, StuckSensor, SensorDrift, StuckValve, RateLimitedValve,
+            PlantChange, ConstantSetpoint)  # fmt: skip
+
+
+def fault_rows(faults):
+    """``(kinds, specs)`` of a fault list for the fault kernels (kind codes, and one
+    :attr:`Fault.spec` row each), or None when it holds a fault that is not built in or
+    more than one :class:`PlantChange` (the compiled cycle runs one plant change)."""
+    if any(type(f) not in BUILT_IN for f in faults):
+        return None
+    if sum(type(f) is PlantChange for f in faults) > 1:
+        return None
+    kinds = np.array([f.KIND for f in faults], dtype=np.int64)
+    return kinds, np.array([f.spec for f in faults], float).reshape(-1, 4)
 
 
 class FaultyMachine:

@@ -38,6 +38,7 @@ if os.environ.get("MOLDING_NUMBA", "1") != "0":
 KERNEL_SOURCES = (
     "utils/jit.py",
     "press/kernel.py",
+    "press/faults.py",
     "algorithms/kernels.py",
     "experiments/batch.py",
     "experiments/compiled.py",
