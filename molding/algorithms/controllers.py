@@ -261,6 +261,8 @@ class SelfTuningRegulator:
     settings, memory : numpy.ndarray
         The kernel's settings and memory vectors (slots ``CFG_*`` and ``MEM_*`` of
         :mod:`molding.algorithms.kernels`).
+    design_vector : numpy.ndarray
+        The current design ``[h, g0, f1]`` (eq 26, or the observer form's), updated in place.
     v : float
         Last preliminary controller output before saturation (%).
     n_skipped : int
@@ -306,7 +308,7 @@ class SelfTuningRegulator:
             None if observer_pole is None else chk.pole("observer_pole", observer_pole)
         )
         self.b1_min = chk.positive("b1_min", b1_min)
-        self._design_vec = np.zeros(3)  # h, g0, f1
+        self.design_vector = np.zeros(3)  # h, g0, f1
         self._designed = False
         if filter_mode not in ("loop", "estimator"):
             raise ValueError(f"filter_mode must be 'loop' or 'estimator', got {filter_mode!r}")
@@ -357,7 +359,7 @@ class SelfTuningRegulator:
     @property
     def polynomials(self):
         """Current controller polynomials ``(F, G, H)`` of eq (21)/(28)."""
-        h, g0, f1 = (float(x) for x in self._design_vec)
+        h, g0, f1 = (float(x) for x in self.design_vector)
         if self.observer_pole is None:
             return np.array([1.0]), np.array([g0]), np.array([h])
         return np.array([1.0, f1]), np.array([g0]), h * np.array([1.0, -self.observer_pole])
@@ -380,11 +382,6 @@ class SelfTuningRegulator:
         """Samples with a non-finite measurement (the last u was held)."""
         return int(self.memory[SK.MEM_SKIPPED])
 
-    @property
-    def design(self):
-        """The current design ``[h, g0, f1]`` (a copy; eq 26, or the observer form's)."""
-        return self._design_vec.copy()
-
     def restore_estimate(self, theta, P):
         """Set the estimate ``[a1, b1]`` and its covariance ``P`` (2 x 2) and redesign:
         a supervisor rolls estimation back to an estimate from before a fault.
@@ -402,7 +399,7 @@ class SelfTuningRegulator:
         alpha = self.settings[SK.CFG_ALPHA]
         # closed forms of eq (26) and of F A + z^-1 B G = T A_o (checked against
         # solve_diophantine in the tests), shared with the batch engine
-        if not SK.str_design(a1, b1, self.t1, alpha, self.b1_min, self._design_vec):
+        if not SK.str_design(a1, b1, self.t1, alpha, self.b1_min, self.design_vector):
             if self._designed:
                 return  # a1 ~ 0 makes A and z^-1 B share a root: keep the last design
             raise ValueError(
@@ -438,7 +435,7 @@ class SelfTuningRegulator:
         """
         r, y, u_manual = chk.step_inputs(r, y, u_manual)
         uk = SK.str_step(
-            self.settings, self.memory, self._design_vec, *self.rls.kernel_arrays(), self._work,
+            self.settings, self.memory, self.design_vector, *self.rls.kernel_arrays(), self._work,
             *self.kernel_filter, self._fz, r, y, math.nan if u_manual is None else u_manual, adapt,
         )  # fmt: skip
         if self.memory[SK.MEM_STATUS] == SK.STEP_BAD_OUTPUT:

@@ -101,13 +101,13 @@ Examples
 from __future__ import annotations
 
 import math
-import statistics
-from collections import deque
 from dataclasses import dataclass, fields
 
 import numpy as np
 
+from molding.algorithms import kernels as SK
 from molding.utils import validation as chk
+from molding.utils.jit import njit
 
 __all__ = [
     "DETECTORS",
@@ -118,6 +118,9 @@ __all__ = [
     "MONITOR",
     "Supervisor",
     "thresholds_from_statistics",
+    "supervise",
+    "supervise_after",
+    "buffer_size",
 ]
 
 #: Detector names, in the order of :attr:`Supervisor.history` columns.
@@ -141,6 +144,249 @@ RESPONSES = {
     "plant": "alarm only",
     "relation change": "relation relearned, alarm only",
 }
+#: Alarm causes, in the order the kernels code them (``ALARMS[:, 5]``).
+CAUSES = tuple(RESPONSES)
+SENSOR, VALVE, RELATION_CHANGE = (CAUSES.index(c) for c in ("sensor", "valve", "relation change"))
+#: The cause code of each detector, in the order of :data:`DETECTORS`.
+DETECTOR_CAUSE = np.array([CAUSES.index(_CAUSE[d]) for d in DETECTORS], dtype=np.int64)
+N_DET = len(DETECTORS)
+#: The modes of :attr:`Supervisor.mode`, in the order the kernels code them.
+MODES = ("normal", "frozen", "virtual sensor")
+#: Columns of an alarm record row (``ALARMS``): onset time (s), detector index, evidence,
+#: threshold, clearing time (s, NaN while active), cause code, sample index.
+A_T, A_DETECTOR, A_EVIDENCE, A_THRESHOLD, A_CLEARED, A_CAUSE, A_K, N_ALARM_COLUMNS = range(8)
+#: Slots of the supervisor's settings vector (:attr:`Supervisor.settings`): the thresholds
+#: (one per detector, in order), then the options of :class:`Supervisor`.
+(SC_WINDOW, SC_CHI2, SC_CLEAR, SC_SETTLE, SC_MAX_VIRTUAL, SC_NOZZLE_MOVE, SC_NOZZLE_STEADY,
+ SC_VALVE_STEADY, SC_VALVE_JUMP, N_SCFG) = range(N_DET, N_DET + 10)  # fmt: skip
+#: Slots of the supervisor's memory (:attr:`Supervisor.memory`): the fill of its buffers,
+#: the relation's state, the last sample's (y, u, r), the runs of equal readings and
+#: set-points, sample counters, the alarm count, the mode and this sample's outcome
+#: (supervised, a sensor fault, estimation frozen, the reading handed to the STR).
+(SM_N_PN, SM_N_DROPS, SM_N_U, SM_N_E2, SM_N_EST, SM_STEADY, SM_LEARNT, SM_HAVE_PREV, SM_Y, SM_U,
+ SM_R, SM_RUN_EQUAL, SM_RUN_N, SM_RUN_HI, SM_RUN_LO, SM_RUN_R, SM_N_CLOSED, SM_K, SM_N_ALARMS,
+ SM_MODE, SM_SUPERVISED, SM_SENSOR_BAD, SM_FREEZE, SM_Y_USED, N_SMEM) = range(25)  # fmt: skip
+
+
+def buffer_size(window, chi2_window):
+    """Length of the supervisor's buffer vector (:func:`_buffers`)."""
+    return 2 * chi2_window + 3 * window + 6 * window
+
+
+@njit(inline="always")
+def _buffers(buf, window, chi2):
+    """Views of the buffer vector: nozzle readings (chi2), learnt drops (window), commanded
+    openings (window), normalised squared errors (chi2), scratch (window), and the last
+    estimates (window x 6: a1, b1, P)."""
+    a = chi2
+    b = a + window
+    c = b + window
+    d = c + chi2
+    e = d + window
+    return (
+        buf[:a],
+        buf[a:b],
+        buf[b:c],
+        buf[c:d],
+        buf[d:e],
+        buf[e : e + 6 * window].reshape((window, 6)),
+    )
+
+
+@njit
+def _push(buf, n, cap, x):
+    """Append ``x`` to the deque ``buf[:n]`` of capacity ``cap``; return its new length."""
+    if n == cap:
+        for i in range(cap - 1):
+            buf[i] = buf[i + 1]
+        buf[cap - 1] = x
+        return n
+    buf[n] = x
+    return n + 1
+
+
+@njit
+def _span(buf, lo, n):
+    """``max - min`` of ``buf[lo:n]``."""
+    a = b = buf[lo]
+    for i in range(lo + 1, n):
+        a = max(a, buf[i])
+        b = min(b, buf[i])
+    return a - b
+
+
+@njit
+def _median(buf, n, work):
+    """The median of ``buf[:n]`` (the mean of the middle two for even ``n``)."""
+    for i in range(n):
+        work[i] = buf[i]
+    w = np.sort(work[:n])
+    if n % 2:
+        return w[n // 2]
+    return (w[n // 2 - 1] + w[n // 2]) / 2
+
+
+@njit(inline="always")
+def supervise(scfg, smem, buf, det, stats, ALARMS, th, P, design, str_cfg, t, p_n, filling, r,
+              y, closed):  # fmt: skip
+    """The supervisor's work on one sample before the STR's step (see the module docstring):
+    the detectors' statistics (into ``stats``), the alarms (rows of ``ALARMS``; ``det`` holds
+    each detector's open record, -1 for none, and its samples below threshold), the causes
+    and responses: a rollback of the estimate ``th, P`` (and the redesign of the STR with
+    settings ``str_cfg`` into ``design``) and the reading handed to the STR, returned. After
+    the STR's step, :func:`supervise_after`."""
+    window, chi2 = int(scfg[SC_WINDOW]), int(scfg[SC_CHI2])
+    pn_buf, drops, u_buf, e2, work, est = _buffers(buf, window, chi2)
+    smem[SM_K] += 1.0
+    kk = smem[SM_K]
+    smem[SM_N_CLOSED] = smem[SM_N_CLOSED] + 1.0 if filling and closed else 0.0
+    sup = smem[SM_N_CLOSED] > scfg[SC_SETTLE]
+    for d in range(N_DET):
+        stats[d] = 0.0
+    have_prev = smem[SM_HAVE_PREV] != 0.0
+    n_u = int(smem[SM_N_U])
+    if filling:
+        stats[0] = 0.0 if math.isfinite(y) else 1.0
+        ok = math.isfinite(y) and math.isfinite(p_n)
+        n_pn = _push(pn_buf, int(smem[SM_N_PN]), chi2, p_n)
+        smem[SM_N_PN] = n_pn
+        finite_pn = True
+        for i in range(n_pn):
+            finite_pn = finite_pn and math.isfinite(pn_buf[i])
+        pn_span = _span(pn_buf, 0, n_pn) if finite_pn else math.nan
+        steady = pn_span <= scfg[SC_NOZZLE_STEADY]
+        smem[SM_STEADY] = steady
+        # the flow moved -- by a valve step, a set-point step, or by itself (the nozzle
+        # moved under a still valve: the melt path changed) -- and with it the drop
+        lo_u = max(n_u - chi2, 0)
+        u_span = _span(u_buf, lo_u, n_u) if n_u - lo_u > 1 else 0.0
+        u_still = n_u == window and _span(u_buf, 0, n_u) <= scfg[SC_VALVE_STEADY]
+        r_step = have_prev and closed and abs(r - smem[SM_R]) > scfg[3]
+        if u_span > scfg[SC_VALVE_JUMP] or r_step or (not steady and u_still):
+            smem[SM_LEARNT] = 0.0
+        n_drops = int(smem[SM_N_DROPS])
+        if ok:
+            stats[1] = max(0.0, y - p_n)
+            if n_drops == window:
+                # no evidence either way while the nozzle swings or until the relation has
+                # relearnt `window` samples after a flow move (NaN holds the alarm state)
+                if steady and smem[SM_LEARNT] >= window:
+                    stats[3] = abs(y - (p_n - _median(drops, n_drops, work)))
+                else:
+                    stats[3] = math.nan
+        if have_prev and ok and y == smem[SM_Y]:
+            smem[SM_RUN_EQUAL] += 1.0
+            run_n = smem[SM_RUN_N]
+            smem[SM_RUN_HI] = max(smem[SM_RUN_HI], p_n) if run_n else p_n
+            smem[SM_RUN_LO] = min(smem[SM_RUN_LO], p_n) if run_n else p_n
+            smem[SM_RUN_N] = run_n + 1.0
+        else:
+            smem[SM_RUN_EQUAL] = 0.0
+            smem[SM_RUN_N] = 1.0 if ok else 0.0
+            smem[SM_RUN_HI] = smem[SM_RUN_LO] = p_n
+        if smem[SM_RUN_EQUAL] and smem[SM_RUN_HI] - smem[SM_RUN_LO] >= scfg[SC_NOZZLE_MOVE]:
+            stats[2] = smem[SM_RUN_EQUAL]
+        if have_prev and closed and r == smem[SM_R]:
+            smem[SM_RUN_R] += 1.0
+        else:
+            smem[SM_RUN_R] = 0.0
+        stats[6] = smem[SM_RUN_R]
+        if have_prev and ok and math.isfinite(smem[SM_Y]):
+            # the squared a-priori error over 1 + phi^T P phi: the noise variance whatever
+            # the estimate's uncertainty
+            f0, f1 = -smem[SM_Y], smem[SM_U]
+            err = y - (f0 * th[0] + f1 * th[1])
+            q0 = f0 * P[0, 0] + f1 * P[1, 0]
+            q1 = f0 * P[0, 1] + f1 * P[1, 1]
+            n_e2 = _push(e2, int(smem[SM_N_E2]), chi2, err * err / (1.0 + (q0 * f0 + q1 * f1)))
+            smem[SM_N_E2] = n_e2
+            acc = 0.0
+            for i in range(n_e2):
+                acc += e2[i]
+            stats[4] = acc / n_e2
+        if n_u - lo_u >= chi2 and math.isfinite(pn_span):
+            stats[5] = u_span / max(pn_span, scfg[SC_NOZZLE_MOVE])
+    open_rec, below = det[0], det[1]
+    n_alarms = int(smem[SM_N_ALARMS])
+    if sup:
+        for d in range(N_DET):
+            if stats[d] > scfg[d]:
+                below[d] = 0.0
+                if open_rec[d] < 0:
+                    a = ALARMS[n_alarms]
+                    a[A_T], a[A_DETECTOR], a[A_EVIDENCE], a[A_THRESHOLD] = t, d, stats[d], scfg[d]
+                    a[A_CLEARED], a[A_CAUSE], a[A_K] = math.nan, DETECTOR_CAUSE[d], kk
+                    open_rec[d] = n_alarms
+                    n_alarms += 1
+            elif open_rec[d] >= 0 and not math.isnan(stats[d]):
+                below[d] += 1.0
+                if below[d] >= scfg[SC_CLEAR]:
+                    ALARMS[int(open_rec[d]), A_CLEARED] = t
+                    open_rec[d] = -1.0
+    else:
+        for d in range(N_DET):
+            if open_rec[d] >= 0:
+                ALARMS[int(open_rec[d]), A_CLEARED] = t
+                open_rec[d] = -1.0
+    smem[SM_N_ALARMS] = n_alarms
+    rel = int(open_rec[3])
+    if (
+        rel >= 0
+        and ALARMS[rel, A_CAUSE] == SENSOR
+        and kk - ALARMS[rel, A_K] >= scfg[SC_MAX_VIRTUAL]
+    ):
+        # a virtual reading on a frozen relation drifts from the truth as the fill goes on:
+        # past max_virtual samples the relation, not the reading, is taken to have changed
+        ALARMS[rel, A_CAUSE] = RELATION_CHANGE
+        smem[SM_N_DROPS] = 0.0
+    sensor_bad = valve_bad = False
+    for d in range(N_DET):
+        if open_rec[d] >= 0:
+            cause = ALARMS[int(open_rec[d]), A_CAUSE]
+            sensor_bad = sensor_bad or cause == SENSOR
+            valve_bad = valve_bad or cause == VALVE
+    freeze = sensor_bad or valve_bad
+    n_est = int(smem[SM_N_EST])
+    if freeze and smem[SM_MODE] == 0.0 and n_est:
+        # roll back to the estimate from before the bad data: a sensor fault is flagged
+        # within a few samples, a valve fault only once the command has swung
+        e = est[n_est - min(chi2 if sensor_bad else window, n_est)]
+        th[0], th[1] = e[0], e[1]
+        P[0, 0], P[0, 1], P[1, 0], P[1, 1] = e[2], e[3], e[4], e[5]
+        SK.str_design(th[0], th[1], str_cfg[SK.CFG_T1], str_cfg[SK.CFG_ALPHA],
+                      str_cfg[SK.CFG_B1_MIN], design)  # fmt: skip
+    y_used = y
+    if sensor_bad:
+        n_drops = int(smem[SM_N_DROPS])
+        y_used = p_n - _median(drops, n_drops, work) if n_drops else math.nan
+    smem[SM_MODE] = 2.0 if sensor_bad else 1.0 if freeze else 0.0
+    smem[SM_SUPERVISED], smem[SM_SENSOR_BAD], smem[SM_FREEZE] = sup, sensor_bad, freeze
+    smem[SM_Y_USED] = y_used
+    return y_used
+
+
+@njit(inline="always")
+def supervise_after(scfg, smem, buf, th, P, p_n, filling, r, y, u):
+    """The supervisor's work after the STR's step ``u`` (%) on the sample of
+    :func:`supervise`: the relation learns, the estimate is kept for a rollback."""
+    window, chi2 = int(scfg[SC_WINDOW]), int(scfg[SC_CHI2])
+    pn_buf, drops, u_buf, e2, work, est = _buffers(buf, window, chi2)
+    if filling and smem[SM_STEADY] != 0.0 and smem[SM_SENSOR_BAD] == 0.0 and math.isfinite(y):
+        smem[SM_N_DROPS] = _push(drops, int(smem[SM_N_DROPS]), window, p_n - y)
+        smem[SM_LEARNT] += 1.0
+    smem[SM_HAVE_PREV] = 1.0
+    smem[SM_Y], smem[SM_U], smem[SM_R] = y, u, r  # the (y, u, r) of the last sample
+    n_est = int(smem[SM_N_EST])
+    if n_est == window:
+        for i in range(window - 1):
+            est[i] = est[i + 1]
+        n_est -= 1
+    e = est[n_est]
+    e[0], e[1], e[2], e[3], e[4], e[5] = th[0], th[1], P[0, 0], P[0, 1], P[1, 0], P[1, 1]
+    smem[SM_N_EST] = n_est + 1
+    smem[SM_N_U] = _push(u_buf, int(smem[SM_N_U]), window, u)
+
+
 #: The threshold rule: this many times the ``QUANTILE`` (1: the largest) of
 #: the per-cycle fault-free maxima.
 MARGIN = 1.25
@@ -246,21 +492,6 @@ def thresholds_from_statistics(history, margin=MARGIN, quantile=QUANTILE):
     return Thresholds(**out)
 
 
-def _span(x):
-    """``max(x) - min(x)`` of a non-empty sequence."""
-    return max(x) - min(x)
-
-
-def _normalised_error2(rls, phi, y):
-    """Squared a-priori error of ``rls`` at ``(phi, y)`` over ``1 + phi^T P phi``: its
-    variance is the noise variance whatever the estimate's uncertainty."""
-    phi = np.asarray(
-        phi, float
-    )  # sums in index order, whatever the BLAS (molding.experiments.compiled)
-    err = y - float((phi * rls.theta).sum())
-    return err * err / (1.0 + float(((phi[:, None] * rls.P).sum(axis=0) * phi).sum()))
-
-
 class Supervisor:
     """A supervised self-tuning regulator (see the module docstring).
 
@@ -312,7 +543,7 @@ class Supervisor:
     alarms : list of dict
         One record per alarm onset: ``t`` (s), ``detector``, ``cause``,
         ``evidence`` (the statistic), ``threshold``, ``cleared`` (s, NaN
-        while active) and ``k`` (the sample index).
+        while active) and ``k`` (the sample index); read from :attr:`alarm_table`.
     history : dict of lists
         Per sample: ``t``, ``supervised`` (closed loop while melt flows in),
         ``mode``, ``y_used`` (the reading handed to the STR, MPa) and each
@@ -320,6 +551,16 @@ class Supervisor:
     mode : str
         ``"normal"``, ``"frozen"`` (estimation frozen) or ``"virtual sensor"``
         (also the reading replaced).
+    settings, memory, buffers, detectors, alarm_table : numpy.ndarray
+        The kernels' state: the thresholds and options (slots ``SC_*``), the memory
+        (slots ``SM_*``), the buffers (:func:`buffer_size`), each detector's open alarm
+        (-1: none) and samples below threshold (2 x 7), and the alarm records (rows of
+        columns ``A_*``).
+
+    Notes
+    -----
+    The arithmetic is :func:`supervise` and :func:`supervise_after`, compiled: the class
+    validates and holds the state; the compiled closed-loop cycle runs the same kernels.
     """
 
     def __init__(
@@ -336,12 +577,9 @@ class Supervisor:
         valve_steady=2.0,
         valve_jump=10.0,
     ):
-        if not hasattr(controller, "rls") or not hasattr(controller, "step"):
-            raise TypeError("controller must be a SelfTuningRegulator-like object with rls")
-        if not isinstance(thresholds, Thresholds):
-            raise TypeError(f"thresholds must be Thresholds, got {type(thresholds).__name__}")
+        if not all(hasattr(controller, a) for a in ("rls", "step", "settings", "design_vector")):
+            raise TypeError("controller must be a SelfTuningRegulator")
         self.controller = controller
-        self.thresholds = thresholds
         self.window = chk.nonneg_int("window", window, minimum=2)
         self.chi2_window = chk.nonneg_int("chi2_window", chi2_window, minimum=1)
         self.clear_samples = chk.nonneg_int("clear_samples", clear_samples, minimum=1)
@@ -351,7 +589,29 @@ class Supervisor:
         self.nozzle_steady = chk.positive("nozzle_steady", nozzle_steady)
         self.valve_steady = chk.positive("valve_steady", valve_steady)
         self.valve_jump = chk.positive("valve_jump", valve_jump)
+        self.settings = np.array(
+            [
+                *np.zeros(N_DET),  # the thresholds (set below)
+                self.window, self.chi2_window, self.clear_samples, self.settle,
+                self.max_virtual, self.nozzle_move, self.nozzle_steady, self.valve_steady,
+                self.valve_jump,
+            ],
+            dtype=float,
+        )  # fmt: skip
+        self.thresholds = thresholds
         self.reset()
+
+    @property
+    def thresholds(self):
+        """The alarm :class:`Thresholds` (assigning new ones takes effect at the next step)."""
+        return self._thresholds
+
+    @thresholds.setter
+    def thresholds(self, thresholds):
+        if not isinstance(thresholds, Thresholds):
+            raise TypeError(f"thresholds must be Thresholds, got {type(thresholds).__name__}")
+        self._thresholds = thresholds
+        self.settings[:N_DET] = [getattr(thresholds, name) for name in DETECTORS]
 
     # the STR's interface, for closed_loop_cycle
     @property
@@ -378,100 +638,48 @@ class Supervisor:
         """Start a cycle: the STR, every detector and the records."""
         self.controller.reset()
         self._obs = (math.nan, math.nan, False)
-        self._drops = deque(maxlen=self.window)
-        self._pn = deque(maxlen=self.chi2_window)  # recent nozzle readings
-        self._u = deque(maxlen=self.window)  # recent commanded openings
-        self._steady = False
-        self._learnt_since_move = 0  # relation samples learnt since the flow last moved
-        self._e2 = deque(maxlen=self.chi2_window)
-        self._estimates = deque(maxlen=self.window)  # (theta, P) of the last samples
-        self._prev = None  # (y, u, p_n, r) of the last sample
-        self._run_equal = 0
-        self._run_pn = []  # nozzle readings over the current run of equal readings
-        self._run_r = 0
-        self._n_closed = 0  # closed-loop filling samples so far
-        self._k = 0  # samples so far
-        self._active = {}  # detector -> its open alarm record
-        self._below = dict.fromkeys(DETECTORS, 0)
-        self.alarms = []
+        self.memory = np.zeros(N_SMEM)
+        self.buffers = np.zeros(buffer_size(self.window, self.chi2_window))
+        self.detectors = np.zeros((2, N_DET))
+        self.detectors[0] = -1.0
+        self.alarm_table = np.zeros((4 * N_DET, N_ALARM_COLUMNS))
+        self._stats = np.zeros(N_DET)
         self.history = {k: [] for k in ("t", "supervised", "mode", "y_used", *DETECTORS)}
-        self.mode = "normal"
+
+    @property
+    def mode(self):
+        """``"normal"``, ``"frozen"`` or ``"virtual sensor"`` (of the last sample)."""
+        return MODES[int(self.memory[SM_MODE])]
+
+    @property
+    def alarms(self):
+        """The alarm records (a new list of dicts, see the class docstring)."""
+        return [
+            {
+                "t": float(a[A_T]),
+                "detector": DETECTORS[int(a[A_DETECTOR])],
+                "cause": CAUSES[int(a[A_CAUSE])],
+                "evidence": float(a[A_EVIDENCE]),
+                "threshold": getattr(self.thresholds, DETECTORS[int(a[A_DETECTOR])]),
+                "cleared": float(a[A_CLEARED]),
+                "k": int(a[A_K]),
+            }
+            for a in self.alarm_table[: int(self.memory[SM_N_ALARMS])]
+        ]
+
+    def reserve(self, n):
+        """Room in :attr:`alarm_table` for ``n`` more samples' alarms (each may open one per
+        detector)."""
+        need = int(self.memory[SM_N_ALARMS]) + N_DET * n
+        if need > len(self.alarm_table):
+            grown = np.zeros((max(need, 2 * len(self.alarm_table)), N_ALARM_COLUMNS))
+            grown[: len(self.alarm_table)] = self.alarm_table
+            self.alarm_table = grown
 
     def observe(self, t, p_n, filling):
         """Hand over the time ``t`` (s), the nozzle reading ``p_n`` (MPa) and whether
         melt flows into the cavity, for the next :meth:`step`."""
         self._obs = (float(t), float(p_n), bool(filling))
-
-    # -- detectors ------------------------------------------------------------
-    def _statistics(self, r, y, p_n, closed):
-        """Every detector's statistic for this sample (0 until it has data)."""
-        s = dict.fromkeys(DETECTORS, 0.0)
-        s["dropout"] = 0.0 if math.isfinite(y) else 1.0
-        ok = math.isfinite(y) and math.isfinite(p_n)
-        prev = self._prev
-        self._pn.append(p_n)
-        pn_span = _span(self._pn) if all(map(math.isfinite, self._pn)) else math.nan
-        self._steady = pn_span <= self.nozzle_steady
-        # the flow moved -- by a valve step, a set-point step, or by itself (the nozzle
-        # moved under a still valve: the melt path changed) -- and with it the drop
-        u_recent = list(self._u)[-self.chi2_window :]
-        u_span = _span(u_recent) if len(u_recent) > 1 else 0.0
-        u_still = len(self._u) == self.window and _span(self._u) <= self.valve_steady
-        r_step = prev is not None and closed and abs(r - prev[3]) > self.thresholds.relation
-        if u_span > self.valve_jump or r_step or (not self._steady and u_still):
-            self._learnt_since_move = 0
-        if ok:
-            s["above_nozzle"] = max(0.0, y - p_n)
-            if len(self._drops) == self.window:
-                # no evidence either way while the nozzle swings or until the relation
-                # has relearnt `window` samples after a flow move (NaN holds the alarm state)
-                valid = self._steady and self._learnt_since_move >= self.window
-                s["relation"] = abs(y - (p_n - self._drop())) if valid else math.nan
-        if prev is not None and ok and y == prev[0]:
-            self._run_equal += 1
-            self._run_pn.append(p_n)
-        else:
-            self._run_equal, self._run_pn = 0, [p_n] if ok else []
-        if self._run_equal and _span(self._run_pn) >= self.nozzle_move:
-            s["stuck"] = float(self._run_equal)
-        if prev is not None and closed and r == prev[3]:
-            self._run_r += 1
-        else:
-            self._run_r = 0
-        s["excitation"] = float(self._run_r)
-        if prev is not None and ok and math.isfinite(prev[0]):
-            self._e2.append(_normalised_error2(self.controller.rls, [-prev[0], prev[1]], y))
-            s["innovation"] = sum(self._e2) / len(self._e2)
-        if len(u_recent) >= self.chi2_window and math.isfinite(pn_span):
-            s["valve"] = u_span / max(pn_span, self.nozzle_move)
-        return s
-
-    def _drop(self):
-        """The learnt nozzle -> cavity drop ``d`` (MPa): the median of the window."""
-        return statistics.median(self._drops)
-
-    def _update_alarms(self, t, stats):
-        for name in DETECTORS:
-            limit = getattr(self.thresholds, name)
-            if stats[name] > limit:
-                self._below[name] = 0
-                if name not in self._active:
-                    cause = _CAUSE[name]
-                    rec = {
-                        "t": t,
-                        "detector": name,
-                        "cause": cause,
-                        "evidence": stats[name],
-                        "threshold": limit,
-                        "cleared": math.nan,
-                        "k": self._k,
-                    }
-                    self._active[name] = rec
-                    self.alarms.append(rec)
-            elif name in self._active and not math.isnan(stats[name]):
-                self._below[name] += 1
-                if self._below[name] >= self.clear_samples:
-                    self._active.pop(name)["cleared"] = t
 
     def step(self, r, y, u_manual=None):
         """One supervised sample: return the valve opening ``u(k)`` (%).
@@ -482,52 +690,25 @@ class Supervisor:
         """
         t, p_n, filling = self._obs
         self._obs = (math.nan, math.nan, False)
-        self._k += 1
         y = float(y)
-        closed = u_manual is None
-        self._n_closed = self._n_closed + 1 if filling and closed else 0
-        supervised = self._n_closed > self.settle
-        stats = self._statistics(r, y, p_n, closed) if filling else dict.fromkeys(DETECTORS, 0.0)
-        if supervised:
-            self._update_alarms(t, stats)
-        else:
-            for rec in self._active.values():
-                rec["cleared"] = t
-            self._active.clear()
-        rel = self._active.get("relation")
-        if rel is not None and rel["cause"] == "sensor" and self._k - rel["k"] >= self.max_virtual:
-            # a virtual reading on a frozen relation drifts from the truth as the fill goes
-            # on: past max_virtual samples the relation, not the reading, is taken to have
-            # changed
-            rel["cause"] = "relation change"
-            self._drops.clear()
-        causes = {rec["cause"] for rec in self._active.values()}
-        sensor_bad = "sensor" in causes
-        freeze = sensor_bad or "valve" in causes
-        if freeze and self.mode == "normal" and self._estimates:
-            # roll back to the estimate from before the bad data: a sensor fault is flagged
-            # within a few samples, a valve fault only once the command has swung
-            back = min(self.chi2_window if sensor_bad else self.window, len(self._estimates))
-            self.controller.restore_estimate(*self._estimates[-back])
-        y_used = y
-        if sensor_bad:
-            y_used = p_n - self._drop() if self._drops else math.nan
-        self.mode = "virtual sensor" if sensor_bad else "frozen" if freeze else "normal"
-        u = self.controller.step(r, y_used, u_manual, adapt=not freeze)
-        if filling and self._steady and not sensor_bad and math.isfinite(y):
-            self._drops.append(p_n - y)
-            self._learnt_since_move += 1
-        self._prev = (y, u, p_n, r)
-        self._estimates.append((self.controller.rls.theta, self.controller.rls.P))
-        self._u.append(u)
+        ctl = self.controller
+        th, P = ctl.rls.kernel_arrays()[:2]
+        self.reserve(1)
+        y_used = supervise(
+            self.settings, self.memory, self.buffers, self.detectors, self._stats,
+            self.alarm_table, th, P, ctl.design_vector, ctl.settings, t, p_n, filling,
+            float(r), y, u_manual is None,
+        )  # fmt: skip
+        u = ctl.step(r, y_used, u_manual, adapt=not self.memory[SM_FREEZE])
+        supervise_after(self.settings, self.memory, self.buffers, th, P, p_n, filling, r, y, u)
         h = self.history
         for key, val in (
             ("t", t),
-            ("supervised", supervised),
+            ("supervised", bool(self.memory[SM_SUPERVISED])),
             ("mode", self.mode),
             ("y_used", y_used),
         ):
             h[key].append(val)
-        for name in DETECTORS:
-            h[name].append(stats[name])
+        for name, stat in zip(DETECTORS, self._stats.tolist(), strict=True):
+            h[name].append(stat)
         return u

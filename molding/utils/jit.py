@@ -40,6 +40,7 @@ KERNEL_SOURCES = (
     "press/kernel.py",
     "press/faults.py",
     "algorithms/kernels.py",
+    "algorithms/supervision.py",
     "experiments/batch.py",
     "experiments/compiled.py",
     "experiments/kernels.py",
