@@ -25,8 +25,13 @@ from molding.experiments import (
     dynamic_open_loop,
     static_open_loop,
 )
-from molding.experiments.batch import run_closed_loop_batch
-from molding.press.machine import InjectionMoldingMachine, load_machine_params, run_cycle
+
+try:
+    from molding.experiments.batch import run_closed_loop_batch
+    from molding.press.machine import InjectionMoldingMachine, load_machine_params, run_cycle
+except ImportError:  # a tree from before the layers as folders (bench.BASELINE's press)
+    from molding.batch import run_closed_loop_batch
+    from molding.machine import InjectionMoldingMachine, load_machine_params, run_cycle
 
 N_BATCH = 2000
 

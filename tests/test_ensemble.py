@@ -210,3 +210,15 @@ def test_reevaluating_a_saved_press_keeps_its_parameters_and_verdict():
     assert pv["admissible"] == saved.provenance["admissible"]
     assert pv["shortfalls"] == saved.provenance["shortfalls"]
     assert pv["reevaluated"]["largest_relative_change"] == 0.0  # the saved press is current
+
+
+def test_near_edge_and_the_robustness_reading():
+    spread = {"a": (-0.09, 0.01), "b": (-0.02, 0.03), "c": (0.0, 0.085)}
+    assert ensemble.near_edge(spread, 0.1) == ["a", "c"]
+    summary = {
+        "C1": {"robust": True, "presses": 4, "value_min": 1.0, "value_max": 2.0},
+        "C2": {"robust": False, "presses": 4, "value_min": -0.5, "value_max": 0.25},
+    }
+    text = ensemble.robustness_reading(summary, spread, 0.1)
+    assert "on 4 presses" in text and "Robust (same verdict on every press): C1." in text
+    assert "Not robust: C2 (-0.5 .. 0.25)" in text and "2 of the 3 calibrated" in text

@@ -242,3 +242,12 @@ def test_readme_api_names_are_importable_from_molding():
         names |= set(re.findall(r"`(?!python )([A-Za-z_]\w*)", cell))
     assert len(names) > 80
     assert sorted(n for n in names if not hasattr(molding, n)) == []
+
+
+@pytest.mark.parametrize("command", ["molding.calibration", "molding.ensemble"])
+def test_the_commands_the_provenance_names_still_run(command):
+    """``data/machine_params.json`` and ``data/presses/*.json`` name these commands."""
+    out = subprocess.run(
+        [sys.executable, "-m", command, "--help"], capture_output=True, text=True, check=True
+    )
+    assert out.stdout.startswith(f"usage: python -m {command}")

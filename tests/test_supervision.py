@@ -259,3 +259,50 @@ def test_supervised_table_does_not_depend_on_workers_and_renders():
     assert md.count("| drift |") == 2 and "seed 1" in md
     drift = next(r for r in table if r["scenario"] == "drift" and r["form"] == "plain")
     assert f"{drift['rms_ratio_supervised']:.2f}" in md
+
+
+def _row(scenario, form, unsup, sup, within, detected=5, missed=0):
+    return {"scenario": scenario, "form": form, "rms_ratio_unsupervised": unsup,
+            "rms_ratio_supervised": sup, "within_bound": within, "detected": detected,
+            "missed": missed}  # fmt: skip
+
+
+def test_supervision_reading_reports_every_row_it_counts():
+    table = [_row("none", f, 1.0, 1.0, True) for f in rl.FORMS]
+    for s in (*rl.SENSOR_SCENARIOS, "lost_excitation", "slow_valve"):
+        for f in rl.FORMS:
+            table.append(_row(s, f, 2.0, 4.0 if (s, f) == ("drift", "plain") else 1.5,
+                              (s, f) != ("drift", "plain"), missed=9 if s == "slow_valve" else 0))  # fmt: skip
+    text = rl.supervision_reading(table)
+    assert "11 of the 12 faulty rows stay within 3×" in text
+    assert "beyond it: drift (plain, 4.00×)" in text
+    assert "costs more than it saves in: drift (plain, 2.00× → 4.00×)" in text
+    assert "Mostly undetected: slow valve. They leave the reading consistent" in text
+    assert "ramp resumes with a step of 3.1 MPa" in text  # CP-2's 3.1 MPa/s over 1 s
+
+
+def test_drift_onsets_split_cycles_by_an_early_relation_alarm():
+    start, _ = rl.scenario_span("drift")
+    alarm = {"detector": "relation", "t": start + 0.02}
+    per_cycle = [
+        {"scenario": "drift", "form": "plain", "cycle": c, "rms_error": 2.0 * (c + 1),
+         "rms_reference": 1.0, "alarms": [alarm] if c < 2 else [{**alarm, "t": start + 0.1}]}
+        for c in range(3)
+    ]  # fmt: skip
+    onsets = rl.drift_onsets(per_cycle)
+    assert onsets["plain"] == ([2.0, 4.0], [6.0]) and onsets["observer"] == ([], [])
+    text = rl.drift_reading({"plain": onsets["plain"]})
+    assert "plain: 2 of 3 cycles flag the drift" in text and "(6.00×)" in text
+    assert "A missed start happens" in text  # the missed cycle costs more than the caught ones
+
+
+def test_false_alarm_verdict_holds_the_budget():
+    rows = [{"form": "plain", "cycles": 1000, "alarm_rate": 0.012, "rms_difference_MPa": 0.001,
+             "rms_sd_MPa": 0.01},
+            {"form": "observer", "cycles": 1000, "alarm_rate": 0.004, "rms_difference_MPa": 0.0,
+             "rms_sd_MPa": 0.01}]  # fmt: skip
+    ok_rate, ok_cost, text = rl.false_alarm_verdict(rows)
+    assert not ok_rate and ok_cost and "**over the budget of 1 % per cycle**" in text
+    ok_rate, _, text = rl.false_alarm_verdict(rows, budget=0.02)
+    assert ok_rate and "within the budget of 2 % per cycle" in text
+    assert rl.FALSE_ALARM_BUDGET == 0.01

@@ -111,6 +111,7 @@ from molding.utils.jit import njit
 
 __all__ = [
     "DETECTORS",
+    "UNITS",
     "RESPONSES",
     "MARGIN",
     "QUANTILE",
@@ -125,6 +126,16 @@ __all__ = [
 
 #: Detector names, in the order of :attr:`Supervisor.history` columns.
 DETECTORS = ("dropout", "above_nozzle", "stuck", "relation", "innovation", "valve", "excitation")
+#: The unit of each detector's statistic.
+UNITS = {
+    "dropout": "indicator",
+    "above_nozzle": "MPa",
+    "stuck": "samples",
+    "relation": "MPa",
+    "innovation": "MPa^2",
+    "valve": "% per MPa",
+    "excitation": "samples",
+}
 #: The cause each detector's alarm is attributed to by default (a ``relation``
 #: alarm can be re-attributed: see the module docstring).
 _CAUSE = {
@@ -227,85 +238,81 @@ def _median(buf, n, work):
 
 
 @njit(inline="always")
-def supervise(scfg, smem, buf, det, stats, ALARMS, th, P, design, str_cfg, t, p_n, filling, r,
-              y, closed):  # fmt: skip
-    """The supervisor's work on one sample before the STR's step (see the module docstring):
-    the detectors' statistics (into ``stats``), the alarms (rows of ``ALARMS``; ``det`` holds
-    each detector's open record, -1 for none, and its samples below threshold), the causes
-    and responses: a rollback of the estimate ``th, P`` (and the redesign of the STR with
-    settings ``str_cfg`` into ``design``) and the reading handed to the STR, returned. After
-    the STR's step, :func:`supervise_after`."""
+def _statistics(scfg, smem, buf, stats, th, P, p_n, r, y, closed):
+    """Every detector's statistic for a filling sample (into ``stats``) and the state it
+    keeps: the nozzle readings, the relation's steadiness and relearning, the runs of equal
+    readings and set-points, the normalised squared errors."""
     window, chi2 = int(scfg[SC_WINDOW]), int(scfg[SC_CHI2])
-    pn_buf, drops, u_buf, e2, work, est = _buffers(buf, window, chi2)
-    smem[SM_K] += 1.0
-    kk = smem[SM_K]
-    smem[SM_N_CLOSED] = smem[SM_N_CLOSED] + 1.0 if filling and closed else 0.0
-    sup = smem[SM_N_CLOSED] > scfg[SC_SETTLE]
-    for d in range(N_DET):
-        stats[d] = 0.0
+    pn_buf, drops, u_buf, e2, work, _ = _buffers(buf, window, chi2)
     have_prev = smem[SM_HAVE_PREV] != 0.0
     n_u = int(smem[SM_N_U])
-    if filling:
-        stats[0] = 0.0 if math.isfinite(y) else 1.0
-        ok = math.isfinite(y) and math.isfinite(p_n)
-        n_pn = _push(pn_buf, int(smem[SM_N_PN]), chi2, p_n)
-        smem[SM_N_PN] = n_pn
-        finite_pn = True
-        for i in range(n_pn):
-            finite_pn = finite_pn and math.isfinite(pn_buf[i])
-        pn_span = _span(pn_buf, 0, n_pn) if finite_pn else math.nan
-        steady = pn_span <= scfg[SC_NOZZLE_STEADY]
-        smem[SM_STEADY] = steady
-        # the flow moved -- by a valve step, a set-point step, or by itself (the nozzle
-        # moved under a still valve: the melt path changed) -- and with it the drop
-        lo_u = max(n_u - chi2, 0)
-        u_span = _span(u_buf, lo_u, n_u) if n_u - lo_u > 1 else 0.0
-        u_still = n_u == window and _span(u_buf, 0, n_u) <= scfg[SC_VALVE_STEADY]
-        r_step = have_prev and closed and abs(r - smem[SM_R]) > scfg[3]
-        if u_span > scfg[SC_VALVE_JUMP] or r_step or (not steady and u_still):
-            smem[SM_LEARNT] = 0.0
-        n_drops = int(smem[SM_N_DROPS])
-        if ok:
-            stats[1] = max(0.0, y - p_n)
-            if n_drops == window:
-                # no evidence either way while the nozzle swings or until the relation has
-                # relearnt `window` samples after a flow move (NaN holds the alarm state)
-                if steady and smem[SM_LEARNT] >= window:
-                    stats[3] = abs(y - (p_n - _median(drops, n_drops, work)))
-                else:
-                    stats[3] = math.nan
-        if have_prev and ok and y == smem[SM_Y]:
-            smem[SM_RUN_EQUAL] += 1.0
-            run_n = smem[SM_RUN_N]
-            smem[SM_RUN_HI] = max(smem[SM_RUN_HI], p_n) if run_n else p_n
-            smem[SM_RUN_LO] = min(smem[SM_RUN_LO], p_n) if run_n else p_n
-            smem[SM_RUN_N] = run_n + 1.0
-        else:
-            smem[SM_RUN_EQUAL] = 0.0
-            smem[SM_RUN_N] = 1.0 if ok else 0.0
-            smem[SM_RUN_HI] = smem[SM_RUN_LO] = p_n
-        if smem[SM_RUN_EQUAL] and smem[SM_RUN_HI] - smem[SM_RUN_LO] >= scfg[SC_NOZZLE_MOVE]:
-            stats[2] = smem[SM_RUN_EQUAL]
-        if have_prev and closed and r == smem[SM_R]:
-            smem[SM_RUN_R] += 1.0
-        else:
-            smem[SM_RUN_R] = 0.0
-        stats[6] = smem[SM_RUN_R]
-        if have_prev and ok and math.isfinite(smem[SM_Y]):
-            # the squared a-priori error over 1 + phi^T P phi: the noise variance whatever
-            # the estimate's uncertainty
-            f0, f1 = -smem[SM_Y], smem[SM_U]
-            err = y - (f0 * th[0] + f1 * th[1])
-            q0 = f0 * P[0, 0] + f1 * P[1, 0]
-            q1 = f0 * P[0, 1] + f1 * P[1, 1]
-            n_e2 = _push(e2, int(smem[SM_N_E2]), chi2, err * err / (1.0 + (q0 * f0 + q1 * f1)))
-            smem[SM_N_E2] = n_e2
-            acc = 0.0
-            for i in range(n_e2):
-                acc += e2[i]
-            stats[4] = acc / n_e2
-        if n_u - lo_u >= chi2 and math.isfinite(pn_span):
-            stats[5] = u_span / max(pn_span, scfg[SC_NOZZLE_MOVE])
+    stats[0] = 0.0 if math.isfinite(y) else 1.0
+    ok = math.isfinite(y) and math.isfinite(p_n)
+    n_pn = _push(pn_buf, int(smem[SM_N_PN]), chi2, p_n)
+    smem[SM_N_PN] = n_pn
+    finite_pn = True
+    for i in range(n_pn):
+        finite_pn = finite_pn and math.isfinite(pn_buf[i])
+    pn_span = _span(pn_buf, 0, n_pn) if finite_pn else math.nan
+    steady = pn_span <= scfg[SC_NOZZLE_STEADY]
+    smem[SM_STEADY] = steady
+    # the flow moved -- by a valve step, a set-point step, or by itself (the nozzle
+    # moved under a still valve: the melt path changed) -- and with it the drop
+    lo_u = max(n_u - chi2, 0)
+    u_span = _span(u_buf, lo_u, n_u) if n_u - lo_u > 1 else 0.0
+    u_still = n_u == window and _span(u_buf, 0, n_u) <= scfg[SC_VALVE_STEADY]
+    r_step = have_prev and closed and abs(r - smem[SM_R]) > scfg[3]
+    if u_span > scfg[SC_VALVE_JUMP] or r_step or (not steady and u_still):
+        smem[SM_LEARNT] = 0.0
+    n_drops = int(smem[SM_N_DROPS])
+    if ok:
+        stats[1] = max(0.0, y - p_n)
+        if n_drops == window:
+            # no evidence either way while the nozzle swings or until the relation has
+            # relearnt `window` samples after a flow move (NaN holds the alarm state)
+            if steady and smem[SM_LEARNT] >= window:
+                stats[3] = abs(y - (p_n - _median(drops, n_drops, work)))
+            else:
+                stats[3] = math.nan
+    if have_prev and ok and y == smem[SM_Y]:
+        smem[SM_RUN_EQUAL] += 1.0
+        run_n = smem[SM_RUN_N]
+        smem[SM_RUN_HI] = max(smem[SM_RUN_HI], p_n) if run_n else p_n
+        smem[SM_RUN_LO] = min(smem[SM_RUN_LO], p_n) if run_n else p_n
+        smem[SM_RUN_N] = run_n + 1.0
+    else:
+        smem[SM_RUN_EQUAL] = 0.0
+        smem[SM_RUN_N] = 1.0 if ok else 0.0
+        smem[SM_RUN_HI] = smem[SM_RUN_LO] = p_n
+    if smem[SM_RUN_EQUAL] and smem[SM_RUN_HI] - smem[SM_RUN_LO] >= scfg[SC_NOZZLE_MOVE]:
+        stats[2] = smem[SM_RUN_EQUAL]
+    if have_prev and closed and r == smem[SM_R]:
+        smem[SM_RUN_R] += 1.0
+    else:
+        smem[SM_RUN_R] = 0.0
+    stats[6] = smem[SM_RUN_R]
+    if have_prev and ok and math.isfinite(smem[SM_Y]):
+        # the squared a-priori error over 1 + phi^T P phi: the noise variance whatever
+        # the estimate's uncertainty
+        f0, f1 = -smem[SM_Y], smem[SM_U]
+        err = y - (f0 * th[0] + f1 * th[1])
+        q0 = f0 * P[0, 0] + f1 * P[1, 0]
+        q1 = f0 * P[0, 1] + f1 * P[1, 1]
+        n_e2 = _push(e2, int(smem[SM_N_E2]), chi2, err * err / (1.0 + (q0 * f0 + q1 * f1)))
+        smem[SM_N_E2] = n_e2
+        acc = 0.0
+        for i in range(n_e2):
+            acc += e2[i]
+        stats[4] = acc / n_e2
+    if n_u - lo_u >= chi2 and math.isfinite(pn_span):
+        stats[5] = u_span / max(pn_span, scfg[SC_NOZZLE_MOVE])
+
+
+@njit(inline="always")
+def _alarms(scfg, smem, det, stats, ALARMS, t, sup):
+    """Open an alarm record when a statistic exceeds its threshold (supervised samples),
+    clear it after ``clear_samples`` below; outside supervision clear every alarm."""
+    kk = smem[SM_K]
     open_rec, below = det[0], det[1]
     n_alarms = int(smem[SM_N_ALARMS])
     if sup:
@@ -329,6 +336,29 @@ def supervise(scfg, smem, buf, det, stats, ALARMS, th, P, design, str_cfg, t, p_
                 ALARMS[int(open_rec[d]), A_CLEARED] = t
                 open_rec[d] = -1.0
     smem[SM_N_ALARMS] = n_alarms
+
+
+@njit(inline="always")
+def supervise(scfg, smem, buf, det, stats, ALARMS, th, P, design, str_cfg, t, p_n, filling, r,
+              y, closed):  # fmt: skip
+    """The supervisor's work on one sample before the STR's step (see the module docstring):
+    the detectors' statistics (into ``stats``), the alarms (rows of ``ALARMS``; ``det`` holds
+    each detector's open record, -1 for none, and its samples below threshold), the causes
+    and responses: a rollback of the estimate ``th, P`` (and the redesign of the STR with
+    settings ``str_cfg`` into ``design``) and the reading handed to the STR, returned. After
+    the STR's step, :func:`supervise_after`."""
+    window, chi2 = int(scfg[SC_WINDOW]), int(scfg[SC_CHI2])
+    _, drops, _, _, work, est = _buffers(buf, window, chi2)
+    smem[SM_K] += 1.0
+    kk = smem[SM_K]
+    smem[SM_N_CLOSED] = smem[SM_N_CLOSED] + 1.0 if filling and closed else 0.0
+    sup = smem[SM_N_CLOSED] > scfg[SC_SETTLE]
+    for d in range(N_DET):
+        stats[d] = 0.0
+    if filling:
+        _statistics(scfg, smem, buf, stats, th, P, p_n, r, y, closed)
+    _alarms(scfg, smem, det, stats, ALARMS, t, sup)
+    open_rec = det[0]
     rel = int(open_rec[3])
     if (
         rel >= 0
@@ -370,7 +400,7 @@ def supervise_after(scfg, smem, buf, th, P, p_n, filling, r, y, u):
     """The supervisor's work after the STR's step ``u`` (%) on the sample of
     :func:`supervise`: the relation learns, the estimate is kept for a rollback."""
     window, chi2 = int(scfg[SC_WINDOW]), int(scfg[SC_CHI2])
-    pn_buf, drops, u_buf, e2, work, est = _buffers(buf, window, chi2)
+    _, drops, u_buf, _, _, est = _buffers(buf, window, chi2)
     if filling and smem[SM_STEADY] != 0.0 and smem[SM_SENSOR_BAD] == 0.0 and math.isfinite(y):
         smem[SM_N_DROPS] = _push(drops, int(smem[SM_N_DROPS]), window, p_n - y)
         smem[SM_LEARNT] += 1.0

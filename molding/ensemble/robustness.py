@@ -108,6 +108,9 @@ __all__ = [
     "robustness_markdown",
     "saved_robustness",
     "parameter_spread",
+    "NEAR_EDGE",
+    "near_edge",
+    "robustness_reading",
 ]
 
 #: Calibrations of the default ensemble.
@@ -555,6 +558,43 @@ def parameter_spread(presses=PRESSES, reference=None):
     a = np.array(rows)
     return {k: (float(lo), float(hi))
             for k, lo, hi in zip(calibration.CALIBRATED, a.min(0), a.max(0), strict=True)}  # fmt: skip
+
+
+#: A parameter whose spread reaches this fraction of the search box's half-width ``span``
+#: on some admissible press is near an edge of the box.
+NEAR_EDGE = 0.8
+
+
+def near_edge(spread, span, fraction=NEAR_EDGE):
+    """The parameters of :func:`parameter_spread` that reach ``fraction`` of ``span``
+    (decades) on some admissible press (a list of names, in order)."""
+    return [k for k, (lo, hi) in spread.items() if max(-lo, hi) >= fraction * span]
+
+
+def robustness_reading(summary, spread, span):
+    """The reading of :func:`robustness_summary` (Markdown): the claims robust over the
+    ensemble and the rest with their value ranges, and what the box around the reference
+    leaves out (``spread``, ``span``: :func:`parameter_spread` and the box's half-width)."""
+    robust = [c for c, s in summary.items() if s["robust"]]
+    fragile = [
+        f"{c} ({s['value_min']:.3g} .. {s['value_max']:.3g})"
+        for c, s in summary.items()
+        if not s["robust"]
+    ]
+    n = summary[next(iter(summary))]["presses"]
+    return (
+        f"* Claims evaluated on {n} presses (the reference and the admissible ones).\n"
+        f"* Robust (same verdict on every press): {', '.join(robust) or 'none'}.\n"
+        f"* Not robust: {', '.join(fragile) or 'none'} — the verdict of these "
+        "depends on which admissible press stands for the real one; the claims table marks them "
+        "in its `robust` column.\n"
+        "* A robust verdict is robust only over this ensemble: searches in a box around the "
+        "reference, judged by how well they meet the paper's static facts. Presses of another "
+        "structure, or far from the reference, are not in it. "
+        f"{len(near_edge(spread, span))} of the {len(spread)} "
+        "calibrated parameters reach near an edge of the box on some admissible press, so the "
+        "admissible set is larger than the box: a wider search could only add disagreement."
+    )
 
 
 def robust_column(rows, summary):

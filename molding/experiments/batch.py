@@ -17,6 +17,7 @@ to 1e-9 (``tests/test_batch.py``). Pressures in MPa, time in s, opening in %.
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,12 +46,24 @@ __all__ = ["run_closed_loop_batch", "BatchResult", "METRICS", "progress_bar"]
 METRICS = ("rms_error", "lag", "realized_slope", "saturated", "u_tv", "peak", "peak_error")
 
 
+#: What :func:`_kernel` takes, as named records: the presses (per cycle: initial kernel
+#: state, constants and transducer draws; the parameter vector, integrator, noise,
+#: quantisation), the loop (samples, interval, the schedule; slopes and peaks per cycle),
+#: the STRs (settings per cycle, the initial estimate and covariance), the outputs and the
+#: per-cycle scratch.
+Presses = namedtuple("Presses", "S0 C draws prm n_sub method sd q")
+Loops = namedtuple("Loops", "n dt u_start start_fill tau_p slope p_pp")
+Controllers = namedtuple("Controllers", "CFG theta0 p0")
+Outputs = namedtuple("Outputs", "Y U R V TH ACT PHC PT")
+
+
 @njit(parallel=True)
-def _kernel(
-    S0, C, prm, draws, n, dt, n_sub, method, CFG, slope, p_pp,
-    theta0, p0, u_start, start_fill, tau_p, sd, q,
-    Y, U, R, V, TH, ACT, PHC, PT, SCRATCH,
-):  # fmt: skip
+def _kernel(presses, loops, ctls, out, SCRATCH):
+    """Many closed-loop cycles of the STR at once (one per row of ``presses.S0``)."""
+    S0, C, draws, prm, n_sub, method, sd, q = presses
+    n, dt, u_start, start_fill, tau_p, slope, p_pp = loops
+    CFG, theta0, p0 = ctls
+    Y, U, R, V, TH, ACT, PHC, PT = out
     vr = prm[K.V_RUNNER]
     vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
     prm = borrowed(prm)
@@ -332,10 +345,12 @@ def run_closed_loop_batch(
     for a in range(0, n, chunk):
         sl = slice(a, min(a + chunk, n))
         _kernel(
-            S0[sl], C[sl], prm, draws[sl], steps, dt, machine.n_sub, machine.method, cfg[sl],
-            slope[sl], p_pp[sl], th0, p0, u_start, start_fill, tau_p, params.pressure_noise,
-            params.quantisation,
-            *(arr[sl] for arr in out.values()), scratch[sl],
+            Presses(S0[sl], C[sl], draws[sl], prm, machine.n_sub, machine.method,
+                    params.pressure_noise, params.quantisation),
+            Loops(steps, dt, u_start, start_fill, tau_p, slope[sl], p_pp[sl]),
+            Controllers(cfg[sl], th0, p0),
+            Outputs(*(arr[sl] for arr in out.values())),
+            scratch[sl],
         )  # fmt: skip
         if bar is not None:
             bar.update(sl.stop - sl.start)

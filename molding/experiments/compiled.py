@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections import namedtuple
 
 import numpy as np
 
@@ -90,19 +91,26 @@ def _setpoint_channel(FK, FS, FST, t, r):
     return r
 
 
+#: What :func:`fault_cycle` takes, as named records: the press (its kernel state ``s, c``,
+#: parameter vectors healthy and under a plant change, transducer and spike draws, the
+#: integrator's substeps and method, the transducers' noise and quantisation); the loop's
+#: schedule; the controller (the STR's settings, initial estimate, covariance, safeguards
+#: and filter, or a fixed RST controller's polynomials); the fault table; the supervisor's
+#: state; and the output arrays.
+Press = namedtuple("Press", "s c prm prm_fault draws spikes n_sub method sd sd_n q")
+Loop = namedtuple("Loop", "n dt u_start start_fill slope p_pp tau_p")
+Controller = namedtuple("Controller", "cfg theta0 P0 rls_opts fb fa fzi rst rf rg rh rao rdiff")
+Faults = namedtuple("Faults", "kinds specs")
+SupervisorState = namedtuple("SupervisorState", "on settings memory buffers detectors alarms")
+Outputs = namedtuple("Outputs", "T Y PHC R V ACT TH COV U PT REC STATS SUP MODE YU")
+
+
 @njit
-def fault_cycle(
-    s, c, prm, prm_fault, draws, spikes, n, dt, n_sub, method, sd, sd_n, q,
-    u_start, start_fill, slope, p_pp, tau_p,
-    cfg, theta0, P0, rls_opts, fb, fa, fzi,
-    rst, rf, rg, rh, rao, rdiff,
-    FK, FS,
-    supervised, scfg, smem, sbuf, sdet, ALARMS,
-    T, Y, PHC, R, V, ACT, TH, COV, U, PT, REC, STATS, SUP, MODE, YU,
-):  # fmt: skip
+def fault_cycle(press, loop, ctl, faults, supervisor, out):
     """Run one cycle in place into the output arrays; return ``(status, n_skipped)``.
 
-    ``draws`` are the press's transducer draws (``2 n + 1``: the first reading,
+    The arguments are the records :class:`Press`, :class:`Loop`, :class:`Controller`,
+    :class:`Faults`, :class:`SupervisorState` and :class:`Outputs`. ``draws`` are the press's transducer draws (``2 n + 1``: the first reading,
     then cavity and nozzle per interval), ``spikes`` the fault generator's
     uniform draws (two per spike fault and reading). Outputs per sample ``k``:
     ``T`` (s), ``Y`` (reading seen), ``PHC`` (phase code), ``R``, ``V``,
@@ -125,6 +133,12 @@ def fault_cycle(
     (:func:`molding.algorithms.kernels.rst_step` on its ``kernel_polynomials``); ``TH`` is
     then ``theta0`` (the model it reports) and ``COV`` NaN.
     """
+    s, c, prm, prm_fault, draws, spikes, n_sub, method, sd, sd_n, q = press
+    n, dt, u_start, start_fill, slope, p_pp, tau_p = loop
+    cfg, theta0, P0, rls_opts, fb, fa, fzi, rst, rf, rg, rh, rao, rdiff = ctl
+    FK, FS = faults
+    supervised, scfg, smem, sbuf, sdet, ALARMS = supervisor
+    T, Y, PHC, R, V, ACT, TH, COV, U, PT, REC, STATS, SUP, MODE, YU = out
     vr = prm[K.V_RUNNER]
     vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
     ratio = prm[K.RATIO]
@@ -249,7 +263,7 @@ def run(
     n = int(round(duration / dt))
     press = InjectionMoldingMachine(params, dt=dt, seed=seed)
     press.reset(cycle)
-    s, c = press._s, press._c
+    s, c = press.kernel_state
     draws = np.random.default_rng([seed, cycle, 1]).normal(size=2 * n + 1)
     n_spikes = int(np.sum(fk == SPIKES))
     spikes = np.random.default_rng([seed, cycle, 2]).random(2 * n_spikes * (n + 1))
@@ -291,12 +305,13 @@ def run(
     mode, y_used = np.zeros(n, np.int64), np.zeros(n)
     p_pp = peak_for_slope(settings["slope"])
     status, n_skipped = fault_cycle(
-        s, c, prm, prm_fault, draws, spikes, n, dt, press.n_sub, press.method,
-        params.pressure_noise, params.nozzle_noise, params.quantisation,
-        d["u_start"], d["start_fill"], float(settings["slope"]), p_pp, d["tau_p"],
-        cfg, np.asarray(theta0, float), P0, rls_opts, *flt, rst is not None, *polys, fk, fs,
-        sup is not None, *sup_state,
-        t, y, phase, r, v, active, theta, cov, u, pt, rec, stats, flags, mode, y_used,
+        Press(s, c, prm, prm_fault, draws, spikes, press.n_sub, press.method,
+              params.pressure_noise, params.nozzle_noise, params.quantisation),
+        Loop(n, dt, d["u_start"], d["start_fill"], float(settings["slope"]), p_pp, d["tau_p"]),
+        Controller(cfg, np.asarray(theta0, float), P0, rls_opts, *flt, rst is not None, *polys),
+        Faults(fk, fs),
+        SupervisorState(sup is not None, *sup_state),
+        Outputs(t, y, phase, r, v, active, theta, cov, u, pt, rec, stats, flags, mode, y_used),
     )  # fmt: skip
     if status != OK:
         return None

@@ -527,6 +527,14 @@ class InjectionMoldingMachine:
         return self.state.melt_mass
 
     @property
+    def kernel_state(self):
+        """The live arrays ``(s, c)`` of the press kernel (:mod:`molding.press.kernel`): the
+        state vector and this cycle's constants, for a compiled loop that steps this press
+        itself (they stay valid until the next :meth:`reset`)."""
+        self._state = None  # the caller will move it
+        return self._s, self._c
+
+    @property
     def state(self):
         """The true state as a :class:`MachineState`."""
         if self._state is None:  # built once per interval (the loop reads it often)

@@ -67,103 +67,114 @@ def _sig(mean_sd_n, sign=+1):
     return sign * z_score(mean_sd_n) > 2
 
 
-def evaluate_claims(res=None):
-    """One row per claim C1-C10 with our figure and a verdict.
+def _either(res, key):
+    """The verdict of a Table 4 ordering under both readings of y_e: reproduced when both the
+    a-priori prediction and the final-model simulation show it, partially when one does."""
+    a, s = res["identification"]["apriori"][key], res["identification"]["simulation"][key]
+    if a and s:
+        return REPRODUCED, "holds for both readings of y_e"
+    if a or s:
+        which = "a-priori prediction" if a else "final-model simulation"
+        return PARTIAL, f"holds only for the {which} error"
+    return NOT, "fails for both readings of y_e"
 
-    Verdict rules are stated in each row's ``reason``; "partially" marks a
-    claim whose direction holds but not all of it, or holds under one of the
-    two readings the paper allows.
-    """
-    res = load_results() if res is None else res
-    ident, static, cp, cl = res["identification"], res["static"], res["cp_runs"], res["closed_loop"]
-    pa, sim = ident["apriori"], ident["simulation"]
+
+def _c1(res):
+    """C1: First-order V_N below second-order for every lambda (Table 4)."""
+    ident = res["identification"]
+    v, why = _either(res, "first_below_second_all_lambda")
+    return _row(
+        "C1",
+        "First-order V_N below second-order for every lambda",
+        "Table 4",
+        f"V_N(1st, 0.75) = {ident['vn_first_order_075']:.3g} MPa^2; "
+        f"2nd/1st = {ident['vn_ratio_second_to_first_075']:.2g} "
+        f"(paper {ident['paper_vn_ratio_second_to_first_075']:.2g}); after the "
+        f"{ident['burn_in_samples']}-sample burn-in V_N(1st, 0.75) = "
+        f"{ident['vn_first_order_075_burn']:.3g} MPa^2, ordering holds: "
+        f"{ident['apriori_burn']['first_below_second_all_lambda']}",
+        v,
+        why
+        + " over the whole filling record, the rule fixed before the burn-in was added"
+        + f" (mean of {ident['n_cycles']} cycles; "
+        + f"{100 * ident.get('simulation_unstable_fraction', 0.0):.0f} % of the final models "
+        + "could not be simulated: unstable)",
+    )
+
+
+def _c2(res):
+    """C2: First-order FPE below second-order for every lambda (Table 4)."""
+    ident = res["identification"]
     pf = ident["apriori_fpe"]
-    rows = []
-
-    def either(key, src):
-        a, s = src[key], sim[key]
-        if a and s:
-            return REPRODUCED, "holds for both readings of y_e"
-        if a or s:
-            which = "a-priori prediction" if a else "final-model simulation"
-            return PARTIAL, f"holds only for the {which} error"
-        return NOT, "fails for both readings of y_e"
-
-    v, why = either("first_below_second_all_lambda", pa)
-    rows.append(
-        _row(
-            "C1",
-            "First-order V_N below second-order for every lambda",
-            "Table 4",
-            f"V_N(1st, 0.75) = {ident['vn_first_order_075']:.3g} MPa^2; "
-            f"2nd/1st = {ident['vn_ratio_second_to_first_075']:.2g} "
-            f"(paper {ident['paper_vn_ratio_second_to_first_075']:.2g}); after the "
-            f"{ident['burn_in_samples']}-sample burn-in V_N(1st, 0.75) = "
-            f"{ident['vn_first_order_075_burn']:.3g} MPa^2, ordering holds: "
-            f"{ident['apriori_burn']['first_below_second_all_lambda']}",
-            v,
-            why
-            + " over the whole filling record, the rule fixed before the burn-in was added"
-            + f" (mean of {ident['n_cycles']} cycles; "
-            + f"{100 * ident.get('simulation_unstable_fraction', 0.0):.0f} % of the final models "
-            + "could not be simulated: unstable)",
-        )
-    )
     v = REPRODUCED if pf["first_below_second_all_lambda"] else NOT
-    rows.append(
-        _row(
-            "C2",
-            "First-order FPE below second-order for every lambda",
-            "Table 4",
-            f"a-priori FPE ordering holds: {pf['first_below_second_all_lambda']}",
-            v,
-            "FPE follows V_N with n = 2 vs 4 and N of the filling record",
-        )
+    return _row(
+        "C2",
+        "First-order FPE below second-order for every lambda",
+        "Table 4",
+        f"a-priori FPE ordering holds: {pf['first_below_second_all_lambda']}",
+        v,
+        "FPE follows V_N with n = 2 vs 4 and N of the filling record",
     )
-    v, why = either("first_grows_with_lambda", pa)
-    rows.append(
-        _row(
-            "C3",
-            "First-order V_N grows with lambda (0.75 -> 0.99)",
-            "Table 4",
-            f"a-priori: {pa['first_grows_with_lambda']}, simulation: {sim['first_grows_with_lambda']}"
-            f"; after burn-in: {ident['apriori_burn']['first_grows_with_lambda']}, "
-            f"{ident['simulation_burn']['first_grows_with_lambda']}",
-            v,
-            why,
-        )
+
+
+def _c3(res):
+    """C3: First-order V_N grows with lambda (Table 4)."""
+    ident = res["identification"]
+    pa = ident["apriori"]
+    sim = ident["simulation"]
+    v, why = _either(res, "first_grows_with_lambda")
+    return _row(
+        "C3",
+        "First-order V_N grows with lambda (0.75 -> 0.99)",
+        "Table 4",
+        f"a-priori: {pa['first_grows_with_lambda']}, simulation: {sim['first_grows_with_lambda']}"
+        f"; after burn-in: {ident['apriori_burn']['first_grows_with_lambda']}, "
+        f"{ident['simulation_burn']['first_grows_with_lambda']}",
+        v,
+        why,
     )
+
+
+def _c4(res):
+    """C4: Peak pressure linear in filling slope (eq 34)."""
+    static = res["static"]
     e = static["eq34"]
     ok_c = abs(e["coefficient"] - 0.6) <= 0.06
     ok_i = abs(e["intercept"] - 18.95) <= 0.6
     v = REPRODUCED if (ok_c and ok_i and e["r2"] >= 0.85) else PARTIAL if e["r2"] >= 0.7 else NOT
-    rows.append(
-        _row(
-            "C4",
-            "Peak pressure linear in filling slope: (dp/dt)_sp = (p_pp - 18.95)/0.6",
-            "eq 34, Fig 4",
-            f"p_pp = {e['intercept']:.2f} + {e['coefficient']:.3f} slope, R^2 = {e['r2']:.2f}",
-            v,
-            "calibration target (not an independent prediction); tolerance 0.6 +- 0.06, "
-            "18.95 +- 0.6, R^2 >= 0.85",
-        )
+    return _row(
+        "C4",
+        "Peak pressure linear in filling slope: (dp/dt)_sp = (p_pp - 18.95)/0.6",
+        "eq 34, Fig 4",
+        f"p_pp = {e['intercept']:.2f} + {e['coefficient']:.3f} slope, R^2 = {e['r2']:.2f}",
+        v,
+        "calibration target (not an independent prediction); tolerance 0.6 +- 0.06, "
+        "18.95 +- 0.6, R^2 >= 0.85",
     )
+
+
+def _c5(res):
+    """C5: tau_p in 0.05-0.16 s, t1 = 0.7 inside the implied range."""
+    static = res["static"]
     frac = static["fraction_tau_in_paper_range"]
     inside = static["t1_07_inside_our_range"]
     v = REPRODUCED if frac == 1.0 and inside else PARTIAL if frac >= 0.5 or inside else NOT
-    rows.append(
-        _row(
-            "C5",
-            "tau_p between 0.05 and 0.16 s; t1 = 0.7 inside the implied 0.67-0.88",
-            "text after Table 2",
-            f"tau_p {static['tau_p_min']:.3f}-{static['tau_p_max']:.3f} s "
-            f"({100 * frac:.0f} % of cycles in range); t1 range "
-            f"{static['t1_range'][0]:.2f}-{static['t1_range'][1]:.2f}",
-            v,
-            "reproduced only if every cycle is in range and 0.7 is inside our t1 range; the mean "
-            "tau_p per opening is a calibration target (the per-cycle range is not)",
-        )
+    return _row(
+        "C5",
+        "tau_p between 0.05 and 0.16 s; t1 = 0.7 inside the implied 0.67-0.88",
+        "text after Table 2",
+        f"tau_p {static['tau_p_min']:.3f}-{static['tau_p_max']:.3f} s "
+        f"({100 * frac:.0f} % of cycles in range); t1 range "
+        f"{static['t1_range'][0]:.2f}-{static['t1_range'][1]:.2f}",
+        v,
+        "reproduced only if every cycle is in range and 0.7 is inside our t1 range; the mean "
+        "tau_p per opening is a calibration target (the per-cycle range is not)",
     )
+
+
+def _c6(res):
+    """C6: CP-1 tracks 3.1 MPa/s but lags more than lambda 0.75."""
+    cl = res["closed_loop"]
     a = cl["comparisons"]["A"]
     slope95 = a["lambda=0.95"]["realized_slope"][0]
     tracks = slope95 is not None and abs(slope95 - 3.1) <= 0.2 * 3.1
@@ -171,63 +182,78 @@ def evaluate_claims(res=None):
     lags_more = _sig(cl["paired"]["A_lag_095_minus_075"], +1)
     worse = _sig(cl["paired"]["A_rms_095_minus_075"], +1)
     v = REPRODUCED if tracks and lags_more else PARTIAL if tracks or lags_more or worse else NOT
-    rows.append(
-        _row(
-            "C6",
-            "CP-1 (lambda 0.95) tracks 3.1 MPa/s but lags behind the set-point more than 0.75",
-            "Fig 5, text",
-            f"slope {slope95:.2f} MPa/s at 0.95; lag 0.95 - 0.75 = "
-            f"{cl['paired']['A_lag_095_minus_075'][0]:.3f} s, RMS diff "
-            f"{cl['paired']['A_rms_095_minus_075'][0]:.3f} MPa",
-            v,
-            "tracks = realised slope within 20 %; lags more = paired lag difference > 2 s.e.",
-        )
+    return _row(
+        "C6",
+        "CP-1 (lambda 0.95) tracks 3.1 MPa/s but lags behind the set-point more than 0.75",
+        "Fig 5, text",
+        f"slope {slope95:.2f} MPa/s at 0.95; lag 0.95 - 0.75 = "
+        f"{cl['paired']['A_lag_095_minus_075'][0]:.3f} s, RMS diff "
+        f"{cl['paired']['A_rms_095_minus_075'][0]:.3f} MPa",
+        v,
+        "tracks = realised slope within 20 %; lags more = paired lag difference > 2 s.e.",
     )
+
+
+def _c7(res):
+    """C7: At 1.74 MPa/s a lower lambda tracks better but oscillates more."""
+    cl = res["closed_loop"]
     better = _sig(cl["paired"]["D_rms_095_minus_075"], +1)
     osc = _sig(cl["paired"]["D_tv_095_minus_075"], -1)
     v = REPRODUCED if better and osc else PARTIAL if better or osc else NOT
-    rows.append(
-        _row(
-            "C7",
-            "At 1.74 MPa/s a lower lambda tracks better but oscillates more",
-            "Fig 7, text",
-            f"RMS 0.95 - 0.75 = {cl['paired']['D_rms_095_minus_075'][0]:.3f} MPa; "
-            f"u TV 0.95 - 0.75 = {cl['paired']['D_tv_095_minus_075'][0]:.1f} %/s",
-            v,
-            "paired differences over shared cycles, > 2 s.e. (the paper compares CP-3 with CP-1, "
-            "which also differ in slope)",
-        )
+    return _row(
+        "C7",
+        "At 1.74 MPa/s a lower lambda tracks better but oscillates more",
+        "Fig 7, text",
+        f"RMS 0.95 - 0.75 = {cl['paired']['D_rms_095_minus_075'][0]:.3f} MPa; "
+        f"u TV 0.95 - 0.75 = {cl['paired']['D_tv_095_minus_075'][0]:.1f} %/s",
+        v,
+        "paired differences over shared cycles, > 2 s.e. (the paper compares CP-3 with CP-1, "
+        "which also differ in slope)",
     )
+
+
+def _c8(res):
+    """C8: u_max 90 % oscillates more than 80 %; CP-4 within bounds."""
+    cp = res["cp_runs"]
+    cl = res["closed_loop"]
     more_osc = _sig(cl["paired"]["B_tv_90_minus_80"], +1)
     sat4 = cp["CP-4"]["saturated"]
     within = sat4 is not None and sat4 < 0.5
     sat4 = float("nan") if sat4 is None else sat4
     v = REPRODUCED if more_osc and within else PARTIAL if more_osc or within else NOT
-    rows.append(
-        _row(
-            "C8",
-            "u_max 90 % oscillates more than 80 %; CP-4 stays within bounds most of the filling",
-            "Fig 8, text",
-            f"u TV 90 - 80 = {cl['paired']['B_tv_90_minus_80'][0]:.1f} %/s; CP-4 saturated "
-            f"{100 * sat4:.0f} % of filling samples",
-            v,
-            "oscillation = total variation of u per second; 'most' = saturated < 50 %; the second "
-            "half is not an independent prediction: the press was calibrated on the slope at 80 % "
-            "that the paper's CP-4 bound implies",
-        )
+    return _row(
+        "C8",
+        "u_max 90 % oscillates more than 80 %; CP-4 stays within bounds most of the filling",
+        "Fig 8, text",
+        f"u TV 90 - 80 = {cl['paired']['B_tv_90_minus_80'][0]:.1f} %/s; CP-4 saturated "
+        f"{100 * sat4:.0f} % of filling samples",
+        v,
+        "oscillation = total variation of u per second; 'most' = saturated < 50 %; the second "
+        "half is not an independent prediction: the press was calibrated on the slope at 80 % "
+        "that the paper's CP-4 bound implies",
     )
+
+
+def _c9(res):
+    """C9: The observer reduces controller saturation."""
+    cl = res["closed_loop"]
     c = cl["paired"]["C_sat_plain_minus_observer"]
     v = REPRODUCED if _sig(c, +1) else NOT
-    rows.append(
-        _row(
-            "C9",
-            "The observer and state feedback reduce controller saturation",
-            "abstract, conclusions",
-            f"saturated fraction plain - observer = {c[0]:.3f} +- {c[1]:.3f} (n={c[2]})",
-            v,
-            "paired difference over shared cycles > 2 s.e.",
-        )
+    return _row(
+        "C9",
+        "The observer and state feedback reduce controller saturation",
+        "abstract, conclusions",
+        f"saturated fraction plain - observer = {c[0]:.3f} +- {c[1]:.3f} (n={c[2]})",
+        v,
+        "paired difference over shared cycles > 2 s.e.",
     )
+
+
+def _c10(res):
+    """C10: A first-order model is adequate."""
+    ident = res["identification"]
+    cp = res["cp_runs"]
+    pa = ident["apriori"]
     rms2 = cp["CP-2"]["rms_error"]
     first_ok = pa["first_below_second_all_lambda"]
     tracks_all = all(
@@ -237,18 +263,41 @@ def evaluate_claims(res=None):
         for k in cp
     )
     v = REPRODUCED if first_ok and tracks_all else PARTIAL if first_ok or tracks_all else NOT
-    rows.append(
-        _row(
-            "C10",
-            "A first-order model is adequate (identification and control)",
-            "Table 4, conclusions",
-            f"1st below 2nd (a-priori): {first_ok}; all CP slopes within 20 %: {tracks_all}; "
-            f"CP-2 RMS {rms2:.2f} MPa",
-            v,
-            "needs both the Table 4 ordering and ramp tracking in every CP run",
-        )
+    return _row(
+        "C10",
+        "A first-order model is adequate (identification and control)",
+        "Table 4, conclusions",
+        f"1st below 2nd (a-priori): {first_ok}; all CP slopes within 20 %: {tracks_all}; "
+        f"CP-2 RMS {rms2:.2f} MPa",
+        v,
+        "needs both the Table 4 ordering and ramp tracking in every CP run",
     )
-    return rows
+
+
+#: One rule per claim, in order: each takes the results (:func:`load_results`) and returns the
+#: claim's row.
+CLAIM_RULES = (_c1, _c2, _c3, _c4, _c5, _c6, _c7, _c8, _c9, _c10)
+
+
+def evaluate_claims(res=None):
+    """One row per claim C1-C10 with our figure and a verdict.
+
+    Verdict rules are stated in each row's ``reason``; "partially" marks a
+    claim whose direction holds but not all of it, or holds under one of the
+    two readings the paper allows. Each claim is one rule of :data:`CLAIM_RULES`.
+
+    Parameters
+    ----------
+    res : dict, optional
+        The results (default :func:`load_results`).
+
+    Returns
+    -------
+    list of dict
+        ``id, paper, source, ours, verdict, reason`` per claim.
+    """
+    res = load_results() if res is None else res
+    return [rule(res) for rule in CLAIM_RULES]
 
 
 def forced_saturation(n_cycles=200, u_maxes=(15.0, 20.0), seed=0, slope=5.19, params=None):

@@ -22,11 +22,11 @@ from molding.experiments import (
     CLOSED_LOOP_DURATION,
     T1,
     closed_loop_cycle,
+    compiled,
     default_theta0,
     str_controller,
     table3_settings,
 )
-from molding.experiments import compiled as _faultloop
 from molding.experiments.batch import run_closed_loop_batch
 from molding.press.faults import (
     ConstantSetpoint,
@@ -60,6 +60,13 @@ __all__ = [
     "false_alarm_study",
     "alarm_records",
     "supervision_markdown",
+    "FALSE_ALARM_BUDGET",
+    "SENSOR_SCENARIOS",
+    "supervision_reading",
+    "drift_onsets",
+    "drift_reading",
+    "held_out_reading",
+    "false_alarm_verdict",
 ]
 
 #: Fault scenarios (name -> (description, factory of fresh fault objects)).
@@ -248,7 +255,7 @@ def fault_cycle(
         res = None
         if engine == "compiled":
             th0 = default_theta0(seed, params) if theta0 is None else theta0
-            res = _faultloop.run(
+            res = compiled.run(
                 faults, settings, observer_pole, seed, cycle, th0, params, duration, ctl,
                 rls_options=rls_options,
             )  # fmt: skip
@@ -463,7 +470,7 @@ def _supervised_cycle(job):
     ctl = supervisor(experiment, pole, theta0, thresholds, seed)
     settings = table3_settings(experiment)
     params = load_machine_params()
-    res = _faultloop.run([], settings, pole, seed, cycle, theta0, params, CLOSED_LOOP_DURATION, ctl)
+    res = compiled.run([], settings, pole, seed, cycle, theta0, params, CLOSED_LOOP_DURATION, ctl)
     if res is None:  # a case the objects raise on
         res = closed_loop_cycle(
             **settings, observer_pole=pole, seed=seed, cycle=cycle, theta0=theta0, controller=ctl
@@ -781,3 +788,168 @@ def closed_loop_safeguards(
             }
         )
     return rows
+
+
+#: The false-alarm budget of the supervisor: at most this fraction of fault-free cycles
+#: with an alarm, per controller form.
+FALSE_ALARM_BUDGET = 0.01
+#: The sensor-fault scenarios (the supervisor's virtual reading answers them).
+SENSOR_SCENARIOS = ("dropout", "spikes", "stuck_sensor", "drift")
+
+
+def _name(scenario):
+    return scenario.replace("_", " ")
+
+
+def _beyond(rows):
+    """``"."`` or ``"; beyond it: <scenario> (<form>, <ratio>x), ..."`` for rows over the bound."""
+    if not rows:
+        return "."
+    return (
+        "; beyond it: "
+        + ", ".join(f"{_name(r['scenario'])} ({r['form']}, {r['rms_ratio_supervised']:.2f}×)" for r in rows)
+        + "."
+    )  # fmt: skip
+
+
+def supervision_reading(table, experiment="CP-2"):
+    """The reading of a :func:`supervision_table` (Markdown, every number from ``table``):
+    the sensor faults' cost supervised against unsupervised, the rows within
+    :data:`RMS_BOUND`, lost excitation, the rows where supervision costs more than it saves
+    and the faults mostly undetected."""
+    by = {(r["scenario"], r["form"]): r for r in table}
+    faulty = [r for r in table if r["scenario"] != "none"]
+    over = [r for r in faulty if not r["within_bound"]]
+    worse = [r for r in faulty if r["rms_ratio_supervised"] > r["rms_ratio_unsupervised"]]
+    start, stop = scenario_span("lost_excitation")
+    settings = table3_settings(experiment)
+    step = settings["slope"] * (stop - start)
+    missed = sorted({r["scenario"] for r in faulty if r["missed"] > r["detected"]})
+
+    def pair(s):
+        return " / ".join(
+            f"{by[(s, f)]['rms_ratio_unsupervised']:.1f}× → {by[(s, f)]['rms_ratio_supervised']:.1f}×"
+            for f in FORMS
+        )
+
+    text = (
+        "**Reading the table** (generated from it; plain / observer STR). "
+        + "Supervised, the sensor faults cost "
+        + "; ".join(f"{_name(s)} {pair(s)}" for s in SENSOR_SCENARIOS)
+        + f". {len(faulty) - len(over)} of the {len(faulty)} faulty rows stay within "
+        f"{RMS_BOUND:g}× the fault-free error" + _beyond(over)
+    )
+    if ("lost_excitation", "plain") in by:
+        text += (
+            f" Lost excitation is the set-point's own fault: frozen for {stop - start:g} s, the "
+            f"ramp resumes with a step of {step:.1f} MPa that no loop can follow within a sample, "
+            "and that step, not the controller, makes its error (unsupervised "
+            + " / ".join(f"{by[('lost_excitation', f)]['rms_ratio_unsupervised']:.2f}×" for f in FORMS)
+            + "); the supervisor records the frozen set-point and leaves estimation on."
+        )  # fmt: skip
+    if worse:
+        text += (
+            " Supervision costs more than it saves in: "
+            + ", ".join(
+                f"{_name(r['scenario'])} ({r['form']}, {r['rms_ratio_unsupervised']:.2f}× → "
+                f"{r['rms_ratio_supervised']:.2f}×)"
+                for r in worse
+            )
+            + "."
+        )
+    if missed:
+        text += " Mostly undetected: " + ", ".join(_name(s) for s in missed)
+        if set(missed) <= {"slow_valve", "viscosity_jump", "gate_jump"}:
+            text += (
+                ". They leave the reading consistent with the nozzle pressure, and the estimator "
+                f"(λ = {settings['forgetting']:g}) absorbs them within a few samples: there is "
+                "little to see, and little to gain."
+            )
+        else:
+            text += "."
+    return text
+
+
+def drift_onsets(per_cycle, dt=0.02):
+    """Per controller form, the drift cycles' error ratios (RMS over the fault-free RMS)
+    split by whether a ``relation`` alarm flagged the drift within two samples (of ``dt``
+    s) of its start: ``{form: (caught, late)}`` (lists of ratios)."""
+    d_start, _ = scenario_span("drift")
+    out = {}
+    for form in FORMS:
+        runs = [r for r in per_cycle if r["scenario"] == "drift" and r["form"] == form]
+        onset = {
+            r["cycle"]
+            for r in runs
+            for a in r["alarms"]
+            if a["detector"] == "relation" and d_start - 1e-9 <= a["t"] <= d_start + 2 * dt
+        }
+        ratio = {r["cycle"]: r["rms_error"] / r["rms_reference"] for r in runs}
+        out[form] = (
+            [ratio[c] for c in ratio if c in onset],
+            [ratio[c] for c in ratio if c not in onset],
+        )
+    return out
+
+
+def _mean(x):
+    return sum(x) / len(x) if x else float("nan")
+
+
+def drift_reading(onsets):
+    """The reading of :func:`drift_onsets` (Markdown): how many cycles flag the drift at its
+    start, their error, and why a missed start costs more."""
+    text = "**Drift, cycle by cycle** (generated from the alarm records). " + "; ".join(
+        f"{form}: {len(hit)} of {len(hit) + len(miss)} cycles flag the drift within two samples "
+        f"of its start (mean {_mean(hit):.2f}× the fault-free error), {len(miss)} do not"
+        + (f" ({_mean(miss):.2f}×)" if miss else "")
+        for form, (hit, miss) in onsets.items()
+    )
+    if any(miss and _mean(miss) > _mean(hit) for hit, miss in onsets.values()):
+        return text + (
+            ". A missed start happens when the first step of the drift stays under the relation "
+            "threshold or falls while the relation relearns after a flow move; the drift is then "
+            "learnt into the relation, and its end looks like the fault: the supervisor holds a "
+            "virtual reading on the stale relation until `max_virtual` runs out."
+        )
+    return text + "."
+
+
+def held_out_reading(held, seed):
+    """The reading of the supervision table ``held`` of a held-out press seed (Markdown)."""
+    faulty = [r for r in held if r["scenario"] != "none"]
+    over = [r for r in faulty if not r["within_bound"]]
+    return (
+        f"**Held out** (generated): on press seed {seed}, {len(faulty) - len(over)} of the "
+        f"{len(faulty)} faulty rows stay within {RMS_BOUND:g}×" + _beyond(over)
+    )
+
+
+def false_alarm_verdict(false_alarms, budget=FALSE_ALARM_BUDGET):
+    """Whether the rows of :func:`false_alarm_study` keep the false-alarm ``budget`` (fraction
+    of cycles) and cost no tracking beyond the cycle-to-cycle spread.
+
+    Returns
+    -------
+    within_budget, no_cost : bool
+    text : str
+        The verdict (Markdown).
+    """
+    ok_rate = all(r["alarm_rate"] <= budget for r in false_alarms)
+    ok_cost = all(abs(r["rms_difference_MPa"]) <= r["rms_sd_MPa"] for r in false_alarms)
+    text = (
+        "**Verdict** (generated). False alarms: "
+        + ", ".join(f"{r['form']} {100 * r['alarm_rate']:.1f} % of {r['cycles']} cycles" for r in false_alarms)
+        + (
+            f" — within the budget of {100 * budget:g} % per cycle. "
+            if ok_rate
+            else f" — **over the budget of {100 * budget:g} % per cycle**. "
+        )
+        + "Fault-free tracking: supervised minus unsupervised RMS "
+        + ", ".join(
+            f"{r['form']} {r['rms_difference_MPa']:+.4f} MPa (spread {r['rms_sd_MPa']:.4f})"
+            for r in false_alarms
+        )
+        + (" — no worse beyond the spread." if ok_cost else " — **worse beyond the spread**.")
+    )  # fmt: skip
+    return ok_rate, ok_cost, text

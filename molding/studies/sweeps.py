@@ -14,11 +14,11 @@ from molding.algorithms.rst import RSTController, pi_design, rst_design
 from molding.experiments import (
     CLOSED_LOOP_DURATION,
     closed_loop_cycle,
+    compiled,
     default_theta0,
     smoothed_peak,
     table3_settings,
 )
-from molding.experiments import compiled as _faultloop
 from molding.experiments.batch import METRICS, progress_bar, run_closed_loop_batch
 from molding.press.machine import InjectionMoldingMachine, load_machine_params, run_cycle
 from molding.utils import validation as v
@@ -166,7 +166,7 @@ def controller_campaign(
     bar = progress_bar(progress, n, desc)
     for c in range(n):
         # one compiled call for a fixed RST controller (bit-identical), the objects otherwise
-        res = _faultloop.run([], s, None, seed, c, None, params, duration, controller=ctl, dt=dt,
+        res = compiled.run([], s, None, seed, c, None, params, duration, controller=ctl, dt=dt,
                              metrics=True)  # fmt: skip
         if res is None:
             res = closed_loop_cycle(
