@@ -228,3 +228,49 @@ def test_observer_design_singular_theta0_raises_and_later_singularity_keeps_desi
     str_._design()
     for p, q in zip(str_.polynomials, before, strict=True):
         np.testing.assert_array_equal(p, q)
+
+
+PLANTS = [  # (A, B, T) that have a solution, first and second order, plain and observer T
+    ([1.0, -0.9], [0.05], [1.0, -0.7]),
+    ([1.0, -0.9], [0.05], np.convolve([1.0, -0.7], [1.0, -0.6065])),
+    ([1.0, -1.5, 0.7], [0.5, 0.3], [1.0, -0.8, 0.2]),
+    # ill-conditioned but solvable (B's root 4e-6 from A's): refused before at c = 1e-6 or
+    # 1e6, when the condition number was taken on the unscaled equations
+    (np.convolve([1.0, -0.5], [1.0, -0.3]), [1.0, -0.5 + 4e-6], [1.0, -0.7, 0.1]),
+]
+
+
+@pytest.mark.parametrize("c", np.logspace(-6, 6, 13))
+def test_solvability_does_not_depend_on_the_units_of_b(c):
+    """B times c is the same plant in other units: solved for every c, and the identity
+    F A + z^-1 (c B) G = T holds; a true common factor is refused for every c."""
+    for a, b, t in PLANTS:
+        f, g = ctl.solve_diophantine(a, c * np.asarray(b), t)
+        fa = np.convolve(f, a)
+        zbg = np.convolve(np.r_[0.0, c * np.asarray(b)], g)
+        lhs = np.zeros(max(len(fa), len(zbg), len(t)))
+        lhs[: len(fa)] += fa
+        lhs[: len(zbg)] += zbg
+        scale = np.abs(fa).sum() + np.abs(zbg).sum()  # the terms that cancel
+        np.testing.assert_allclose(lhs[: len(t)], t, atol=1e-12 * scale)
+        np.testing.assert_allclose(lhs[len(t) :], 0.0, atol=1e-12 * scale)
+    a = np.convolve([1.0, -0.5], [1.0, -0.3])  # A and z^-1 B share the root z = 0.5
+    with pytest.raises(ValueError, match="share a root"):
+        ctl.solve_diophantine(a, c * np.array([1.0, -0.5]), [1.0, -0.7, 0.1])
+
+
+@pytest.mark.parametrize("c", np.logspace(-6, 6, 13))
+def test_compiled_str_design_uses_the_same_solvability_rule(c):
+    """The observer design of the STR kernel is solvable for b1 times any c, and refused
+    (the last design kept) where A and z^-1 B share the root 0 (a1 = 0), as
+    solve_diophantine decides."""
+    from molding.algorithms import kernels as SK
+
+    design = np.zeros(3)
+    for a1, b1 in ((-0.9, 0.05), (-0.2, 3.0), (0.5, -0.01)):
+        assert SK.str_design(a1, c * b1, 0.7, 0.6065, 1e-300, design)
+        f, g = ctl.solve_diophantine([1.0, a1], [c * b1], np.convolve([1.0, -0.7], [1.0, -0.6065]))
+        np.testing.assert_allclose(design[1:], [g[0], f[1]], rtol=1e-9)
+    assert not SK.str_design(0.0, c * 0.05, 0.7, 0.6065, 1e-300, design)
+    with pytest.raises(ValueError, match="share a root"):
+        ctl.solve_diophantine([1.0, 0.0], [c * 0.05], np.convolve([1.0, -0.7], [1.0, -0.6065]))

@@ -65,3 +65,15 @@ def test_simulate_arx_initial_condition_and_noise():
 def test_bad_input_raises_value_error(call):
     with pytest.raises(ValueError):
         call()
+
+
+def test_discretize_accepts_an_unspecified_timebase():
+    """python-control's transfer functions with dt=None are continuous for sample_system."""
+    sys_none = control.TransferFunction([0.3], [0.1, 1.0], None)
+    sys_zero = control.TransferFunction([0.3], [0.1, 1.0], 0)
+    a, b = (models.discretize(s, 0.02) for s in (sys_none, sys_zero))
+    assert a.dt == b.dt == 0.02
+    np.testing.assert_array_equal(a.num[0][0], b.num[0][0])
+    np.testing.assert_array_equal(a.den[0][0], b.den[0][0])
+    with pytest.raises(ValueError, match="continuous-time"):
+        models.discretize(control.TransferFunction([0.3], [1.0, -0.9], 0.02), 0.02)

@@ -119,7 +119,9 @@ def solve_diophantine(a, b, t, delay=1):
     ------
     ValueError
         If A and ``z^-delay B`` share a root (no solution), or the
-        polynomials are not of the required form.
+        polynomials are not of the required form. The test is the condition number of
+        the equations with their columns scaled to unit norm, so it does not depend on
+        the units of B.
 
     Examples
     --------
@@ -148,7 +150,9 @@ def solve_diophantine(a, b, t, delay=1):
     rhs[: len(t)] = t
     rhs[: na + 1] -= a
     matrix, rhs = matrix[1:], rhs[1:]
-    if np.linalg.cond(matrix) > 1e12:
+    # the verdict on the columns scaled to unit norm: the same plant in other units of B
+    # (B times any c) is as solvable (SK.str_design applies the same rule)
+    if np.linalg.cond(matrix / np.linalg.norm(matrix, axis=0)) > SK.COND_MAX:
         raise ValueError(
             "a and z^-delay * b share a root: the Diophantine equation has no solution"
         )

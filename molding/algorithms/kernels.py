@@ -18,7 +18,9 @@ import numpy as np
 
 from molding.utils.jit import njit
 
-#: Condition number above which the observer design is singular (as solve_diophantine).
+#: Condition number (of the equations with unit-norm columns) above which a pole-placement
+#: design is singular: :func:`str_design` and
+#: :func:`molding.algorithms.controllers.solve_diophantine`.
 COND_MAX = 1e12
 
 
@@ -220,7 +222,9 @@ def str_design(a1, b1, t1, alpha, b1_min, design):
     if math.isnan(alpha):
         design[0], design[1], design[2] = h, -(t1 + a1) / b1, 0.0
         return True
-    if _cond2(1.0, b1, a1, 0.0) > COND_MAX:
+    # F A + z^-1 B G = T A_o in (f1, g0): columns (1, a1) and (b1, 0), scaled to unit norm
+    n0 = math.sqrt(1.0 + a1 * a1)
+    if _cond2(1.0 / n0, 1.0 if b1 > 0 else -1.0, a1 / n0, 0.0) > COND_MAX:
         return False
     rhs0 = (-alpha - t1) - a1
     f1 = t1 * alpha / a1

@@ -137,7 +137,7 @@ def discretize(sys, dt):
     Parameters
     ----------
     sys : control.TransferFunction
-        Continuous-time SISO system.
+        Continuous-time SISO system (timebase 0, or unspecified: None).
     dt : float
         Sampling interval (s), > 0.
 
@@ -146,6 +146,11 @@ def discretize(sys, dt):
     control.TransferFunction
         Discrete system with sampling time ``dt``.
 
+    Raises
+    ------
+    ValueError
+        If ``sys`` is not a continuous-time transfer function or ``dt`` is not > 0.
+
     Examples
     --------
     >>> sysd = discretize(cavity_pressure_tf(0.3, 0.1, 0.05), 0.02)
@@ -153,7 +158,8 @@ def discretize(sys, dt):
     0.02
     """
     dt = v.positive("dt", dt)
-    if not isinstance(sys, control.TransferFunction) or not sys.isctime(strict=True):
+    # continuous: dt = 0, or unspecified (None), as control.sample_system takes it
+    if not isinstance(sys, control.TransferFunction) or not sys.isctime():
         raise ValueError("sys must be a continuous-time control.TransferFunction")
     return control.sample_system(sys, dt, method="zoh")
 

@@ -54,7 +54,7 @@ from molding.press.faults import (
 from molding.press.machine import PHASES, CycleRecord, InjectionMoldingMachine, params_vector
 from molding.utils.jit import njit
 
-N_DET = len(DETECTORS)
+N_DET = SV.N_DET
 #: Status codes.
 OK, BAD_SETPOINT, BAD_OUTPUT = 0, 1, 2
 
@@ -115,7 +115,7 @@ def fault_cycle(press, loop, ctl, faults, supervisor, out):
     uniform draws (two per spike fault and reading). Outputs per sample ``k``:
     ``T`` (s), ``Y`` (reading seen), ``PHC`` (phase code), ``R``, ``V``,
     ``ACT``, ``TH`` (n x 2), ``COV`` (n x 2 x 2), ``U`` (%), ``PT`` (true p
-    after the interval); supervised also ``STATS`` (7 x n, the detectors'
+    after the interval); supervised also ``STATS`` (detectors x n, the detectors'
     statistics), ``SUP``, ``MODE`` (index of
     :data:`~molding.algorithms.supervision.MODES`) and ``YU`` (reading handed to the STR);
     and ``REC`` (6 x n, after each interval: ``t``, the reading, the nozzle reading,
@@ -301,7 +301,7 @@ def run(
     t, y, u, r, pt = (np.empty(n) for _ in range(5))
     v, phase, active = np.full(n, np.nan), np.empty(n, np.int8), np.zeros(n, bool)
     theta, cov, rec = np.empty((n, 2)), np.empty((n, 2, 2)), np.empty((6, n))
-    stats, flags = np.zeros((7, n)), np.zeros(n, np.bool_)
+    stats, flags = np.zeros((N_DET, n)), np.zeros(n, np.bool_)
     mode, y_used = np.zeros(n, np.int64), np.zeros(n)
     p_pp = peak_for_slope(settings["slope"])
     status, n_skipped = fault_cycle(
