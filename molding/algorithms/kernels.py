@@ -55,9 +55,50 @@ def _outlier(err, opts, state):
 
 
 @njit
+def _eigh(P):
+    """Eigenvalues ``w`` and eigenvectors ``q`` (columns) of the small symmetric ``P``, by
+    cyclic Jacobi rotations to machine precision (no LAPACK: numba compiles its binding
+    slowly, and the covariance of an ARX model is a few parameters wide)."""
+    n = P.shape[0]
+    a = P.copy()
+    q = np.eye(n)
+    for _ in range(50):
+        off = 0.0
+        for i in range(n):
+            for j in range(i + 1, n):
+                off += a[i, j] * a[i, j]
+        scale = 0.0
+        for i in range(n):
+            scale += a[i, i] * a[i, i]
+        if off <= 1e-32 * scale or off == 0.0:
+            break
+        for k in range(n - 1):
+            for m in range(k + 1, n):
+                if a[k, m] == 0.0:
+                    continue
+                theta = (a[m, m] - a[k, k]) / (2.0 * a[k, m])
+                t = math.copysign(1.0, theta) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                s = t * c
+                for i in range(n):  # columns k, m of a
+                    aik, aim = a[i, k], a[i, m]
+                    a[i, k], a[i, m] = c * aik - s * aim, s * aik + c * aim
+                for i in range(n):  # rows k, m of a
+                    aki, ami = a[k, i], a[m, i]
+                    a[k, i], a[m, i] = c * aki - s * ami, s * aki + c * ami
+                for i in range(n):
+                    qik, qim = q[i, k], q[i, m]
+                    q[i, k], q[i, m] = c * qik - s * qim, s * qik + c * qim
+    w = np.empty(n)
+    for i in range(n):
+        w[i] = a[i, i]
+    return w, q
+
+
+@njit
 def _clip_eigenvalues(P, lo, hi):
     """P with its eigenvalues clipped to ``[lo, hi]`` (NaN: no bound), symmetrised."""
-    w, q = np.linalg.eigh(P)
+    w, q = _eigh(P)
     n = P.shape[0]
     for i in range(n):
         if not math.isnan(lo):
@@ -136,7 +177,9 @@ def rls_update(th, P, phi, y, lam, trace_max, P0, opts, state, work):
     state[ST_UPDATES] += 1.0
     reset = opts[OPT_RESET]
     if reset > 0.0 and state[ST_UPDATES] % reset == 0.0:
-        P[:] = P0
+        for i in range(n):
+            for j in range(n):
+                P[i, j] = P0[i, j]
         state[ST_RESETS] += 1.0
     tr = 0.0
     for i in range(n):
@@ -148,10 +191,13 @@ def rls_update(th, P, phi, y, lam, trace_max, P0, opts, state, work):
         tr = 0.0
         for i in range(n):
             tr += P[i, i]
-    if not math.isnan(opts[OPT_CONSTANT_TRACE]):
-        P *= opts[OPT_CONSTANT_TRACE] / tr
-    elif tr > trace_max:
-        P *= trace_max / tr
+    f = opts[OPT_CONSTANT_TRACE] / tr if not math.isnan(opts[OPT_CONSTANT_TRACE]) else 1.0
+    if math.isnan(opts[OPT_CONSTANT_TRACE]) and tr > trace_max:
+        f = trace_max / tr
+    if f != 1.0:
+        for i in range(n):
+            for j in range(n):
+                P[i, j] *= f
     return err
 
 
@@ -269,7 +315,7 @@ def _filtered(fb, fa, fzi, fz, mem, j, x):
     return filter_step(fb, fa, z, x)
 
 
-@njit(inline="always")
+@njit(inline="always")  # inlined: the batch engine calls it every sample of every cycle
 def str_step(cfg, mem, design, th, P, P0, opts, state, work, fb, fa, fzi, fz, r, y, u_manual,
              adapt):  # fmt: skip
     """One sample of the self-tuning regulator: measurement ``y(k)`` (MPa, NaN: missing),
@@ -353,7 +399,7 @@ def _shift(buf, x):
 RST_STARTED, RST_V, RST_SKIPPED, RST_STATUS, N_RST_MEM = range(5)
 
 
-@njit(inline="always")
+@njit
 def rst_step(f, g, h, ao, diff, buf, mem, r, y, u_manual, u_min, u_max):
     """One sample of the fixed controller ``F u = H r - G y`` with saturation (eq 31), or of
     its observer form ``A_o v = H r - G y + (A_o - F) u`` when ``ao`` is not empty (``diff``

@@ -184,11 +184,11 @@ def buffer_size(window, chi2_window):
     return 2 * chi2_window + 3 * window + 6 * window
 
 
-@njit(inline="always")
+@njit
 def _buffers(buf, window, chi2):
     """Views of the buffer vector: nozzle readings (chi2), learnt drops (window), commanded
     openings (window), normalised squared errors (chi2), scratch (window), and the last
-    estimates (window x 6: a1, b1, P)."""
+    estimates (window rows of 6: a1, b1, P; row i at ``6 i``)."""
     a = chi2
     b = a + window
     c = b + window
@@ -200,7 +200,7 @@ def _buffers(buf, window, chi2):
         buf[b:c],
         buf[c:d],
         buf[d:e],
-        buf[e : e + 6 * window].reshape((window, 6)),
+        buf[e : e + 6 * window],
     )
 
 
@@ -237,7 +237,7 @@ def _median(buf, n, work):
     return (w[n // 2 - 1] + w[n // 2]) / 2
 
 
-@njit(inline="always")
+@njit
 def _statistics(scfg, smem, buf, stats, th, P, p_n, r, y, closed):
     """Every detector's statistic for a filling sample (into ``stats``) and the state it
     keeps: the nozzle readings, the relation's steadiness and relearning, the runs of equal
@@ -308,7 +308,7 @@ def _statistics(scfg, smem, buf, stats, th, P, p_n, r, y, closed):
         stats[5] = u_span / max(pn_span, scfg[SC_NOZZLE_MOVE])
 
 
-@njit(inline="always")
+@njit
 def _alarms(scfg, smem, det, stats, ALARMS, t, sup):
     """Open an alarm record when a statistic exceeds its threshold (supervised samples),
     clear it after ``clear_samples`` below; outside supervision clear every alarm."""
@@ -338,7 +338,7 @@ def _alarms(scfg, smem, det, stats, ALARMS, t, sup):
     smem[SM_N_ALARMS] = n_alarms
 
 
-@njit(inline="always")
+@njit
 def supervise(scfg, smem, buf, det, stats, ALARMS, th, P, design, str_cfg, t, p_n, filling, r,
               y, closed):  # fmt: skip
     """The supervisor's work on one sample before the STR's step (see the module docstring):
@@ -380,7 +380,8 @@ def supervise(scfg, smem, buf, det, stats, ALARMS, th, P, design, str_cfg, t, p_
     if freeze and smem[SM_MODE] == 0.0 and n_est:
         # roll back to the estimate from before the bad data: a sensor fault is flagged
         # within a few samples, a valve fault only once the command has swung
-        e = est[n_est - min(chi2 if sensor_bad else window, n_est)]
+        i = 6 * (n_est - min(chi2 if sensor_bad else window, n_est))
+        e = est[i : i + 6]
         th[0], th[1] = e[0], e[1]
         P[0, 0], P[0, 1], P[1, 0], P[1, 1] = e[2], e[3], e[4], e[5]
         SK.str_design(th[0], th[1], str_cfg[SK.CFG_T1], str_cfg[SK.CFG_ALPHA],
@@ -395,7 +396,7 @@ def supervise(scfg, smem, buf, det, stats, ALARMS, th, P, design, str_cfg, t, p_
     return y_used
 
 
-@njit(inline="always")
+@njit
 def supervise_after(scfg, smem, buf, th, P, p_n, filling, r, y, u):
     """The supervisor's work after the STR's step ``u`` (%) on the sample of
     :func:`supervise`: the relation learns, the estimate is kept for a rollback."""
@@ -408,10 +409,10 @@ def supervise_after(scfg, smem, buf, th, P, p_n, filling, r, y, u):
     smem[SM_Y], smem[SM_U], smem[SM_R] = y, u, r  # the (y, u, r) of the last sample
     n_est = int(smem[SM_N_EST])
     if n_est == window:
-        for i in range(window - 1):
-            est[i] = est[i + 1]
+        for i in range(6 * (window - 1)):
+            est[i] = est[i + 6]
         n_est -= 1
-    e = est[n_est]
+    e = est[6 * n_est : 6 * n_est + 6]
     e[0], e[1], e[2], e[3], e[4], e[5] = th[0], th[1], P[0, 0], P[0, 1], P[1, 0], P[1, 1]
     smem[SM_N_EST] = n_est + 1
     smem[SM_N_U] = _push(u_buf, int(smem[SM_N_U]), window, u)

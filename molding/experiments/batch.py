@@ -344,14 +344,14 @@ def run_closed_loop_batch(
     bar = progress_bar(progress, n, "closed-loop cycles")
     for a in range(0, n, chunk):
         sl = slice(a, min(a + chunk, n))
-        _kernel(
+        records = (
             Presses(S0[sl], C[sl], draws[sl], prm, machine.n_sub, machine.method,
                     params.pressure_noise, params.quantisation),
             Loops(steps, dt, u_start, start_fill, tau_p, slope[sl], p_pp[sl]),
             Controllers(cfg[sl], th0, p0),
             Outputs(*(arr[sl] for arr in out.values())),
-            scratch[sl],
         )  # fmt: skip
+        _kernel(*map(tuple, records), scratch[sl])  # plain tuples (see compiled.run)
         if bar is not None:
             bar.update(sl.stop - sl.start)
     if bar is not None:

@@ -164,7 +164,7 @@ def closed_loop_cycle(
         # the same cycle in one compiled call (molding.experiments.compiled; bit-identical to the objects)
         res = compiled.run(
             [], {"forgetting": forgetting, "u_min": u_min, "u_max": u_max, "slope": slope},
-            observer_pole, seed, cycle, theta0, params, duration, str_options=str_options,
+            observer_pole, seed, cycle, theta0, params, duration, controller=ctl,
             rls_options=rls_options, dt=dt, metrics=True, t1=t1, u_start=u_start,
             start_fill=start_fill, tau_p=tau_p, p0=p0,
         )  # fmt: skip

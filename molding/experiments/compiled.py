@@ -239,13 +239,13 @@ def run(
     (``theta0`` an array, ``params`` the press's); ``loop`` may set
     ``closed_loop_cycle``'s ``t1``, ``u_start``, ``start_fill``, ``tau_p`` and
     ``p0`` (default its defaults). With ``supervisor`` (a
-    :class:`~molding.algorithms.supervision.Supervisor` around the default STR of these
-    settings) the cycle is supervised and the supervisor's ``alarms``,
-    ``history`` and ``mode`` are left as the one-at-a-time run leaves them.
-    With ``controller`` (an :class:`~molding.algorithms.rst.RSTController`) that fixed
-    controller runs instead of the STR. ``str_options`` may give the STR a
-    ``measurement_filter`` and its ``filter_mode``, ``rls_options`` its
-    estimator's safeguards. ``metrics`` computes
+    :class:`~molding.algorithms.supervision.Supervisor`) the cycle runs its STR, supervised,
+    and the supervisor's state, ``alarms``, ``history`` and ``mode`` are left as the
+    one-at-a-time run leaves them. With ``controller`` (a
+    :class:`~molding.algorithms.controllers.SelfTuningRegulator` or an
+    :class:`~molding.algorithms.rst.RSTController`) that controller runs; otherwise the STR
+    of these arguments, with ``str_options`` (e.g. a ``measurement_filter`` and its
+    ``filter_mode``) and ``rls_options`` (the estimator's safeguards). ``metrics`` computes
     :func:`~molding.experiments.tracking_metrics` (default: left empty).
 
     Returns
@@ -257,7 +257,7 @@ def run(
     """
     d = {**dataclasses.asdict(LOOP), **loop}
     rows = fault_rows(faults)
-    if rows is None or (controller is not None and type(controller) is not RSTController):
+    if rows is None or type(controller) not in (type(None), RSTController, SelfTuningRegulator):
         return None
     fk, fs = rows
     n = int(round(duration / dt))
@@ -271,7 +271,8 @@ def run(
     prm_fault = next(
         (params_vector(f.changed(params)) for f in faults if isinstance(f, PlantChange)), prm
     )
-    rst, sup = controller, supervisor
+    sup = supervisor
+    rst = controller if type(controller) is RSTController else None
     if rst is not None:
         polys, ctl = rst.kernel_polynomials(), None
         theta0 = rst.theta
@@ -282,9 +283,9 @@ def run(
             SK.plain_options(),
             (np.zeros(1),) * 2 + (np.zeros(0),),
         )
-    else:  # the supervisor's STR, or the one of closed_loop_cycle with these arguments
+    else:  # the supervisor's STR, the STR given, or the one of these arguments
         polys = (np.zeros(1), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0))
-        ctl = sup.controller if sup is not None else SelfTuningRegulator(
+        ctl = sup.controller if sup is not None else controller or SelfTuningRegulator(
             float(settings["forgetting"]), d["t1"], float(settings["u_min"]),
             float(settings["u_max"]), theta0=theta0, p0=d["p0"], observer_pole=observer_pole,
             rls_options=rls_options, **(str_options or {}),
@@ -304,7 +305,7 @@ def run(
     stats, flags = np.zeros((N_DET, n)), np.zeros(n, np.bool_)
     mode, y_used = np.zeros(n, np.int64), np.zeros(n)
     p_pp = peak_for_slope(settings["slope"])
-    status, n_skipped = fault_cycle(
+    records = (
         Press(s, c, prm, prm_fault, draws, spikes, press.n_sub, press.method,
               params.pressure_noise, params.nozzle_noise, params.quantisation),
         Loop(n, dt, d["u_start"], d["start_fill"], float(settings["slope"]), p_pp, d["tau_p"]),
@@ -313,6 +314,8 @@ def run(
         SupervisorState(sup is not None, *sup_state),
         Outputs(t, y, phase, r, v, active, theta, cov, u, pt, rec, stats, flags, mode, y_used),
     )  # fmt: skip
+    # as plain tuples: numba's dispatcher types them faster than named ones
+    status, n_skipped = fault_cycle(*map(tuple, records))
     if status != OK:
         return None
     names = np.asarray(PHASES)
