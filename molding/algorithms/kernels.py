@@ -1,13 +1,19 @@
-"""Scalar kernels of the algorithms: RLS, first-order STR, set-point (no press).
+"""The algorithms' compiled kernels: the one implementation of each block of the loop.
 
-The arithmetic of :class:`molding.algorithms.estimation.RecursiveLeastSquares` (with its
-default trace ceiling, eq 19, used by the class itself when no other
-safeguard is chosen), of :class:`molding.algorithms.controllers.
-SelfTuningRegulator` (eqs 26-31) and of :func:`molding.algorithms.setpoint.
-cavity_setpoint` (eqs 32-33), written on scalars so that
-numba can compile them for the batch engine (:mod:`molding.experiments.batch`). The
-classes stay the reference; ``tests/test_batch.py`` checks that both agree
-to 1e-9 over whole closed-loop cycles.
+Recursive least squares with every safeguard (:func:`rls_update`, eq 19), the pole-placement
+design and law of the self-tuning regulator (:func:`str_design`, :func:`str_output`, eqs
+26-31) and its per-sample logic (:func:`str_step`), the fixed RST controller
+(:func:`rst_step`), the digital filter (:func:`filter_step`) and the set-point with its
+take-over and switch-over schedule (:func:`setpoint`, :func:`setpoint_schedule`, eqs 32-33),
+written on scalars and small arrays so that numba compiles them. The classes
+(:class:`~molding.algorithms.estimation.RecursiveLeastSquares`,
+:class:`~molding.algorithms.controllers.SelfTuningRegulator`,
+:class:`~molding.algorithms.rst.RSTController`,
+:class:`~molding.algorithms.filters.DigitalFilter`) validate, hold the state and call them;
+the compiled closed-loop cycle (:mod:`molding.experiments.compiled`) and the batch engine
+(:mod:`molding.experiments.batch`) compose them. State and settings travel as vectors whose
+slots are named here (``OPT_*``, ``ST_*``, ``CFG_*``, ``MEM_*``, ``RST_*``, ``SCHED_*``).
+Pressures in MPa, valve opening in %, time in s.
 """
 
 from __future__ import annotations

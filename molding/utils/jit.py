@@ -1,7 +1,8 @@
 """Optional numba compilation of the scalar kernels.
 
-The press (:mod:`molding.press.kernel`) and the batch closed loop
-(:mod:`molding.experiments.batch`) are written as plain scalar Python functions and
+The kernels (the press's :mod:`molding.press.kernel` and the faults', the algorithms'
+:mod:`molding.algorithms.kernels` and the supervisor's, the compiled closed-loop cycle and
+the batch engine, the experiments' analysis) are written as plain scalar Python functions and
 compiled with ``numba.njit`` when numba is importable and the environment
 variable ``MOLDING_NUMBA`` is not ``0``. Without numba the very same functions
 run as plain Python (the pure-NumPy path), only slower. A compiled function
