@@ -16,7 +16,7 @@ $(STAMP): requirements.txt requirements-extra.txt requirements-nodeps.txt pyproj
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -r requirements.txt -r requirements-extra.txt
 	$(BIN)/python -m pip install --quiet --no-deps -r requirements-nodeps.txt
-	$(BIN)/python -m pip install --quiet --no-deps -e .
+	$(BIN)/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	# an optional IRI checker of jsonschema's format extra, unused by Jupyter's schemas, whose
 	# import builds its parsers in every process that loads nbformat (README, Dependencies)
 	$(BIN)/python -m pip uninstall --quiet --yes rfc3987-syntax

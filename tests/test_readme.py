@@ -3,6 +3,7 @@
 import json
 
 from molding.reporting import readme
+from molding.utils import paths
 
 
 def test_readme_blocks_are_fresh():
@@ -10,7 +11,7 @@ def test_readme_blocks_are_fresh():
 
 
 def test_readme_has_the_generated_blocks():
-    names = set(readme.blocks(readme.README.read_text(encoding="utf-8")))
+    names = set(readme.blocks((paths.ROOT / "README.md").read_text(encoding="utf-8")))
     assert {"results/claims.md", "results/bench.md", "results/integrator_accuracy.md"} <= names
 
 

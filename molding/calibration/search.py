@@ -68,7 +68,7 @@ from molding.experiments import (
 )
 from molding.press.machine import MachineParams, typical_range
 from molding.utils import validation as v
-from molding.utils.paths import DATA
+from molding.utils.paths import user_data
 
 __all__ = [
     "CALIBRATED",
@@ -532,7 +532,9 @@ def main(argv=None):
         prog="python -m molding.calibration",
         description="Calibrate the virtual press (static facts only).",
     )
-    ap.add_argument("--output", default=str(DATA / "machine_params.json"))
+    ap.add_argument("--output", default=None,
+                    help="default data/machine_params.json (the checkout's; else below the "
+                         "current directory)")  # fmt: skip
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--maxiter", type=int, default=40)
     ap.add_argument("--popsize", type=int, default=8)
@@ -542,6 +544,7 @@ def main(argv=None):
     ap.add_argument("--reevaluate", action="store_true",
                     help="recompute the report of the press in --output (no search)")  # fmt: skip
     args = ap.parse_args(argv)
+    args.output = args.output or str(user_data("machine_params.json"))
     if args.reevaluate:
         params = reevaluate(MachineParams.from_json(args.output))
         params.to_json(args.output)

@@ -126,11 +126,14 @@ QUICK = {"k": 2, "maxiter": 1, "popsize": 1, "span": SPAN,
 #: The notebooks' full cycle counts (what ``results/claims.csv`` is computed with).
 FULL_BUDGET = {"n_ident": summaries.N_IDENT, "cycles_per_opening": summaries.CYCLES_PER_OPENING,
                "n_closed": summaries.N_CLOSED, "n_forced": 200}  # fmt: skip
-#: Where the presses are saved.
+#: The saved ensemble's presses, as the package carries them (``data/presses``; read by
+#: default, written only in a source checkout: elsewhere :func:`run` and :func:`reevaluate`
+#: write below :func:`molding.utils.paths.user_data`).
 PRESSES = paths.DATA / "presses"
-#: Where the claim evaluations are saved (``make ensemble``'s; a notebook run with another
-#: output folder still reads these).
-EVALUATIONS = paths.ROOT / "results" / "ensemble"
+#: Where the claim evaluations are saved (``make ensemble``'s ``results/ensemble`` below
+#: :func:`molding.utils.paths.output_root`; a notebook run with another output folder still
+#: reads these).
+EVALUATIONS = paths.output_root() / "results" / "ensemble"
 #: The member id of ``data/machine_params.json``.
 REFERENCE_ID = "reference"
 STRICT, AS_REFERENCE = "strict", "as good as the reference"
@@ -204,14 +207,14 @@ def reevaluate_press(press_text, reference_text):
     return _judged(press, calibration.shortfalls(ref.provenance["residuals"]), reference_text)
 
 
-def reevaluate(presses=PRESSES, reference=None, log=print):
+def reevaluate(presses=None, reference=None, log=print):
     """Re-evaluate every saved press of ``presses`` (:func:`reevaluate_press`) in place
     against the reference press (default ``data/machine_params.json``); their claim
     evaluations then no longer match and :func:`run` recomputes them. Returns
     ``{id: admissibility}``."""
     ref_text = load_machine_params(reference).to_json()
     status = {}
-    for f in sorted(Path(presses).glob("*.json")):
+    for f in sorted(Path(_writable(presses)).glob("*.json")):
         out = reevaluate_press(f.read_text(encoding="utf-8"), ref_text)
         paths.atomic_write_text(f, out)
         status[f.stem] = json.loads(out)["provenance"]["admissible"]
@@ -275,7 +278,7 @@ def _client(workers, scheduler):
     return Client(cluster), cluster
 
 
-def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=PRESSES, results=None,
+def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=None, results=None,
         budget=None, workers=None, scheduler=None, client=None, log=print, reference=None):  # fmt: skip
     """Run (or resume) the ensemble; return ``{id: admissibility}`` of every press.
 
@@ -284,8 +287,9 @@ def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=PRESSES, resul
     k, maxiter, popsize, span
         The calibration tasks (:func:`task_specs`).
     presses, results : path
-        Folders of the presses (default ``data/presses``) and of the claim
-        evaluations (default ``results/ensemble``).
+        Folders of the presses (default ``data/presses`` below
+        :func:`molding.utils.paths.user_data`: the checkout's own in a source checkout) and of
+        the claim evaluations (default :data:`EVALUATIONS`).
     budget : dict, optional
         Cycle counts of the evaluations (default: the notebooks' full runs).
     workers : int, optional
@@ -309,7 +313,7 @@ def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=PRESSES, resul
     from distributed import as_completed
 
     specs = task_specs(k, maxiter, popsize, span)
-    presses = Path(presses)
+    presses = _writable(presses)
     results = Path(EVALUATIONS if results is None else results)
     ref_text = load_machine_params(reference).to_json()
     own = client is None
@@ -374,6 +378,11 @@ def _evaluated(results, member, text, budget):
     want = dict(FULL_BUDGET if budget is None else budget)
     return (saved is not None and saved.get("press_sha256") == _digest(text)
             and saved.get("budget") == want)  # fmt: skip
+
+
+def _writable(presses):
+    """The folder of presses to write: ``presses``, default ``user_data("presses")``."""
+    return paths.user_data("presses") if presses is None else Path(presses)
 
 
 def load_members(presses=PRESSES, results=None):
@@ -624,7 +633,7 @@ def main(argv=None):
     ap.add_argument("--span", type=float, default=SPAN, help="decades around the reference")
     ap.add_argument("--workers", type=int, help="LocalCluster worker processes (default: cores)")
     ap.add_argument("--scheduler", help="an existing Dask scheduler, tcp://host:port")
-    ap.add_argument("--presses", default=str(PRESSES))
+    ap.add_argument("--presses", default=None, help="default data/presses (the checkout's)")
     ap.add_argument("--results", default=None, help="default results/ensemble")
     ap.add_argument("--quick", action="store_true", help="the tiny ensemble of make test")
     ap.add_argument("--reevaluate", action="store_true",

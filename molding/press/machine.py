@@ -395,15 +395,20 @@ MachineParams.__doc__ += "\n    Typical ranges\n    --------------\n" + "".join(
 
 
 def load_machine_params(path=None):
-    """Load :class:`MachineParams` from ``data/machine_params.json`` (or ``path``).
+    """Load :class:`MachineParams` from ``path`` (default: the calibrated reference press).
 
-    Falls back to the dataclass defaults only when the default file does not
-    exist yet (before the first calibration).
+    The reference press is ``data/machine_params.json``, which the package carries
+    (:data:`molding.utils.paths.DATA`), so an installed package gets the calibrated press too.
+
+    Raises
+    ------
+    ValueError
+        When the file is missing or not a valid press (the dataclass defaults are never
+        returned in its place).
     """
-    if path is None:
-        path = DATA / "machine_params.json"
-        if not path.exists():
-            return MachineParams()
+    path = DATA / "machine_params.json" if path is None else Path(path)
+    if not path.is_file():
+        raise ValueError(f"machine parameters: no such file {path}")
     return copy.copy(read_cached(path, MachineParams.from_json))  # callers may edit theirs
 
 
@@ -652,11 +657,21 @@ class CycleRecord:
         """Boolean mask of the samples in the given phases."""
         return np.isin(self.phase, phases)
 
-    def to_csv(self, path):
-        """Write the arrays as CSV with unit-suffixed headers (atomic write)."""
-        lines = [",".join(h for _, h in self.COLUMNS)]
+    def to_csv(self, path, columns=None):
+        """Write the arrays as CSV with unit-suffixed headers (atomic write).
+
+        ``columns``: the names to write (default all of :attr:`COLUMNS`, in its order), e.g.
+        ``("t", "u", "p", "p_n", "phase")`` for what a real press records.
+        """
+        names = [name for name, _ in self.COLUMNS]
+        wanted = names if columns is None else list(columns)
+        unknown = sorted(set(wanted) - set(names))
+        if unknown:
+            raise ValueError(f"columns: unknown name(s) {unknown}; accepted {names}")
+        cols = [(name, h) for name, h in self.COLUMNS if name in wanted]
+        lines = [",".join(h for _, h in cols)]
         for i in range(len(self)):
-            row = [getattr(self, name)[i] for name, _ in self.COLUMNS]
+            row = [getattr(self, name)[i] for name, _ in cols]
             lines.append(",".join(x if isinstance(x, str) else f"{x:.6g}" for x in row))
         atomic_write_text(path, "\n".join(lines) + "\n")
 

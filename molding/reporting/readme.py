@@ -32,7 +32,6 @@ import sys
 
 from molding.utils import paths
 
-README = paths.ROOT / "README.md"
 _BLOCK = re.compile(r"(<!-- (results/[\w./-]+) -->\n)(.*?)(<!-- /\2 -->)", re.S)
 
 
@@ -41,8 +40,9 @@ def blocks(text):
     return {m.group(2): m.group(3) for m in _BLOCK.finditer(text)}
 
 
-def render(text, root=paths.ROOT):
+def render(text, root=None):
     """``text`` with every block replaced by its file (below ``root``)."""
+    root = paths.checkout() if root is None else root
 
     def fill(m):
         body = (root / m.group(2)).read_text(encoding="utf-8")
@@ -51,8 +51,10 @@ def render(text, root=paths.ROOT):
     return _BLOCK.sub(fill, text)
 
 
-def stale(path=README, root=paths.ROOT):
+def stale(path=None, root=None):
     """The blocks of ``path`` whose text differs from their file."""
+    root = paths.checkout() if root is None else root
+    path = root / "README.md" if path is None else path
     text = path.read_text(encoding="utf-8")
     fresh = blocks(render(text, root))
     return [name for name, body in blocks(text).items() if fresh[name] != body]
@@ -85,9 +87,10 @@ PROSE_SETTINGS = {
 _NUMBER = re.compile(r"(?<![\w.§])\d+\.\d+(?![\w.])")
 
 
-def paper_numbers(root=paths.ROOT):
+def paper_numbers(root=None):
     """Every number printed in the paper's tables and constants (``data/paper``),
     as written and normalised (``0.020`` also as ``0.02``)."""
+    root = paths.checkout() if root is None else root
     out = set()
     for path in sorted((root / "data" / "paper").glob("*.csv")):
         with path.open(encoding="utf-8") as fh:
@@ -98,9 +101,10 @@ def paper_numbers(root=paths.ROOT):
     return out
 
 
-def prose(root=paths.ROOT):
+def prose(root=None):
     """``{place: text}`` of the README outside its blocks and of every notebook
     Markdown cell."""
+    root = paths.checkout() if root is None else root
     text = (root / "README.md").read_text(encoding="utf-8")
     out = {"README.md": _BLOCK.sub("", text)}
     for nb in sorted((root / "notebooks").glob("[0-9][0-9]-*.ipynb")):
@@ -111,9 +115,10 @@ def prose(root=paths.ROOT):
     return out
 
 
-def unsourced_numbers(root=paths.ROOT):
+def unsourced_numbers(root=None):
     """``[(place, number)]``: decimal numbers in prose that are neither the
     paper's nor in :data:`PROSE_SETTINGS` (a quoted result that could go stale)."""
+    root = paths.checkout() if root is None else root
     allowed = paper_numbers(root) | set(PROSE_SETTINGS)
     return [
         (place, x) for place, text in prose(root).items() for x in _NUMBER.findall(text)
@@ -135,8 +140,8 @@ def main(argv=None):
         for place, x in loose:
             print(f"{place}: {x} is quoted in prose but comes neither from the paper nor a setting")
         return 1 if bad or loose else 0
-    text = README.read_text(encoding="utf-8")
-    paths.atomic_write_text(README, render(text))
+    readme = paths.checkout() / "README.md"
+    paths.atomic_write_text(readme, render(readme.read_text(encoding="utf-8")))
     return 0
 
 

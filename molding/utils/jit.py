@@ -20,6 +20,8 @@ import hashlib
 import os
 from pathlib import Path
 
+from molding.utils import paths
+
 __all__ = ["njit", "prange", "borrowed", "pointer", "HAVE_NUMBA"]
 
 HAVE_NUMBA = False
@@ -47,16 +49,30 @@ KERNEL_SOURCES = (
     "experiments/kernels.py",
 )
 _HERE = Path(__file__).resolve().parents[1]  # the package's folder
-CACHE_DIR = (
-    _HERE
-    / "__pycache__"
-    / (
-        "numba-"
-        + hashlib.sha256(
-            b"".join((_HERE / name).read_bytes() for name in KERNEL_SOURCES)
-        ).hexdigest()[:16]
-    )
-)
+_DIGEST = hashlib.sha256(b"".join((_HERE / name).read_bytes() for name in KERNEL_SOURCES))
+
+
+def cache_root():
+    """The folder of numba's on-disk cache of the kernels (below it, one per :data:`KERNEL_SOURCES`
+    digest).
+
+    In a source checkout, the package's own ``__pycache__`` (as Python's bytecode). An
+    installed package never writes into itself: its cache goes to ``NUMBA_CACHE_DIR`` (numba's
+    own variable) if set, else to the user cache directory (``platformdirs``, e.g.
+    ``~/.cache/molding``).
+    """
+    if paths.ROOT is not None:
+        return _HERE / "__pycache__"
+    env = os.environ.get("NUMBA_CACHE_DIR")
+    if env:
+        return Path(env) / "molding"
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir("molding", appauthor=False))
+
+
+#: numba's cache of this version of the kernels.
+CACHE_DIR = cache_root() / ("numba-" + _DIGEST.hexdigest()[:16])
 
 if HAVE_NUMBA:
     prange = numba.prange

@@ -1,7 +1,14 @@
-"""One place for the repository's folders (showyourwork style).
+"""One place for the package's folders (showyourwork style).
 
-``data/`` holds sources (paper tables, calibrated machine parameters);
-``results/`` and ``figures/`` hold generated files only.
+Sources are read from the data the package carries, :data:`DATA` (the paper's tables, the
+calibrated reference press, the saved presses of the ensemble): the top-level ``data/`` of
+the source checkout, which the package links as ``molding/data`` and the wheel copies, read
+with :mod:`importlib.resources`. Generated files go below :func:`output_root`: the checkout's
+``results/`` and ``figures/`` when molding runs from a source checkout (as ``make reproduce``
+does), the current directory's for an installed package, or the folder a caller names
+(:func:`set_output`, or the environment variables ``MOLDING_OUTPUT``, ``MOLDING_RESULTS``,
+``MOLDING_FIGURES``). Calibrated presses and saved ensembles are written below
+:func:`user_data` (the checkout's ``data/``, else ``./data``), never into an installed package.
 """
 
 from __future__ import annotations
@@ -9,18 +16,66 @@ from __future__ import annotations
 import json
 import math
 import os
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-#: Repository root (the folder holding ``pyproject.toml``).
-ROOT = Path(__file__).resolve().parents[2]
-DATA = ROOT / "data"
+_PACKAGE = Path(__file__).resolve().parents[1]
+
+
+def _checkout():
+    root = _PACKAGE.parent
+    text = root / "pyproject.toml"
+    try:
+        is_ours = 'name = "molding"' in text.read_text(encoding="utf-8")
+    except OSError:
+        return None
+    return root if is_ours and (root / "data").is_dir() else None
+
+
+#: The source checkout holding this package (the folder of its ``pyproject.toml``), or None
+#: for an installed package.
+ROOT = _checkout()
+#: The data the package reads: ``data/`` of the checkout, inside the package when installed.
+DATA = Path(os.fspath(resources.files("molding").joinpath("data"))).resolve()
+#: The paper's printed tables (CSV with units).
 PAPER = DATA / "paper"
 _OUT = {
-    "results": Path(os.environ.get("MOLDING_RESULTS", ROOT / "results")),
-    "figures": Path(os.environ.get("MOLDING_FIGURES", ROOT / "figures")),
+    "results": os.environ.get("MOLDING_RESULTS"),
+    "figures": os.environ.get("MOLDING_FIGURES"),
 }
+
+
+def checkout() -> Path:
+    """The source checkout (:data:`ROOT`); raises for an installed package.
+
+    Raises
+    ------
+    RuntimeError
+        When molding is installed (a developer tool such as the README check needs the
+        checkout).
+    """
+    if ROOT is None:
+        raise RuntimeError(
+            f"this needs a source checkout of molding; the package at {_PACKAGE} is installed"
+        )
+    return ROOT
+
+
+def output_root() -> Path:
+    """Where generated files go by default: ``MOLDING_OUTPUT``, else the checkout, else the
+    current directory (read at each call)."""
+    env = os.environ.get("MOLDING_OUTPUT")
+    if env:
+        return Path(env)
+    return ROOT if ROOT is not None else Path.cwd()
+
+
+def user_data(name: str = "") -> Path:
+    """Where calibrated presses and saved ensembles are written: ``data/`` below
+    :func:`output_root` (the checkout's ``data/`` itself in a checkout)."""
+    return output_root() / "data" / name
 
 
 #: Environment variable that marks a headless run: set by ``python -m molding.reporting.run_notebooks``
@@ -39,28 +94,31 @@ def headless() -> bool:
 
 
 def set_output(output_dir=None):
-    """Redirect ``results/`` and ``figures/`` below ``output_dir`` (None: the repository's).
+    """Redirect ``results/`` and ``figures/`` below ``output_dir`` (None: back to the default
+    below :func:`output_root`).
 
     Quick test runs of the notebooks use this so they never overwrite the
     committed outputs.
     """
-    if output_dir is None:
-        _OUT["results"], _OUT["figures"] = ROOT / "results", ROOT / "figures"
-    else:
-        base = Path(output_dir)
-        _OUT["results"], _OUT["figures"] = base / "results", base / "figures"
+    for kind in _OUT:
+        default = os.environ.get(f"MOLDING_{kind.upper()}")
+        _OUT[kind] = default if output_dir is None else Path(output_dir) / kind
+
+
+def _folder(kind):
+    path = Path(_OUT[kind]) if _OUT[kind] else output_root() / kind
+    path.mkdir(parents=True, exist_ok=True)
+    return path
 
 
 def results(name: str = "") -> Path:
     """Path inside ``results/`` (created on demand)."""
-    _OUT["results"].mkdir(parents=True, exist_ok=True)
-    return _OUT["results"] / name
+    return _folder("results") / name
 
 
 def figures(name: str = "") -> Path:
     """Path inside ``figures/`` (created on demand)."""
-    _OUT["figures"].mkdir(parents=True, exist_ok=True)
-    return _OUT["figures"] / name
+    return _folder("figures") / name
 
 
 _READ_CACHE: dict = {}
