@@ -1,16 +1,26 @@
 """The paper's experiments on the press, and the closed loop with its engines: open-loop
 experiments and their analysis, one closed-loop cycle (compiled, :mod:`~molding.experiments.compiled`),
-many cycles at once (:mod:`~molding.experiments.batch`). This layer composes the
+many cycles at once (:mod:`~molding.experiments.batch`), and a recorded cycle of a real
+press analysed as the paper analyses its own (:mod:`~molding.experiments.records`). This layer composes the
 algorithms with the press.
 """
 
 from __future__ import annotations
 
-from molding.experiments import batch, closedloop, identification, openloop, result, settings
+from molding.experiments import (
+    batch,
+    closedloop,
+    identification,
+    openloop,
+    records,
+    result,
+    settings,
+)  # fmt: skip
 from molding.experiments.batch import *  # noqa: F403
 from molding.experiments.closedloop import *  # noqa: F403
 from molding.experiments.identification import *  # noqa: F403
 from molding.experiments.openloop import *  # noqa: F403
+from molding.experiments.records import *  # noqa: F403
 from molding.experiments.result import *  # noqa: F403
 from molding.experiments.settings import *  # noqa: F403
 
@@ -21,4 +31,5 @@ __all__ = [
     *result.__all__,
     *closedloop.__all__,
     *batch.__all__,
+    *records.__all__,
 ]

@@ -30,6 +30,30 @@ matplotlib.rcParams.update(
     }
 )
 
+__all__ = [
+    "save_figure",
+    "write_json",
+    "csv_text",
+    "write_csv",
+    "write_text",
+    "plot_open_loop",
+    "plot_theta_history",
+    "plot_prediction_errors",
+    "plot_static",
+    "plot_peak_slope",
+    "plot_closed_loop",
+    "plot_identified",
+    "plot_step_and_pz",
+    "plot_fault_runs",
+    "plot_supervised_runs",
+    "plot_safeguard_traces",
+    "plot_maps",
+    "plot_compare",
+    "plot_distributions",
+    "plot_traces",
+    "plot_verdict_robustness",
+]
+
 
 def save_figure(fig, name):
     """Save ``figures/<name>.png`` and ``.svg`` deterministically; return the PNG path."""
@@ -44,8 +68,9 @@ def write_json(name, obj, digits=6):
     return paths.atomic_write_text(paths.results(name), paths.json_text(obj, digits))
 
 
-def write_csv(name, columns, digits=6):
-    """Write ``results/<name>`` from ``{header: sequence}``; put units in the headers."""
+def csv_text(columns, digits=6):
+    """CSV text of ``{header: sequence}`` (floats to ``digits`` significant digits, non-finite
+    ones empty); put units in the headers."""
     keys = list(columns)
     n = len(columns[keys[0]])
     lines = [",".join(keys)]
@@ -59,7 +84,12 @@ def write_csv(name, columns, digits=6):
                 s = str(x)
                 cells.append(f'"{s}"' if ("," in s or '"' in s) else s)
         lines.append(",".join(cells))
-    return paths.atomic_write_text(paths.results(name), "\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
+
+
+def write_csv(name, columns, digits=6):
+    """Write ``results/<name>`` from ``{header: sequence}`` (:func:`csv_text`)."""
+    return paths.atomic_write_text(paths.results(name), csv_text(columns, digits))
 
 
 def write_text(name, text):
@@ -181,6 +211,39 @@ def plot_closed_loop(result, title=None, packing=True):
     ax2.set_ylabel("valve opening u (%)")
     ax2.set_xlabel("time since injection start (s)")
     ax2.set_title("(b)", loc="left", fontsize=10)
+    fig.tight_layout()
+    return fig
+
+
+def plot_identified(record, report):
+    """A recorded cycle and its answers (:func:`molding.experiments.records.identify_record`):
+    (a) the cavity (and nozzle) pressure with the filling window, (b) the STR's closed loop on
+    the identified model, plain and with the observer, against the set-point ramp, (c) their
+    valve openings."""
+    fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(7, 7.5))
+    w = report["window"]
+    ax1.plot(record.t, record.p, label="cavity p (measured)")
+    if np.isfinite(record.p_n).all():
+        ax1.plot(record.t, record.p_n, lw=0.8, alpha=0.7, label="nozzle p_n")
+    ax1.axvspan(w["t_start_s"], w["t_end_s"], color="C1", alpha=0.15,
+                label=f"filling window ({w['phase_source']})")  # fmt: skip
+    ax1.set_xlabel("time (s)")
+    ax1.set_ylabel("pressure (MPa)")
+    ax1.legend(loc="upper right", fontsize=8)
+    ax1.set_title("(a) the record", loc="left", fontsize=10)
+    tr = report["traces"]
+    ax2.plot(tr["plain"]["t"], tr["plain"]["r"], "k--", label="set-point (eq 32)")
+    for name, style in (("plain", "C0"), ("observer", "C3")):
+        ax2.plot(tr[name]["t"], tr[name]["y"], color=style, label=f"{name} STR")
+        ax3.step(tr[name]["t"], tr[name]["u"], where="post", color=style, label=f"{name} STR")
+    d = report["design"]
+    ax2.set_ylabel("pressure (MPa)")
+    ax2.legend(loc="upper left", fontsize=8)
+    ax2.set_title(f"(b) STR on the identified model (lambda = {d['forgetting']:g}, "
+                  f"t1 = {d['t1']:g})", loc="left", fontsize=10)  # fmt: skip
+    ax3.set_xlabel("time since the start of filling (s)")
+    ax3.set_ylabel("valve opening (%)")
+    ax3.set_title("(c) valve", loc="left", fontsize=10)
     fig.tight_layout()
     return fig
 

@@ -1,0 +1,429 @@
+"""A recorded cycle of a real press, answered as the paper answers it for its own.
+
+A record is a CSV file of one open-loop injection cycle in the layout of
+:meth:`molding.press.machine.CycleRecord.to_csv`: time ``t_s`` (s), valve opening
+``u_percent`` (%) and measured cavity pressure ``p_MPa`` (MPa) are required; the nozzle
+pressure ``p_n_MPa`` (MPa) and a ``phase`` column are used where present; the columns only
+the virtual press has (``p_true_MPa``, ``p_h_MPa``, ``fill_fraction``) are ignored.
+:func:`identify_record` then reports what the paper reports for its press: the filling window,
+Table 4 (V_N and FPE of both model orders at each forgetting factor, eq 35), tau_p of the
+packing rise (eq 33) and the pole it implies (eq 25), the STR design for a chosen pole (eqs 26,
+28-30) and that STR's closed loop on the identified model with a set-point ramp (eq 32).
+``python -m molding identify RECORD.csv`` runs it from a shell
+(:mod:`molding.reporting.identify`).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from molding.algorithms.controllers import (
+    SelfTuningRegulator,
+    pole_from_time_constant,
+    pole_placement_first_order,
+)
+from molding.algorithms.rst import rst_design
+from molding.algorithms.setpoint import filling_setpoint
+from molding.experiments.identification import BURN_IN, ORDERS, identification_rows
+from molding.experiments.openloop import (
+    _packing_window,
+    _smooth,
+    dynamic_open_loop,
+    packing_fit,
+    phase_start,
+    smoothed_peak,
+)  # fmt: skip
+from molding.experiments.settings import LOOP, table3_settings
+from molding.paper import tables as paper
+from molding.press.machine import CycleRecord
+from molding.utils import paths
+from molding.utils import validation as v
+
+__all__ = [
+    "RECORD_COLUMNS",
+    "ONSET",
+    "read_record",
+    "filling_window",
+    "EXAMPLE",
+    "write_example",
+    "identify_record",
+    "model_closed_loop",
+]
+
+#: The columns a record may hold: name -> (header in the CSV, required). The header carries
+#: the unit (``t_s``: seconds, ``u_percent``: %, ``p_MPa``, ``p_n_MPa``: MPa).
+RECORD_COLUMNS = {
+    "t": ("t_s", True),
+    "u": ("u_percent", True),
+    "p": ("p_MPa", True),
+    "p_n": ("p_n_MPa", False),
+    "phase": ("phase", False),
+}
+_UNITS = {"t": "_s", "u": "_percent", "p": "_MPa", "p_n": "_MPa"}
+#: Rise of the cavity pressure above its first sample that marks the melt's arrival at the
+#: gate sensor (MPa), when a record has no phase column (:func:`filling_window`).
+ONSET = 0.5
+#: The defaults of the simulated closed loop: CP-2 of Table 3 (forgetting, valve bounds,
+#: slope) and the paper's observer time constant (s).
+CP2 = table3_settings("CP-2")
+TAU_O = paper.constant("tau_o")
+#: Phases a phase column may name.
+_PHASES = {"runner", "filling", "packing", "holding"}
+
+
+#: The committed example record: cycle 0 of Table 1's experiment on the reference press
+#: (:func:`write_example`), with only what a real press records.
+EXAMPLE = paths.DATA / "examples" / "table1_cycle.csv"
+#: The columns of :data:`EXAMPLE`.
+EXAMPLE_COLUMNS = ("t", "u", "p", "p_n", "phase")
+
+
+def write_example(path=None, params=None):
+    """Export cycle 0 (seed 0) of :func:`~molding.experiments.openloop.dynamic_open_loop` as a
+    record a real press could give (:data:`EXAMPLE_COLUMNS`: no true pressure, no fill) to
+    ``path`` (default ``data/examples/table1_cycle.csv`` below
+    :func:`molding.utils.paths.user_data`). Returns the path."""
+    path = paths.user_data("examples/table1_cycle.csv") if path is None else Path(path)
+    dynamic_open_loop(seed=0, cycle=0, params=params).to_csv(path, columns=EXAMPLE_COLUMNS)
+    return path
+
+
+def read_record(path, columns=None):
+    """Read a recorded cycle (CSV) into a :class:`~molding.press.machine.CycleRecord`.
+
+    Parameters
+    ----------
+    path : path
+        The CSV file: a header row, then one row per sample.
+    columns : dict, optional
+        Header of each column where it differs from :data:`RECORD_COLUMNS`, e.g.
+        ``{"t": "time_s", "p": "cavity_MPa"}``. A mapped header must still end with its
+        unit (``_s``, ``_percent``, ``_MPa``); ``phase`` has none.
+
+    Returns
+    -------
+    CycleRecord
+        ``p_true``, ``p_h`` and ``fill`` are NaN (a real press has none); ``p_n`` is NaN
+        without a nozzle column; without a phase column, ``phase`` comes from the pressure
+        record by :func:`filling_window` (``extra["phase_source"]`` says which). ``dt`` is the
+        sampling interval (s), ``extra["path"]`` the file.
+
+    Raises
+    ------
+    ValueError
+        Naming the file, and the row and column where it applies: a missing column, a header
+        without its unit, a value that is not a number or not finite, time not increasing or
+        not uniformly sampled (to 1 %), an opening outside 0-100 %, an unknown phase, or a
+        filling window too short for the second-order model.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{path}: no such file")
+    columns = {} if columns is None else dict(columns)
+    unknown = sorted(set(columns) - set(RECORD_COLUMNS))
+    if unknown:
+        raise ValueError(f"columns: unknown name(s) {unknown}; accepted {sorted(RECORD_COLUMNS)}")
+    with path.open(encoding="utf-8", newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        raise ValueError(f"{path}: empty file (a header row and samples expected)")
+    header = [h.strip() for h in rows[0]]
+    where = {}
+    for name, (default, required) in RECORD_COLUMNS.items():
+        want = columns.get(name, default)
+        if name in _UNITS and not want.endswith(_UNITS[name]):
+            raise ValueError(
+                f"{path}: column {want!r} ({name}) has no unit in its header: it must end with "
+                f"{_UNITS[name]!r}"
+            )
+        if want in header:
+            where[name] = header.index(want)
+            continue
+        if required:
+            bare = [h for h in header if h.split("_")[0] == want.split("_")[0]]
+            hint = f" (found {bare[0]!r}: units absent or different?)" if bare else ""
+            raise ValueError(f"{path}: missing column {want!r} ({name}){hint}; header {header}")
+    data = {name: [] for name in where}
+    for i, row in enumerate(rows[1:], start=2):
+        if not any(cell.strip() for cell in row):
+            continue
+        for name, j in where.items():
+            if j >= len(row):
+                raise ValueError(f"{path}, row {i}: missing value in column {header[j]!r}")
+            cell = row[j].strip()
+            if name == "phase":
+                if cell not in _PHASES:
+                    raise ValueError(
+                        f"{path}, row {i}, column {header[j]!r}: unknown phase {cell!r}; "
+                        f"accepted {sorted(_PHASES)}"
+                    )
+                data[name].append(cell)
+                continue
+            try:
+                x = float(cell)
+            except ValueError:
+                raise ValueError(
+                    f"{path}, row {i}, column {header[j]!r}: {cell!r} is not a number"
+                ) from None
+            if not math.isfinite(x):
+                raise ValueError(f"{path}, row {i}, column {header[j]!r}: {cell} is not finite")
+            data[name].append(x)
+    n = len(data["t"])
+    if n < 3:
+        raise ValueError(f"{path}: {n} samples; a cycle needs many more")
+    t = np.array(data["t"])
+    steps = np.diff(t)
+    bad = np.flatnonzero(steps <= 0)
+    if len(bad):
+        raise ValueError(
+            f"{path}, row {bad[0] + 3}, column {header[where['t']]!r}: time not increasing "
+            f"({t[bad[0] + 1]:g} s after {t[bad[0]]:g} s)"
+        )
+    dt = float(np.median(steps))
+    off = np.flatnonzero(np.abs(steps - dt) > 0.01 * dt)
+    if len(off):
+        raise ValueError(
+            f"{path}, row {off[0] + 3}, column {header[where['t']]!r}: not uniformly sampled "
+            f"(a step of {steps[off[0]]:g} s where the record samples every {dt:g} s)"
+        )
+    u = np.array(data["u"])
+    out = np.flatnonzero((u < 0) | (u > 100))
+    if len(out):
+        raise ValueError(
+            f"{path}, row {out[0] + 2}, column {header[where['u']]!r}: opening {u[out[0]]:g} "
+            "outside 0-100 %"
+        )
+    p = np.array(data["p"])
+    nan = np.full(n, np.nan)
+    if "phase" in data:
+        phase, source = np.array(data["phase"], dtype="<U8"), "column"
+    else:
+        i0, i1 = filling_window(t, p)
+        phase = np.full(n, "runner", dtype="<U8")
+        phase[i0:i1] = "filling"
+        phase[i1:] = "packing"
+        source = "pressure rule"
+    record = CycleRecord(
+        t=t, u=u, p=p, p_true=nan, p_n=np.array(data["p_n"]) if "p_n" in data else nan.copy(),
+        p_h=nan.copy(), fill=nan.copy(), phase=phase, dt=dt, cycle=0, seed=-1,
+        extra={"path": str(path), "phase_source": source},
+    )  # fmt: skip
+    n_fill = int(record.mask("filling").sum())
+    need = BURN_IN + 2 * max(sum(nab) for nab in ORDERS.values())
+    if n_fill < need:
+        raise ValueError(
+            f"{path}: filling window of {n_fill} samples (phase from the {source}); the "
+            f"second-order model needs at least {need}"
+        )
+    return record
+
+
+def filling_window(t, p, onset=ONSET):
+    """The filling window ``(i0, i1)`` of a pressure record without a phase column.
+
+    The rule: the melt reaches the gate sensor at the first sample whose cavity pressure
+    exceeds the record's first sample by ``onset`` MPa (:data:`ONSET`, ten times the noise of
+    a typical transducer); switch-over is the first sample of the steep rise to the peak: the
+    largest one-sample rise between the arrival and the peak of the 5-sample moving average,
+    extended back over the samples just before it whose rise is at least half of it. Filling is
+    ``i0 <= k < i1``.
+
+    A real press knows its switch-over from the screw position; the pressure shows it only when
+    the valve is open: under Table 1's square wave a cavity that fills while the valve is
+    nearly shut packs a few samples later. ``tests/test_records.py`` measures the rule against
+    the phase column of the press's own records (Tables 1 and 2).
+
+    Parameters
+    ----------
+    t, p : array_like
+        Time (s) and measured cavity pressure (MPa).
+    onset : float
+        Pressure rise marking the melt's arrival (MPa), > 0.
+
+    Returns
+    -------
+    i0, i1 : int
+
+    Raises
+    ------
+    ValueError
+        When the pressure never rises by ``onset`` or peaks right after it.
+    """
+    t = v.finite_array("t", t, min_len=3)
+    p = v.finite_array("p", p, min_len=3)
+    v.same_length(t=t, p=p)
+    onset = v.positive("onset", onset)
+    above = np.flatnonzero(p > p[0] + onset)
+    if not len(above):
+        raise ValueError(
+            f"p: the cavity pressure never rises {onset:g} MPa above its first sample "
+            f"({p[0]:g} MPa): no filling in this record"
+        )
+    i0 = int(above[0])
+    ipk = i0 + int(np.argmax(_smooth(p)[i0:]))
+    rise = np.diff(p)  # rise[k - 1] = p[k] - p[k - 1]
+    if ipk - i0 < 2:
+        raise ValueError("p: the pressure peaks right after the melt arrives; no filling window")
+    i1 = i0 + 2 + int(np.argmax(rise[i0 + 1 : ipk]))
+    steep = rise[i1 - 1]
+    while i1 - 1 > i0 + 1 and rise[i1 - 2] >= 0.5 * steep:
+        i1 -= 1
+    return i0, i1
+
+
+def model_closed_loop(
+    a1, b1, t1, slope, duration, dt, p_of=0.0, forgetting=CP2["forgetting"], observer_pole=None,
+    u_min=CP2["u_min"], u_max=CP2["u_max"],
+):  # fmt: skip
+    """The STR of the paper on the first-order model ``y(k) = -a1 y(k-1) + b1 u(k-1)``.
+
+    The model is the plant (no noise), the STR starts from it (``theta0 = [a1, b1]``) and
+    adapts with ``forgetting``; the set-point is the ramp of eq (32) from ``p_of`` with
+    ``slope`` over ``duration`` seconds.
+
+    Parameters
+    ----------
+    a1, b1 : float
+        The identified model (eq 12), b1 in MPa per %.
+    t1 : float
+        Closed-loop pole in [0, 1) (eq 25).
+    slope : float
+        Set-point slope (MPa/s), > 0.
+    duration, dt : float
+        Seconds simulated and the sampling interval (s).
+    p_of : float
+        Pressure at the start (MPa).
+    forgetting, observer_pole, u_min, u_max
+        See :class:`~molding.algorithms.controllers.SelfTuningRegulator`.
+
+    Returns
+    -------
+    dict
+        ``t`` (s), ``r``, ``y`` (MPa), ``u`` (%), arrays; ``rms_error`` (MPa) of ``y - r``
+        after the first sample and ``saturated`` (fraction of samples whose preliminary
+        output lay outside the valve bounds).
+    """
+    slope = v.positive("slope", slope)
+    dt = v.positive("dt", dt)
+    n = max(int(round(v.positive("duration", duration) / dt)), 2)
+    str_ = SelfTuningRegulator(forgetting, t1, u_min, u_max, theta0=[a1, b1], p0=LOOP.p0,
+                               observer_pole=observer_pole)  # fmt: skip
+    t = np.arange(n) * dt
+    r = filling_setpoint(t, p_of, slope)
+    y, u = np.empty(n), np.empty(n)
+    sat = 0
+    y_k, u_prev = float(p_of), 0.0
+    for k in range(n):
+        if k:
+            y_k = -a1 * y[k - 1] + b1 * u_prev
+        y[k] = y_k
+        u[k] = u_prev = str_.step(r=float(r[k]), y=y_k)
+        sat += not (u_min <= str_.v <= u_max)
+    e = y[1:] - r[1:]
+    return {"t": t, "r": r, "y": y, "u": u, "rms_error": float(np.sqrt(np.mean(e**2))),
+            "saturated": sat / n}  # fmt: skip
+
+
+def identify_record(
+    record, lambdas=(0.75, 0.90, 0.95, 0.99), t1=LOOP.t1, forgetting=CP2["forgetting"],
+    tau_o=TAU_O, slope=CP2["slope"], u_min=CP2["u_min"], u_max=CP2["u_max"],
+):  # fmt: skip
+    """What the paper reports for its press, on one recorded cycle.
+
+    Parameters
+    ----------
+    record : CycleRecord
+        From :func:`read_record` (or a record of the virtual press).
+    lambdas : sequence of float
+        Forgetting factors of Table 4.
+    t1 : float
+        The chosen closed-loop pole (default the paper's 0.7).
+    forgetting : float
+        The forgetting factor whose first-order fit the STR design uses (default CP-2's).
+    tau_o : float
+        Observer time constant (s; default Table 3's 0.04 s).
+    slope : float
+        Set-point slope of the simulated closed loop (MPa/s; default CP-2's 3.1).
+    u_min, u_max : float
+        Valve bounds of that loop (%).
+
+    Returns
+    -------
+    dict
+        ``window`` (first and last filling sample, their times, the filling time t_f, where
+        the phase came from), ``table4`` (rows of
+        :func:`~molding.experiments.identification.identification_rows`: every reading of
+        y_e), ``packing`` (p_ef, p_pp, tau_p of eq 33 and the pole exp(-dt/tau_p) of eq 25
+        with beta = tau_p, or the reason there is none), ``peak`` (smoothed cavity and nozzle
+        peaks, MPa), ``design`` (the model used, g0 and h of eq 26, the observer form's
+        polynomials), ``closed_loop`` (:func:`model_closed_loop` for the plain STR and the
+        observer form; arrays under ``traces``).
+    """
+    lambdas = tuple(float(x) for x in lambdas)
+    if forgetting not in lambdas:
+        raise ValueError(f"forgetting must be one of lambdas {lambdas}, got {forgetting}")
+    slope = v.positive("slope", slope)
+    tau_o = v.positive("tau_o", tau_o)
+    sel = record.mask("filling")
+    idx = np.flatnonzero(sel)
+    i0, i1 = int(idx[0]), int(idx[-1])
+    window = {
+        "first_sample": i0, "last_sample": i1, "n_samples": int(sel.sum()),
+        "t_start_s": float(record.t[i0]), "t_end_s": float(record.t[i1]),
+        "filling_time_s": float(record.t[i1] - record.t[i0] + record.dt),
+        "dt_s": float(record.dt), "phase_source": record.extra.get("phase_source", "press"),
+    }  # fmt: skip
+    rows, fits = identification_rows(record, lambdas)
+    packing = {"p_ef_MPa": None, "p_pp_MPa": None, "tau_p_s": None, "t1": None, "reason": None}
+    win = _packing_window(record) if phase_start(record, "packing") is not None else None
+    if win is None:
+        packing["reason"] = "the record has no packing phase"
+    else:
+        try:
+            p_ef, p_pp, tau_p = packing_fit(record.t[win], record.p[win])
+        except ValueError as exc:
+            packing["reason"] = str(exc)
+        else:
+            packing.update(p_ef_MPa=p_ef, p_pp_MPa=p_pp, tau_p_s=tau_p,
+                           t1=pole_from_time_constant(tau_p, record.dt))  # fmt: skip
+    fit = fits[(1, forgetting)]
+    a1, b1 = (float(x) for x in fit.theta)
+    g0, h = pole_placement_first_order(a1, b1, t1)
+    alpha_o = pole_from_time_constant(tau_o, record.dt)
+    f, g, hh = rst_design(a1, b1, t1, observer_pole=alpha_o)
+    design = {
+        "forgetting": forgetting, "a1": a1, "b1_MPa_per_percent": b1, "t1": float(t1),
+        "g0_percent_per_MPa": g0, "h_percent_per_MPa": h, "tau_o_s": tau_o,
+        "alpha_o": alpha_o, "observer_F": [float(x) for x in f],
+        "observer_G": [float(x) for x in g], "observer_H": [float(x) for x in hh],
+    }  # fmt: skip
+    p_of = float(record.p[i0])
+    loops, traces = {}, {}
+    for name, pole in (("plain", None), ("observer", alpha_o)):
+        run = model_closed_loop(a1, b1, t1, slope, window["filling_time_s"], record.dt,
+                                p_of=p_of, forgetting=forgetting, observer_pole=pole,
+                                u_min=u_min, u_max=u_max)  # fmt: skip
+        loops[name] = {"rms_error_MPa": run["rms_error"], "saturated": run["saturated"]}
+        traces[name] = run
+    peak = {"cavity_MPa": smoothed_peak(record.p),
+            "nozzle_MPa": smoothed_peak(record.p_n) if np.isfinite(record.p_n).all() else None}  # fmt: skip
+    return {
+        "record": record.extra.get("path"),
+        "window": window,
+        "table4": rows,
+        "packing": packing,
+        "peak": peak,
+        "design": design,
+        "closed_loop": {
+            "slope_MPa_per_s": slope,
+            "u_min_percent": u_min,
+            "u_max_percent": u_max,
+            "p_of_MPa": p_of,
+            **loops,
+        },  # fmt: skip
+        "traces": traces,
+    }
