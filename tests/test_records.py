@@ -8,7 +8,7 @@ import pytest
 
 from molding import __main__ as cli
 from molding.experiments import identification_rows, phase_start, records
-from molding.experiments.openloop import dynamic_open_loop, static_open_loop
+from molding.experiments.openloop import dynamic_open_loop, packing_fit, static_open_loop
 from molding.reporting import own_press
 
 
@@ -70,6 +70,21 @@ def test_the_closed_loop_on_the_model_tracks_the_ramp():
     lag = run["r"][-1] - run["y"][-1]
     assert lag == pytest.approx(slope * dt / (1 - t1), rel=1e-6)
     assert run["saturated"] == 0.0
+
+
+def test_the_tau_p_interval_covers_the_truth_and_narrows_with_data():
+    rng = np.random.default_rng(7)
+    widths = []
+    for n in (20, 80):
+        t = np.linspace(0.0, 0.4, n)
+        p = 10 + 8 * (1 - np.exp(-t / 0.08)) + rng.normal(0.0, 0.1, n)
+        p_ef, p_pp, tau = packing_fit(t, p)
+        lo, hi = records.tau_p_interval(t, p, tau)
+        assert lo < tau < hi and lo < 0.08 < hi
+        widths.append(hi - lo)
+    assert widths[1] < widths[0] / 1.5
+    with pytest.raises(ValueError, match="level must be"):
+        records.tau_p_interval(t, p, tau, level=1.0)
 
 
 def test_the_pressure_rule_against_the_phase_column():

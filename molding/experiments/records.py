@@ -52,6 +52,7 @@ __all__ = [
     "write_example",
     "identify_record",
     "model_closed_loop",
+    "tau_p_interval",
 ]
 
 #: The columns a record may hold: name -> (header in the CSV, required). The header carries
@@ -275,6 +276,57 @@ def filling_window(t, p, onset=ONSET):
     return i0, i1
 
 
+def tau_p_interval(t, p, tau_p, level=0.95):
+    """Confidence interval of eq (33)'s tau_p on one packing rise, by profile least squares.
+
+    For each tau the model is linear in ``(p_ef, p_pp)``; the interval is the tau whose
+    residual sum of squares stays below ``RSS_min (1 + F / (n - 3))`` (``F`` the ``level``
+    quantile of Fisher's F(1, n - 3); Bates and Watts, *Nonlinear Regression Analysis*, 1988,
+    sec. 6.1). An end that the data cannot bound within ``[1e-4 s, 100 x the window]`` is None.
+
+    Parameters
+    ----------
+    t, p : array_like
+        Time (s) and cavity pressure (MPa) of the rise (``t[0]`` its origin), n >= 5.
+    tau_p : float
+        The least-squares tau_p (s), e.g. from :func:`~molding.experiments.openloop.packing_fit`.
+    level : float
+        Confidence level in (0, 1).
+
+    Returns
+    -------
+    lo, hi : float or None
+        Seconds.
+    """
+    from scipy.optimize import brentq
+    from scipy.stats import f as fisher
+
+    t = v.finite_array("t", t, min_len=5)
+    p = v.finite_array("p", p, min_len=5)
+    v.same_length(t=t, p=p)
+    tau_p = v.positive("tau_p", tau_p)
+    level = v.in_range("level", level, 0.0, 1.0, low_open=True, high_open=True)
+    t = t - t[0]
+    n = len(t)
+
+    def rss(log_tau):
+        basis = np.column_stack(
+            [np.exp(-t / math.exp(log_tau)), 1.0 - np.exp(-t / math.exp(log_tau))]
+        )
+        coef = np.linalg.lstsq(basis, p, rcond=None)[0]
+        return float(np.sum((p - basis @ coef) ** 2))
+
+    x0 = math.log(tau_p)
+    limit = rss(x0) * (1.0 + fisher.ppf(level, 1, n - 3) / (n - 3))
+    ends = []
+    for edge in (math.log(1e-4), math.log(100 * max(t[-1], 1e-6))):
+        if rss(edge) <= limit:
+            ends.append(None)
+        else:
+            ends.append(math.exp(brentq(lambda x: rss(x) - limit, min(x0, edge), max(x0, edge))))
+    return ends[0], ends[1]
+
+
 def model_closed_loop(
     a1, b1, t1, slope, duration, dt, p_of=0.0, forgetting=CP2["forgetting"], observer_pole=None,
     u_min=CP2["u_min"], u_max=CP2["u_max"],
@@ -358,7 +410,8 @@ def identify_record(
         the phase came from), ``table4`` (rows of
         :func:`~molding.experiments.identification.identification_rows`: every reading of
         y_e), ``packing`` (p_ef, p_pp, tau_p of eq 33 and the pole exp(-dt/tau_p) of eq 25
-        with beta = tau_p, or the reason there is none), ``peak`` (smoothed cavity and nozzle
+        with beta = tau_p; the 95 % interval of tau_p (:func:`tau_p_interval`) and the pole
+        range it implies; or the reason there is none), ``peak`` (smoothed cavity and nozzle
         peaks, MPa), ``design`` (the model used, g0 and h of eq 26, the observer form's
         polynomials), ``closed_loop`` (:func:`model_closed_loop` for the plain STR and the
         observer form; arrays under ``traces``).
@@ -378,7 +431,8 @@ def identify_record(
         "dt_s": float(record.dt), "phase_source": record.extra.get("phase_source", "press"),
     }  # fmt: skip
     rows, fits = identification_rows(record, lambdas)
-    packing = {"p_ef_MPa": None, "p_pp_MPa": None, "tau_p_s": None, "t1": None, "reason": None}
+    packing = {"p_ef_MPa": None, "p_pp_MPa": None, "tau_p_s": None, "t1": None,
+               "tau_p_95_s": None, "t1_range": None, "reason": None}  # fmt: skip
     win = _packing_window(record) if phase_start(record, "packing") is not None else None
     if win is None:
         packing["reason"] = "the record has no packing phase"
@@ -388,8 +442,11 @@ def identify_record(
         except ValueError as exc:
             packing["reason"] = str(exc)
         else:
+            lo, hi = tau_p_interval(record.t[win], record.p[win], tau_p)
+            pole = [None if x is None else pole_from_time_constant(x, record.dt) for x in (lo, hi)]
             packing.update(p_ef_MPa=p_ef, p_pp_MPa=p_pp, tau_p_s=tau_p,
-                           t1=pole_from_time_constant(tau_p, record.dt))  # fmt: skip
+                           t1=pole_from_time_constant(tau_p, record.dt), tau_p_95_s=[lo, hi],
+                           t1_range=pole)  # fmt: skip
     fit = fits[(1, forgetting)]
     a1, b1 = (float(x) for x in fit.theta)
     g0, h = pole_placement_first_order(a1, b1, t1)

@@ -117,8 +117,9 @@ def report_text(report):
     else:
         out.append(
             f"packing (eq 33): p_ef = {pk['p_ef_MPa']:.2f} MPa, p_pp = {pk['p_pp_MPa']:.2f} MPa, "
-            f"tau_p = {pk['tau_p_s']:.4f} s -> pole t1 = exp(-dt/tau_p) = {pk['t1']:.3f} (eq 25, "
-            "beta = tau_p)"
+            f"tau_p = {pk['tau_p_s']:.4f} s (95 % interval {_g(pk['tau_p_95_s'][0])}-"
+            f"{_g(pk['tau_p_95_s'][1])} s) -> pole t1 = exp(-dt/tau_p) = {pk['t1']:.3f}, range "
+            f"{_g(pk['t1_range'][0], '.3f')}-{_g(pk['t1_range'][1], '.3f')} (eq 25, beta = tau_p)"
         )
     out += [
         f"peaks (5-sample mean): cavity {_g(report['peak']['cavity_MPa'])} MPa, nozzle "
