@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from molding.algorithms import kernels as K
 from molding.utils import validation as v
 
 __all__ = [
@@ -169,16 +170,25 @@ def cavity_setpoint(t, p_of, slope, t_f, p_pp, tau_p):
     float or numpy.ndarray
         Set-point (MPa).
 
+    Notes
+    -----
+    Evaluates :func:`molding.algorithms.kernels.setpoint`, the profile every closed-loop
+    engine uses (through :func:`~molding.algorithms.kernels.setpoint_schedule`).
+
     Examples
     --------
     >>> cavity_setpoint([0.0, 1.0], 0.0, 3.0, 1.0, 20.0, 0.16).tolist()
     [0.0, 3.0]
     """
     t = _time(t)
-    t_f = v.positive("t_f", t_f)
-    p_ef = p_of + v.finite_scalar("slope", slope) * t_f
-    fill = filling_setpoint(t, p_of, slope)
-    pack = packing_setpoint(np.maximum(t - t_f, 0.0), p_ef, p_pp, tau_p)
+    args = (
+        v.finite_scalar("p_of", p_of),
+        v.finite_scalar("slope", slope),
+        v.positive("t_f", t_f),
+        v.finite_scalar("p_pp", p_pp),
+        v.positive("tau_p", tau_p),
+    )
     if type(t) is float:  # one sample (the control loop): no array round trip
-        return fill if t <= t_f else pack
-    return _out(np.where(t <= t_f, fill, pack))
+        return K.setpoint(t, *args)
+    out = np.fromiter((K.setpoint(float(x), *args) for x in t.ravel()), float, t.size)
+    return _out(out.reshape(t.shape))
