@@ -398,7 +398,17 @@ def _regressor_matrix(y, u, na, nb):
 
 
 def loss_vn(errors):
-    """Loss ``V_N = (1/N) sum 1/2 e(k)^2`` of eq (35), in MPa^2.
+    """Loss ``V_N = (1/N) sum 1/2 e(k)^2`` of eq (35).
+
+    Parameters
+    ----------
+    errors : array_like
+        Prediction errors ``y(k) - y_e(k, theta)`` (MPa), at least one, finite.
+
+    Returns
+    -------
+    float
+        V_N (MPa^2).
 
     Examples
     --------
@@ -411,6 +421,20 @@ def loss_vn(errors):
 
 def fpe(vn, n_params, n_samples):
     """Akaike's final prediction error ``(1 + n/N) / (1 - n/N) V_N`` (eq 35).
+
+    Parameters
+    ----------
+    vn : float
+        V_N (MPa^2), >= 0.
+    n_params : int
+        n, the number of estimated parameters.
+    n_samples : int
+        N, the number of errors, > n_params.
+
+    Returns
+    -------
+    float
+        FPE (MPa^2).
 
     Raises
     ------
@@ -591,6 +615,16 @@ def n_over_N_from_ratio(fpe_value, vn):
     """The ratio n/N that eq (35) implies for a printed pair (V_N, FPE).
 
     ``FPE / V_N = (1 + x) / (1 - x)`` gives ``x = n/N = (rho - 1) / (rho + 1)``.
+
+    Parameters
+    ----------
+    fpe_value, vn : float
+        FPE and V_N as printed (MPa^2), ``vn > 0``.
+
+    Returns
+    -------
+    float
+        n/N.
 
     Examples
     --------

@@ -78,7 +78,21 @@ class DigitalFilter:
 
 
 def butterworth(order, cutoff, dt):
-    """Low-pass Butterworth design ``(b, a)`` of ``order`` with cutoff ``cutoff`` Hz at sampling ``dt`` s.
+    """Low-pass Butterworth design (scipy) for a sampled measurement.
+
+    Parameters
+    ----------
+    order : int
+        Filter order, >= 1.
+    cutoff : float
+        Cutoff frequency (Hz), below the Nyquist frequency ``1 / (2 dt)``.
+    dt : float
+        Sampling interval (s), > 0.
+
+    Returns
+    -------
+    b, a : numpy.ndarray
+        Numerator and denominator in z^-1.
 
     Examples
     --------
@@ -97,6 +111,26 @@ def butterworth(order, cutoff, dt):
 
 
 def first_order_filter(tau, dt):
-    """First-order low pass ``(1 - alpha) / (1 - alpha z^-1)``, ``alpha = exp(-dt/tau)`` (tau in s)."""
+    """First-order low pass ``(1 - alpha) / (1 - alpha z^-1)``, ``alpha = exp(-dt/tau)``.
+
+    Parameters
+    ----------
+    tau : float
+        Time constant (s), > 0.
+    dt : float
+        Sampling interval (s), > 0.
+
+    Returns
+    -------
+    b, a : numpy.ndarray
+        Numerator and denominator in z^-1 (unit static gain), for
+        :class:`DigitalFilter` or the STR's ``measurement_filter``.
+
+    Examples
+    --------
+    >>> b, a = first_order_filter(0.04, 0.02)
+    >>> round(float(b.sum() / a.sum()), 12)
+    1.0
+    """
     alpha = math.exp(-chk.positive("dt", dt) / chk.positive("tau", tau))
     return np.array([1.0 - alpha]), np.array([1.0, -alpha])

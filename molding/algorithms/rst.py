@@ -231,12 +231,40 @@ def _tf(num, den, dt):
 
 
 def loop_tf(a, b, f, g, dt):
-    """Loop transfer ``L = z^-1 B G / (A F)`` of plant ``(A, B)`` and controller ``(F, G)``."""
+    """Loop transfer ``L = z^-1 B G / (A F)`` of plant ``(A, B)`` and controller ``(F, G)``.
+
+    Parameters
+    ----------
+    a, b, f, g : array_like
+        Polynomials in z^-1, as :func:`closed_loop_tf`.
+    dt : float
+        Sampling interval (s).
+
+    Returns
+    -------
+    control.TransferFunction
+        Discrete-time, in z.
+    """
     return _tf(np.convolve(np.concatenate([[0.0], b]), g), np.convolve(a, f), dt)
 
 
 def closed_loop_tf(a, b, f, g, h, dt):
-    """Closed loop from r to y: ``z^-1 B H / (A F + z^-1 B G)`` (without saturation)."""
+    """Closed loop from r to y: ``z^-1 B H / (A F + z^-1 B G)`` (eq 22, without saturation).
+
+    Parameters
+    ----------
+    a, b : array_like
+        Plant polynomials in z^-1 (``A`` monic, ``B`` from b1).
+    f, g, h : array_like
+        Controller polynomials ``F``, ``G``, ``H`` (eq 21).
+    dt : float
+        Sampling interval (s).
+
+    Returns
+    -------
+    control.TransferFunction
+        Discrete-time, in z.
+    """
     zb = np.concatenate([[0.0], b])
     af = np.convolve(a, f)
     bg = np.convolve(zb, g)

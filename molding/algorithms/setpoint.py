@@ -134,6 +134,20 @@ def slope_for_peak(p_pp, intercept=EQ34_INTERCEPT, coefficient=EQ34_COEFFICIENT)
 def peak_for_slope(slope, intercept=EQ34_INTERCEPT, coefficient=EQ34_COEFFICIENT):
     """Peak pressure predicted by eq (34): ``intercept + coefficient * slope``.
 
+    Parameters
+    ----------
+    slope : float or array_like
+        Filling-slope set-point (MPa/s), finite.
+    intercept : float
+        Eq (34)'s intercept (MPa; default as printed, 18.95).
+    coefficient : float
+        Eq (34)'s coefficient (s; default as printed, 0.6).
+
+    Returns
+    -------
+    float or numpy.ndarray
+        Peak pressure (MPa).
+
     Examples
     --------
     >>> round(peak_for_slope(3.1), 6)

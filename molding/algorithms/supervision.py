@@ -180,7 +180,19 @@ A_T, A_DETECTOR, A_EVIDENCE, A_THRESHOLD, A_CLEARED, A_CAUSE, A_K, N_ALARM_COLUM
 
 
 def buffer_size(window, chi2_window):
-    """Length of the supervisor's buffer vector (:func:`_buffers`)."""
+    """Length of the supervisor's buffer vector (:func:`_buffers`).
+
+    Parameters
+    ----------
+    window : int
+        Samples of the detectors' moving statistics.
+    chi2_window : int
+        Samples of the innovation chi-square test.
+
+    Returns
+    -------
+    int
+    """
     return 2 * chi2_window + 3 * window + 6 * window
 
 

@@ -178,6 +178,7 @@ class BatchResult:
 
     @property
     def n_samples(self):
+        """Samples per cycle (the length of each row of ``p``, ``u``, ``r`` and ``v``)."""
         return self.p.shape[1]
 
     def result(self, i):

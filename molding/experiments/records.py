@@ -84,10 +84,22 @@ EXAMPLE_COLUMNS = ("t", "u", "p", "p_n", "phase")
 
 
 def write_example(path=None, params=None):
-    """Export cycle 0 (seed 0) of :func:`~molding.experiments.openloop.dynamic_open_loop` as a
-    record a real press could give (:data:`EXAMPLE_COLUMNS`: no true pressure, no fill) to
-    ``path`` (default ``data/examples/table1_cycle.csv`` below
-    :func:`molding.utils.paths.user_data`). Returns the path."""
+    """Export the example record: cycle 0 (seed 0) of Table 1's experiment as a real press gives it.
+
+    Parameters
+    ----------
+    path : path, optional
+        Where to write (default ``data/examples/table1_cycle.csv`` below
+        :func:`molding.utils.paths.user_data`, the checkout's own in a source checkout).
+    params : MachineParams, optional
+        The press (default the calibrated reference press).
+
+    Returns
+    -------
+    pathlib.Path
+        The file: :func:`~molding.experiments.openloop.dynamic_open_loop`'s record with only
+        :data:`EXAMPLE_COLUMNS` (no true pressure, no fill).
+    """
     path = paths.user_data("examples/table1_cycle.csv") if path is None else Path(path)
     dynamic_open_loop(seed=0, cycle=0, params=params).to_csv(path, columns=EXAMPLE_COLUMNS)
     return path

@@ -155,15 +155,18 @@ class Fault:
         self.state[:] = 0.0
 
     def valve(self, t, u):
+        """The opening (%) the valve applies when ``u`` (%) is commanded at time ``t`` (s)."""
         return u
 
     def sensor(self, t, y):
+        """The reading (MPa) the transducer gives for the measured pressure ``y`` (MPa)."""
         return y
 
     def plant(self, t, machine):
         """Change the press at time ``t`` (called before each interval)."""
 
     def setpoint(self, t, r):
+        """The set-point (MPa) the controller receives for the scheduled ``r`` (MPa)."""
         return r
 
     def __repr__(self):

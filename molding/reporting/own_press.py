@@ -33,7 +33,28 @@ FILES = ("identify.json", "table4.csv", "closed_loop.csv", "identify.svg")
 
 
 def parse_columns(text):
-    """``"t=time_s,p=cavity_MPa"`` -> ``{"t": "time_s", "p": "cavity_MPa"}``."""
+    """The ``--columns`` option as a mapping.
+
+    Parameters
+    ----------
+    text : str
+        ``NAME=HEADER`` pairs separated by commas (names of
+        :data:`~molding.experiments.records.RECORD_COLUMNS`); empty for none.
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    ValueError
+        For an item that is not ``NAME=HEADER``.
+
+    Examples
+    --------
+    >>> parse_columns("t=time_s, p=cavity_MPa")
+    {'t': 'time_s', 'p': 'cavity_MPa'}
+    """
     out = {}
     for item in filter(None, (s.strip() for s in (text or "").split(","))):
         name, sep, header = item.partition("=")
@@ -44,10 +65,31 @@ def parse_columns(text):
 
 
 def identify_file(path, output=None, columns=None, **options):
-    """Read a record (:func:`~molding.experiments.records.read_record`), answer it
-    (:func:`~molding.experiments.records.identify_record`, ``options`` passed on) and, when
-    ``output`` is a folder, write the report there (:func:`write_report`). Returns
-    ``(record, report)``."""
+    """Read a record, answer it as the paper answers for its press and optionally write the report.
+
+    Parameters
+    ----------
+    path : path
+        The CSV record (:func:`~molding.experiments.records.read_record`).
+    output : path, optional
+        A folder to write the report into (:func:`write_report`); None writes nothing.
+    columns : dict, optional
+        Headers that differ from :data:`~molding.experiments.records.RECORD_COLUMNS`.
+    **options
+        Passed to :func:`~molding.experiments.records.identify_record` (``t1``,
+        ``forgetting``, ``slope``, ``u_min``, ``u_max``, ``tau_o``, ``lambdas``).
+
+    Returns
+    -------
+    record : CycleRecord
+    report : dict
+        As :func:`~molding.experiments.records.identify_record` returns it.
+
+    Raises
+    ------
+    ValueError
+        For a bad record (naming the file, row and column) or bad options; nothing is written.
+    """
     record = records.read_record(path, columns)
     report = records.identify_record(record, **options)
     if output is not None:
@@ -66,8 +108,23 @@ def _svg(record, report):
 
 
 def write_report(record, report, output):
-    """Write :data:`FILES` into the folder ``output`` (created), every file rendered before
-    the first is written. Returns the paths."""
+    """Write the report's files into a folder, every file rendered before the first is written.
+
+    Parameters
+    ----------
+    record : CycleRecord
+        The record the report answers (for the figure).
+    report : dict
+        From :func:`~molding.experiments.records.identify_record`.
+    output : path
+        The folder (created): :data:`FILES`, that is ``identify.json`` (the report without the
+        traces), ``table4.csv`` (MPa^2), ``closed_loop.csv`` (s, MPa, %) and ``identify.svg``
+        (:func:`~molding.reporting.plotting.plot_identified`).
+
+    Returns
+    -------
+    list of pathlib.Path
+    """
     from molding.reporting.plotting import csv_text
 
     rows = report["table4"]
@@ -96,7 +153,17 @@ def _g(x, fmt=".4g"):
 
 
 def report_text(report):
-    """The report as the command prints it."""
+    """The report as ``python -m molding identify`` prints it.
+
+    Parameters
+    ----------
+    report : dict
+        From :func:`~molding.experiments.records.identify_record`.
+
+    Returns
+    -------
+    str
+    """
     w, pk, d, cl = report["window"], report["packing"], report["design"], report["closed_loop"]
     out = [
         f"record: {report['record']}",
