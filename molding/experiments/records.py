@@ -481,7 +481,7 @@ def identify_record(
     peak = {"cavity_MPa": smoothed_peak(record.p),
             "nozzle_MPa": smoothed_peak(record.p_n) if np.isfinite(record.p_n).all() else None}  # fmt: skip
     return {
-        "record": record.extra.get("path"),
+        "record": paths.shown(record.extra.get("path")),
         "window": window,
         "table4": rows,
         "packing": packing,

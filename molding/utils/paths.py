@@ -72,6 +72,17 @@ def output_root() -> Path:
     return ROOT if ROOT is not None else Path.cwd()
 
 
+def shown(path) -> str | None:
+    """``path`` as a report records it: relative to the checkout when inside it (so a committed
+    result names no machine's folders), else as given."""
+    if path is None:
+        return None
+    full = Path(path).resolve()
+    if ROOT is not None and full.is_relative_to(ROOT):
+        return str(full.relative_to(ROOT))
+    return str(path)
+
+
 def user_data(name: str = "") -> Path:
     """Where calibrated presses and saved ensembles are written: ``data/`` below
     :func:`output_root` (the checkout's ``data/`` itself in a checkout)."""
