@@ -6,8 +6,8 @@ STAMP := $(VENV)/.installed
 NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]-*.ipynb))
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: setup setup-browser reproduce check-reproducible test unit notebooks-test nbval lint lab \
-	test-browser browser-if-present bench ensemble clean
+.PHONY: setup setup-browser setup-docs reproduce check-reproducible test unit notebooks-test nbval \
+	lint lab docs test-browser browser-if-present bench ensemble clean
 
 setup: $(STAMP)
 
@@ -26,6 +26,7 @@ $(STAMP): requirements.txt requirements-extra.txt requirements-nodeps.txt pyproj
 ## writing results/ and figures/, then refresh the README's generated tables from results/.
 reproduce: $(STAMP)
 	$(BIN)/python -m molding.reporting.run_notebooks --timings $(VENV)/notebook-seconds.json $(NOTEBOOKS)
+	$(BIN)/python -m molding.reporting.gallery
 	$(BIN)/python -m molding.reporting.readme
 
 ## Run reproduce twice, each from a clean state (generated results/ and figures/ removed;
@@ -47,9 +48,32 @@ check-reproducible: $(STAMP)
 	else echo "check-reproducible: files differ (first run <, second run >):"; \
 	  cat $(VENV)/hash.diff; exit 1; fi
 
-## The test suite: lint, unit tests + doctests, quick papermill runs, nbval, and the browser
-## test when Chromium is installed (`make setup-browser`; .ci/run installs it first).
-test: lint unit notebooks-test nbval browser-if-present
+## The test suite: lint, unit tests + doctests, quick papermill runs, nbval, the docs site, and
+## the browser tests when Chromium is installed (`make setup-browser`; .ci/run installs it first).
+test: lint unit notebooks-test nbval docs browser-if-present
+
+## MathJax for the docs site, from npm's registry (the site serves it itself: no CDN).
+MATHJAX_VERSION := 3.2.2
+DOCS_STATIC := $(VENV)/docs-static
+MATHJAX := $(DOCS_STATIC)/mathjax/tex-chtml.js
+setup-docs: $(MATHJAX)
+
+$(MATHJAX):
+	@command -v npm > /dev/null || { echo "setup-docs: npm is missing: install Node.js and npm (as root: apt-get install -y npm)"; exit 1; }
+	npm install --prefix $(VENV)/npm --no-save --no-audit --no-fund --loglevel=error mathjax@$(MATHJAX_VERSION)
+	rm -rf $(DOCS_STATIC)/mathjax && mkdir -p $(DOCS_STATIC)
+	cp -r $(VENV)/npm/node_modules/mathjax/es5 $(DOCS_STATIC)/mathjax
+
+## The documentation site: Sphinx into docs/_build/html, from scratch each time (an incremental
+## build would not repeat the warnings of unchanged pages), warnings as errors, nitpicky; then
+## the README's links into the built site.
+docs: $(STAMP)
+	@if [ ! -f $(MATHJAX) ]; then \
+	  echo "make docs: MathJax is missing ($(MATHJAX)): run 'make setup-docs' (npm install mathjax@$(MATHJAX_VERSION))"; exit 1; fi
+	rm -rf docs/_build docs/api/generated
+	$(BIN)/sphinx-build -q -E -W --keep-going -n -b html docs docs/_build/html
+	$(BIN)/python -m molding.reporting.readme --links
+	@echo "make docs: open docs/_build/html/index.html"
 
 CHROMIUM := $(shell command -v chromium || command -v chromium-browser)
 
@@ -60,8 +84,8 @@ setup-browser:
 	else echo "setup-browser: Chromium is missing; as root run: apt-get update && apt-get install -y chromium"; exit 1; fi
 
 ## JupyterLab in headless Chromium: every notebook renders, 10-explore's sliders work, saving
-## an unchanged notebook changes nothing (one JupyterLab + Chromium per core, pytest-xdist).
-## Screenshots in .venv/browser/.
+## an unchanged notebook changes nothing (one JupyterLab + Chromium per core, pytest-xdist); the
+## built docs site (make docs) renders offline and its search works. Screenshots in .venv/browser/.
 test-browser: $(STAMP)
 	@if [ -z "$(CHROMIUM)" ]; then \
 	  echo "test-browser: Chromium is not installed: run 'make setup-browser' (apt-get install chromium)"; exit 1; fi
@@ -114,5 +138,6 @@ bench: $(STAMP)
 	$(BIN)/python -m molding.reporting.readme
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info tests/__pycache__
+	rm -rf $(VENV) .pytest_cache .ruff_cache build *.egg-info tests/__pycache__ docs/_build \
+	  docs/api/generated docs/api/*.rst
 	find molding -name __pycache__ -type d -prune -exec rm -rf {} +

@@ -19,7 +19,6 @@ import json
 import os
 import re
 import secrets
-import shutil
 import signal
 import socket
 import subprocess
@@ -32,17 +31,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
-SHOTS = ROOT / ".venv" / "browser"
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-CHROMIUM_FLAGS = [
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 #: Lab settings: no autosave (a test run must never write a notebook) and every cell
 #: rendered (JupyterLab 4 otherwise renders only the cells in view).
 SETTINGS = {
@@ -53,9 +41,6 @@ SETTINGS = {
         "checkForUpdates": False,
     },
 }
-
-if CHROMIUM is None:
-    pytest.exit("Chromium is not installed: run `make setup-browser` (apt-get install chromium)", 2)
 
 
 def free_port():
@@ -110,29 +95,6 @@ def lab(tmp_path_factory):
         except (ProcessLookupError, subprocess.TimeoutExpired):
             os.killpg(proc.pid, signal.SIGKILL)
         log.close()
-
-
-@pytest.fixture(scope="session")
-def browser():
-    from playwright.sync_api import sync_playwright
-
-    SHOTS.mkdir(parents=True, exist_ok=True)
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
-        yield b
-        b.close()
-    print(f"\nscreenshots: {SHOTS}")
-
-
-@pytest.fixture
-def page(browser):
-    context = browser.new_context(viewport={"width": 1400, "height": 1000})
-    pg = context.new_page()
-    pg.errors = []
-    pg.on("console", lambda m: m.type == "error" and pg.errors.append(f"console: {m.text}"))
-    pg.on("pageerror", lambda e: pg.errors.append(f"page: {e}"))
-    yield pg
-    context.close()
 
 
 def open_notebook(page, lab, name):
@@ -198,7 +160,7 @@ RAW_MATH = re.compile(r"\$[^$\s][^$]*\$")
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name[:2])
-def test_notebook_renders(page, lab, path):
+def test_notebook_renders(page, lab, shots, path):
     open_notebook(page, lab, path.name)
     notebook = page.locator(".jp-NotebookPanel:visible").first
     want = images_in_file(path)
@@ -213,7 +175,7 @@ def test_notebook_renders(page, lab, path):
         if (n_img == want and not raw) or time.time() > deadline:
             break
         time.sleep(0.5)
-    page.screenshot(path=str(SHOTS / f"{path.stem}.png"))
+    page.screenshot(path=str(shots / f"{path.stem}.png"))
     assert n_img == want, f"{n_img} images shown, {want} in the file"
     assert not raw, f"formulas left unrendered: {[RAW_MATH.search(t).group(0) for t in raw][:3]}"
     time.sleep(1)  # the kernel is idle: give JupyterLab the time to mark the document modified
@@ -237,7 +199,7 @@ def git_status(path):
     return out.stdout.strip()
 
 
-def test_explore_run_all_gives_working_sliders(page, lab):
+def test_explore_run_all_gives_working_sliders(page, lab, shots):
     open_notebook(page, lab, "10-explore.ipynb")
     page.locator(".lm-MenuBar-itemLabel", has_text=re.compile(r"^Run$")).click()
     page.locator(".lm-Menu-itemLabel", has_text=re.compile(r"^Run All Cells$")).click()
@@ -246,7 +208,7 @@ def test_explore_run_all_gives_working_sliders(page, lab):
     assert sliders.count() == 6
     out = page.locator(".jp-NotebookPanel:visible .widget-output").last
     out.locator("img").first.wait_for(timeout=60_000)
-    page.screenshot(path=str(SHOTS / "10-explore-run-all.png"))
+    page.screenshot(path=str(shots / "10-explore-run-all.png"))
     src0 = out.locator("img").first.get_attribute("src")
     text0 = out.inner_text()
     assert "rms" in text0 and "peak" in text0
@@ -261,7 +223,7 @@ def test_explore_run_all_gives_working_sliders(page, lab):
             break
         time.sleep(0.25)
     time.sleep(1)  # let the new image finish drawing before the screenshot
-    page.screenshot(path=str(SHOTS / "10-explore-slider-moved.png"))
+    page.screenshot(path=str(shots / "10-explore-slider-moved.png"))
     assert out.locator("img").first.get_attribute("src") != src0, "the figure was not redrawn"
     assert out.inner_text() != text0, "the metrics line did not change"
     assert not [e for e in page.errors if "favicon" not in e], page.errors

@@ -227,12 +227,12 @@ def test_import_molding_is_light():
     assert out.stdout.strip() == "[] []"
 
 
-def test_readme_api_names_are_importable_from_molding():
-    """Every function, class and constant the README's API table names (outside the
-    parentheses that list methods and arguments) is a name of ``molding``."""
+def test_api_table_names_are_importable_from_molding():
+    """Every function, class and constant the API table of the architecture page names
+    (outside the parentheses that list methods and arguments) is a name of ``molding``."""
     import molding
 
-    text = (paths.ROOT / "README.md").read_text(encoding="utf-8")
+    text = (paths.ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
     table = text.split("## API overview", 1)[1].split("\n\n", 2)[1]
     names = set()
     for row in table.splitlines()[2:]:

@@ -180,7 +180,7 @@ A_T, A_DETECTOR, A_EVIDENCE, A_THRESHOLD, A_CLEARED, A_CAUSE, A_K, N_ALARM_COLUM
 
 
 def buffer_size(window, chi2_window):
-    """Length of the supervisor's buffer vector (:func:`_buffers`).
+    """Length of the supervisor's buffer vector (``_buffers``).
 
     Parameters
     ----------

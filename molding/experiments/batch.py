@@ -46,7 +46,7 @@ __all__ = ["run_closed_loop_batch", "BatchResult", "METRICS", "progress_bar"]
 METRICS = ("rms_error", "lag", "realized_slope", "saturated", "u_tv", "peak", "peak_error")
 
 
-#: What :func:`_kernel` takes, as named records: the presses (per cycle: initial kernel
+#: What ``_kernel`` takes, as named records: the presses (per cycle: initial kernel
 #: state, constants and transducer draws; the parameter vector, integrator, noise,
 #: quantisation), the loop (samples, interval, the schedule; slopes and peaks per cycle),
 #: the STRs (settings per cycle, the initial estimate and covariance), the outputs and the

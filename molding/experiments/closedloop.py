@@ -54,7 +54,7 @@ def str_controller(
 ):
     """The STR of :func:`closed_loop_cycle` (same defaults), e.g. to wrap it in a
     :class:`molding.algorithms.supervision.Supervisor`; ``theta0`` default
-    :func:`default_theta0` of seed 0, ``t1`` default :data:`T1`)."""
+    :func:`default_theta0` of seed 0, ``t1`` default :data:`~molding.experiments.settings.T1`)."""
     return SelfTuningRegulator(
         forgetting,
         LOOP.t1 if t1 is None else t1,
@@ -231,7 +231,7 @@ def closed_loop_cycle(
 
 
 def closed_loop_campaign(n_cycles, seed=0, first_cycle=0, **settings):
-    """Run :func:`closed_loop_cycle` on cycles ``first_cycle .. first_cycle + n_cycles - 1``.
+    """Run :func:`closed_loop_cycle` on cycles ``first_cycle`` to ``first_cycle + n_cycles - 1``.
 
     Returns ``{metric: array over cycles}`` plus ``"results"`` (the list of
     :class:`ClosedLoopResult`). The STR's initial estimate is computed once.

@@ -112,7 +112,7 @@ IDENT_KEYS = (
 
 
 def identification_campaign(n_cycles, seed=0, lambdas=(0.75, 0.90, 0.95, 0.99), params=None):
-    """:func:`identification_rows` on cycles ``0 .. n_cycles-1`` of the dynamic experiment.
+    """:func:`identification_rows` on cycles 0 to ``n_cycles - 1`` of the dynamic experiment.
 
     Returns a dict with ``record`` and ``fits`` of cycle 0, ``rows`` (cycle 0),
     ``values`` (cycle x row x :data:`IDENT_KEYS`), ``mean`` and ``sd`` over

@@ -10,7 +10,7 @@ Table 4 (V_N and FPE of both model orders at each forgetting factor, eq 35), tau
 packing rise (eq 33) and the pole it implies (eq 25), the STR design for a chosen pole (eqs 26,
 28-30) and that STR's closed loop on the identified model with a set-point ramp (eq 32).
 ``python -m molding identify RECORD.csv`` runs it from a shell
-(:mod:`molding.reporting.identify`).
+(:mod:`molding.reporting.own_press`).
 """
 
 from __future__ import annotations

@@ -34,6 +34,7 @@ __all__ = [
     "table4",
     "constants",
     "constant",
+    "figure_captions",
 ]
 
 
@@ -176,3 +177,30 @@ def constant(name):
     if name not in table:
         raise ValueError(f"name must be one of {sorted(table)}, got {name!r}")
     return table[name][0]
+
+
+def figure_captions(path=None):
+    """The paper's figures 3-8 that the replication redraws, with their captions as printed.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        A CSV file with the columns of ``data/paper/figures.csv`` (default that file).
+
+    Returns
+    -------
+    list of dict
+        One row per figure, in the paper's order: ``figure`` (int), ``file`` (the stem of our
+        figure in ``figures/``), ``experiment`` (``"Table 1"``, ``"Table 2"`` or
+        ``"CP-1"`` .. ``"CP-4"``) and ``caption`` (the paper's, misprints included).
+
+    Raises
+    ------
+    ValueError
+        If the file is missing or lacks a column, or a figure number is not an integer.
+    """
+    rows = _read("figures.csv", ["figure", "file", "experiment", "caption"], path)
+    try:
+        return [{**row, "figure": int(row["figure"])} for row in rows]
+    except ValueError as exc:
+        raise ValueError(f"figures.csv: column 'figure' is not int: {exc}") from exc

@@ -1,9 +1,9 @@
 """Scalar kernel of the virtual press (the physics of :mod:`molding.press.machine`).
 
 Plain scalar functions on a state vector, compiled by numba when available
-(:mod:`molding.utils.jit`) and otherwise run as Python. :class:`molding.press.machine.
-InjectionMoldingMachine` and the batch engine (:mod:`molding.experiments.batch`) both
-call them, so the physics exists once. Like the press, this module imports
+(:mod:`molding.utils.jit`) and otherwise run as Python.
+:class:`~molding.press.machine.InjectionMoldingMachine` and the batch engine
+(:mod:`molding.experiments.batch`) both call them, so the physics exists once. Like the press, this module imports
 no algorithm of the package.
 
 Integrators

@@ -5,7 +5,7 @@ the package. It replaces the real machine of the paper (Fig 1) so that every
 experiment can be replayed.
 
 Physics (internal units: volume cm^3, pressure MPa, time s, mass g, °C)
----------------------------------------------------------------------
+-----------------------------------------------------------------------
 * **Supply: pump, line and servo-valve** (SSV): spool position ``x_v``
   follows the command ``u/100`` with a first-order lag
   ``valve_time_constant``; oil flow by the orifice law
@@ -388,10 +388,30 @@ class MachineParams:
         return self.cavity_length * self.cavity_width * self.cavity_thickness
 
 
-MachineParams.__doc__ += "\n    Typical ranges\n    --------------\n" + "".join(
-    f"    {name}: {lo:g} - {hi:g} {MachineParams.units()[name]} ({src})\n"
-    for name, (lo, hi, src) in TYPICAL.items()
-)
+def _field_docs(cls):
+    """The numpydoc Parameters and Notes sections of ``cls``'s docstring, written from its
+    fields' metadata and :data:`TYPICAL` (the one place each parameter is described)."""
+    rows = []
+    for f in fields(cls):
+        kind = f.type if isinstance(f.type, str) else f.type.__name__
+        unit = f.metadata["unit"]
+        default = "{}" if f.name == "provenance" else repr(f.default)
+        unit_text = f", {unit}" if unit not in ("", "1") else ""
+        rows.append(
+            f"    {f.name} : {kind}, default {default}\n        {f.metadata['doc']}{unit_text}.\n"
+        )
+    ranges = "".join(
+        f"    * ``{name}``: {lo:g} - {hi:g} {cls.units()[name]} ({src})\n"
+        for name, (lo, hi, src) in TYPICAL.items()
+    )
+    return (
+        "\n    Parameters\n    ----------\n" + "".join(rows)
+        + "\n    Notes\n    -----\n    Typical range of each parameter, with its source or argument:\n\n"
+        + ranges
+    )  # fmt: skip
+
+
+MachineParams.__doc__ += _field_docs(MachineParams)
 
 
 def load_machine_params(path=None):

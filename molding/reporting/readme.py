@@ -1,6 +1,7 @@
-"""Keep the README's generated blocks equal to the files in ``results/``.
+"""Keep the generated blocks of the README and of the documentation pages equal to the files
+in ``results/``.
 
-A block is written in ``README.md`` as::
+A block is written in ``README.md`` or a page ``docs/*.md`` (:func:`documents`) as::
 
     <!-- results/claims.md -->
     ... (the file's text, inserted by this tool)
@@ -15,7 +16,7 @@ Usage::
 the results; ``make test`` checks them (``tests/test_readme.py``), so a
 number in a generated table cannot go stale.
 
-Prose (the README outside its blocks, the notebooks' Markdown cells) quotes
+Prose (the README and the pages outside their blocks, the notebooks' Markdown cells) quotes
 no result: :func:`unsourced_numbers` lists every number in it that is neither
 one of the paper's (``data/paper/*.csv``) nor a setting of
 :data:`PROSE_SETTINGS`, and ``make test`` fails on any. Results in prose are
@@ -51,13 +52,34 @@ def render(text, root=None):
     return _BLOCK.sub(fill, text)
 
 
+def documents(root=None):
+    """The Markdown files that may hold generated blocks: ``README.md`` and the documentation
+    pages ``docs/**/*.md`` (the build folder and the linked notebooks aside)."""
+    root = paths.checkout() if root is None else root
+    docs = root / "docs"
+    pages = [] if not docs.is_dir() else [
+        p for p in sorted(docs.rglob("*.md"))
+        if p.relative_to(docs).parts[0] not in ("_build", "notebooks")
+    ]  # fmt: skip
+    return [root / "README.md", *pages]
+
+
 def stale(path=None, root=None):
-    """The blocks of ``path`` whose text differs from their file."""
+    """The blocks of ``path`` (default ``README.md``) whose text differs from their file."""
     root = paths.checkout() if root is None else root
     path = root / "README.md" if path is None else path
     text = path.read_text(encoding="utf-8")
     fresh = blocks(render(text, root))
     return [name for name, body in blocks(text).items() if fresh[name] != body]
+
+
+def stale_documents(root=None):
+    """``[(document, block)]`` of every stale block of every document (:func:`documents`),
+    the document relative to ``root``."""
+    root = paths.checkout() if root is None else root
+    return [
+        (str(doc.relative_to(root)), name) for doc in documents(root) for name in stale(doc, root)
+    ]
 
 
 #: Numbers the prose may quote besides the paper's: inputs and definitions
@@ -102,11 +124,13 @@ def paper_numbers(root=None):
 
 
 def prose(root=None):
-    """``{place: text}`` of the README outside its blocks and of every notebook
-    Markdown cell."""
+    """``{place: text}`` of every document (:func:`documents`) outside its blocks and of every
+    notebook Markdown cell."""
     root = paths.checkout() if root is None else root
-    text = (root / "README.md").read_text(encoding="utf-8")
-    out = {"README.md": _BLOCK.sub("", text)}
+    out = {
+        str(doc.relative_to(root)): _BLOCK.sub("", doc.read_text(encoding="utf-8"))
+        for doc in documents(root)
+    }
     for nb in sorted((root / "notebooks").glob("[0-9][0-9]-*.ipynb")):
         cells = json.loads(nb.read_text(encoding="utf-8"))["cells"]
         for i, cell in enumerate(cells):
@@ -126,22 +150,70 @@ def unsourced_numbers(root=None):
     ]  # fmt: skip
 
 
+_LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
+#: Where the built documentation site lies (``make docs``); links into it are checked only once
+#: it is built.
+SITE = "docs/_build/html"
+
+
+def broken_links(root=None, built=False):
+    """The README's links to files of the repository that do not resolve.
+
+    Parameters
+    ----------
+    root : pathlib.Path, optional
+        The checkout (default :func:`molding.utils.paths.checkout`).
+    built : bool, default False
+        Whether to check the links into the built site (:data:`SITE`) too; before
+        ``make docs`` they cannot resolve, so they are skipped.
+
+    Returns
+    -------
+    list of str
+        The link targets (as written) that name no file or folder below ``root``; web
+        addresses and anchors are not checked.
+    """
+    root = paths.checkout() if root is None else root
+    text = (root / "README.md").read_text(encoding="utf-8")
+    out = []
+    for target in _LINK.findall(text):
+        path = target.split("#", 1)[0]
+        if not path or re.match(r"[a-z]+:", path):
+            continue
+        if path.startswith(SITE) and not built:
+            continue
+        if not (root / path).exists():
+            out.append(target)
+    return out
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser(description="Refresh or check the README's generated blocks.")
-    ap.add_argument("--check", action="store_true")
+    ap = argparse.ArgumentParser(
+        description="Refresh or check the generated blocks of the README and the docs pages."
+    )
+    ap.add_argument("--check", action="store_true", help="list stale blocks, unsourced numbers")
+    ap.add_argument(
+        "--links", action="store_true", help="list the README's broken links, the built site's too"
+    )
     args = ap.parse_args(argv)
+    if args.links:
+        bad = broken_links(built=True)
+        for target in bad:
+            print(f"README.md: the link {target} does not resolve")
+        return 1 if bad else 0
     if args.check:
-        bad = stale()
-        for name in bad:
-            print(
-                f"README.md: the block of {name} is stale (run python -m molding.reporting.readme)"
-            )
+        bad = stale_documents()
+        for doc, name in bad:
+            print(f"{doc}: the block of {name} is stale (run python -m molding.reporting.readme)")
         loose = unsourced_numbers()
         for place, x in loose:
             print(f"{place}: {x} is quoted in prose but comes neither from the paper nor a setting")
         return 1 if bad or loose else 0
-    readme = paths.checkout() / "README.md"
-    paths.atomic_write_text(readme, render(readme.read_text(encoding="utf-8")))
+    for doc in documents():
+        text = doc.read_text(encoding="utf-8")
+        fresh = render(text)
+        if fresh != text:
+            paths.atomic_write_text(doc, fresh)
     return 0
 
 

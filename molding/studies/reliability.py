@@ -228,7 +228,7 @@ def fault_cycle(
         ``exception`` (name or ""), ``u_out_of_bounds`` (closed-loop samples
         with u outside [u_min, u_max]), ``nonfinite`` (samples with a
         non-finite theta or P), ``p_norm_peak`` (max ||P||_2),
-        ``theta_excursion`` (max |theta - theta_reference| over the closed
+        ``theta_excursion`` (max ``|theta - theta_reference|`` over the closed
         loop), ``recovery_time`` (s after the fault ends, NaN if not within
         the band by the end of filling), ``rms_error`` (true p vs r over the
         closed-loop fill, MPa) and the arrays ``theta``, ``true_p``, ``r``,
@@ -741,7 +741,7 @@ def closed_loop_safeguards(
     """CP runs with each estimator safeguard over ``n_cycles`` cycles.
 
     Returns one row per safeguard: mean and sd of the (measured-pressure)
-    RMS tracking error and of the peak error, the largest |a1| and |b1|,
+    RMS tracking error and of the peak error, the largest ``|a1|`` and ``|b1|``,
     the spread of ``b1 / (1 + a1)`` (the static gain, which stays put while
     a1 and b1 wander together) and the largest eigenvalue of P, plus the
     CP runs themselves under ``"runs"``.

@@ -37,7 +37,7 @@ __all__ = [
     "filter_study",
 ]
 
-#: Map metrics: tracking_metrics keys, with |peak error| in place of the signed one.
+#: Map metrics: tracking_metrics keys, with ``|peak error|`` in place of the signed one.
 MAP_METRICS = ("rms_error", "lag", "saturated", "u_tv", "abs_peak_error")
 
 
@@ -109,7 +109,7 @@ def tuning_map(
 
 def recommended_region(mean, rms_factor=1.25, peak_tol=1.0):
     """Cells whose mean RMS error is within ``rms_factor`` of the best cell, whose mean
-    |peak error| is at most ``peak_tol`` MPa and whose u oscillation is at most the
+    ``|peak error|`` is at most ``peak_tol`` MPa and whose u oscillation is at most the
     map's median (boolean array)."""
     rms, peak, tv = mean["rms_error"], mean["abs_peak_error"], mean["u_tv"]
     return (rms <= rms_factor * np.nanmin(rms)) & (peak <= peak_tol) & (tv <= np.nanmedian(tv))
@@ -129,7 +129,7 @@ def quality(p_end, dt):
 def open_loop_campaign(
     n_cycles, opening, seed=0, duration=CLOSED_LOOP_DURATION, dt=0.02, progress=None
 ):
-    """Fixed valve opening (%) over cycles ``0 .. n_cycles-1``: per-cycle peak and integral."""
+    """Fixed valve opening (%) over cycles 0 to ``n_cycles - 1``: per-cycle peak and integral."""
     n = v.nonneg_int("n_cycles", n_cycles, minimum=1)
     machine = InjectionMoldingMachine(load_machine_params(), dt=dt, seed=seed)
     peak, integral = np.empty(n), np.empty(n)
@@ -155,8 +155,9 @@ def controller_campaign(
     progress=None,
     desc="controller",
 ):
-    """A fixed controller (``make_controller()`` -> e.g. :class:`~molding.algorithms.rst.RSTController`) on
-    the Table 3 set-point, cycles ``0 .. n_cycles-1``: per-cycle peak, integral and metrics."""
+    """A fixed controller (``make_controller()`` returns one, for instance an
+    :class:`~molding.algorithms.rst.RSTController`) on the Table 3 set-point, cycles 0 to
+    ``n_cycles - 1``: per-cycle peak, integral and metrics."""
     n = v.nonneg_int("n_cycles", n_cycles, minimum=1)
     s = table3_settings(experiment)
     params = load_machine_params()

@@ -3,7 +3,7 @@
 Sources are read from the data the package carries, :data:`DATA` (the paper's tables, the
 calibrated reference press, the saved presses of the ensemble): the top-level ``data/`` of
 the source checkout, which the package links as ``molding/data`` and the wheel copies, read
-with :mod:`importlib.resources`. Generated files go below :func:`output_root`: the checkout's
+with ``importlib.resources``. Generated files go below :func:`output_root`: the checkout's
 ``results/`` and ``figures/`` when molding runs from a source checkout (as ``make reproduce``
 does), the current directory's for an installed package, or the folder a caller names
 (:func:`set_output`, or the environment variables ``MOLDING_OUTPUT``, ``MOLDING_RESULTS``,
