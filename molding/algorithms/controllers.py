@@ -278,17 +278,17 @@ class SelfTuningRegulator:
     class validates and holds the state; the compiled closed-loop cycle and the batch
     engine run the same kernel.
 
-    Examples
-    --------
-    >>> str_ = SelfTuningRegulator(0.75, 0.7, 0.5, 90.0, theta0=[-0.9, 0.05])
-    >>> round(str_.step(r=1.0, y=0.0), 6)  # h r - g0 y = 6
-    6.0
-
     References
     ----------
     Paper, eqs (20)-(31); P. E. Wellstead and M. B. Zarrop, *Self-Tuning
     Systems*, Wiley, 1991; K. J. Astrom and B. Wittenmark, *Computer-Controlled
     Systems*, 3rd ed., 1997, sec. 9.4 (anti-windup with an observer).
+
+    Examples
+    --------
+    >>> str_ = SelfTuningRegulator(0.75, 0.7, 0.5, 90.0, theta0=[-0.9, 0.05])
+    >>> round(str_.step(r=1.0, y=0.0), 6)  # h r - g0 y = 6
+    6.0
     """
 
     def __init__(
@@ -387,8 +387,15 @@ class SelfTuningRegulator:
         return int(self.memory[SK.MEM_SKIPPED])
 
     def restore_estimate(self, theta, P):
-        """Set the estimate ``[a1, b1]`` and its covariance ``P`` (2 x 2) and redesign:
-        a supervisor rolls estimation back to an estimate from before a fault.
+        """Set the estimate and its covariance and redesign: a supervisor rolls estimation back to an
+        estimate from before a fault.
+
+        Parameters
+        ----------
+        theta : array_like
+            The estimate ``[a1, b1]``.
+        P : array_like
+            Its covariance (2 x 2).
 
         Raises
         ------

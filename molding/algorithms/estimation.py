@@ -121,17 +121,26 @@ class RecursiveLeastSquares:
     n_resets : int
         Covariance resets performed.
 
+    Raises
+    ------
+    ValueError
+        For ``forgetting`` outside (0, 1], a non-positive ``p0``, a ``theta0``
+        of the wrong length, or a safeguard parameter outside its range.
+
     Notes
     -----
     The arithmetic is :func:`molding.algorithms.kernels.rls_update`, compiled: the class
     validates and holds the state; the batch engine and the compiled closed-loop cycle
     call the same kernel (:meth:`kernel_options` hands them these safeguards).
 
-    Raises
-    ------
-    ValueError
-        For ``forgetting`` outside (0, 1], a non-positive ``p0``, a ``theta0``
-        of the wrong length, or a safeguard parameter outside its range.
+    References
+    ----------
+    Paper, eqs (15)-(19); K. J. Astrom and B. Wittenmark, *Adaptive Control*,
+    2nd ed., Addison-Wesley, 1995, secs. 2.2 and 11.2; G. C. Goodwin and
+    K. S. Sin, *Adaptive Filtering, Prediction and Control*, Prentice-Hall,
+    1984; R. Kulhavy, "Restricted exponential forgetting in real-time
+    identification", *Automatica* 23 (1987) 589-600; B. Egardt, *Stability
+    of Adaptive Controllers*, Springer, 1979.
 
     Examples
     --------
@@ -148,15 +157,6 @@ class RecursiveLeastSquares:
     >>> _ = rls.update([1.0, 0.0], 1.0)
     >>> round(float(np.trace(rls.P)), 12)
     5.0
-
-    References
-    ----------
-    Paper, eqs (15)-(19); K. J. Astrom and B. Wittenmark, *Adaptive Control*,
-    2nd ed., Addison-Wesley, 1995, secs. 2.2 and 11.2; G. C. Goodwin and
-    K. S. Sin, *Adaptive Filtering, Prediction and Control*, Prentice-Hall,
-    1984; R. Kulhavy, "Restricted exponential forgetting in real-time
-    identification", *Automatica* 23 (1987) 589-600; B. Egardt, *Stability
-    of Adaptive Controllers*, Springer, 1979.
     """
 
     def __init__(
@@ -223,8 +223,13 @@ class RecursiveLeastSquares:
         )
 
     def kernel_options(self):
-        """The safeguards as the options vector of :func:`molding.algorithms.kernels.rls_update`
-        (its slots ``OPT_*``; NaN: off)."""
+        """The safeguards as the options vector of :func:`molding.algorithms.kernels.rls_update`.
+
+        Returns
+        -------
+        numpy.ndarray
+            One value per slot ``OPT_*`` of the kernel; NaN: off.
+        """
         opts = SK.plain_options()
         for slot, value in (
             (SK.OPT_DEAD_ZONE, self.dead_zone),
@@ -248,7 +253,15 @@ class RecursiveLeastSquares:
         return theta
 
     def reset(self, theta0=None, p0=None):
-        """Restart the estimator from ``theta0`` and ``p0`` (defaults: the constructor's)."""
+        """Restart the estimator.
+
+        Parameters
+        ----------
+        theta0 : array_like, optional
+            New initial estimate (default the constructor's).
+        p0 : float or array_like, optional
+            New initial covariance (default the constructor's).
+        """
         if theta0 is not None:
             self._theta0 = self._check_theta(theta0)
         if p0 is not None:
@@ -259,7 +272,14 @@ class RecursiveLeastSquares:
         self._state = np.zeros(SK.N_STATE)  # the kernel's counters (its slots ST_*)
 
     def restore(self, theta, P):
-        """Set the estimate and its covariance (e.g. back to those of an earlier sample).
+        """Set the estimate and its covariance (for instance back to those of an earlier sample).
+
+        Parameters
+        ----------
+        theta : array_like
+            The estimate, ``n_params`` finite numbers.
+        P : array_like
+            Its covariance, a finite ``n_params x n_params`` matrix.
 
         Raises
         ------
@@ -275,10 +295,15 @@ class RecursiveLeastSquares:
         self._theta, self._P = theta.copy(), P
 
     def kernel_arrays(self):
-        """The live arrays ``(theta, P, P0, options, state)`` that
-        :func:`molding.algorithms.kernels.rls_update` updates in place, for a compiled
-        caller that runs this estimator (valid until the next :meth:`reset` or
-        :meth:`restore`)."""
+        """The live arrays :func:`molding.algorithms.kernels.rls_update` updates in place, for a
+        compiled caller that runs this estimator.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(theta, P, P0, options, state)``, valid until the next :meth:`reset` or
+            :meth:`restore`.
+        """
         return self._theta, self._P, self._p0, self._opts, self._state
 
     @property
@@ -328,15 +353,38 @@ class RecursiveLeastSquares:
         return phi
 
     def predict(self, phi):
-        """One-step prediction ``phi^T theta`` (eq 15 without e)."""
+        """One-step prediction ``phi^T theta`` (eq 15 without e).
+
+        Parameters
+        ----------
+        phi : array_like
+            Regressor, ``n_params`` numbers.
+
+        Returns
+        -------
+        float
+            The prediction.
+        """
         return float(self._phi(phi) @ self._theta)
 
     def update(self, phi, y):
-        """Process one sample and return the a-priori error ``y - phi^T theta(k-1)``.
+        """Process one sample (eq 19).
 
-        If ``y`` or any element of ``phi`` is not finite, the update is skipped,
-        counted in :attr:`n_skipped` and NaN is returned. Samples skipped by
-        the dead zone or the outlier guard return their error.
+        If ``y`` or any element of ``phi`` is not finite, the update is skipped, counted in
+        ``n_skipped`` and NaN is returned. Samples skipped by the dead zone or the outlier guard
+        return their error.
+
+        Parameters
+        ----------
+        phi : array_like
+            Regressor ``phi(k)``, ``n_params`` numbers.
+        y : float
+            Measurement ``y(k)``.
+
+        Returns
+        -------
+        float
+            The a-priori error ``y - phi^T theta(k-1)``.
         """
         phi = self._phi(phi)
         y = float(y)
@@ -459,7 +507,7 @@ def fpe(vn, n_params, n_samples):
 class ArxFit:
     """Result of :func:`identify_arx`.
 
-    Attributes
+    Parameters
     ----------
     theta : ndarray
         Final estimate ``[a1..a_na, b1..b_nb]``.

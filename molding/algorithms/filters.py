@@ -70,7 +70,18 @@ class DigitalFilter:
         self.z = None
 
     def step(self, x):
-        """Filter one sample ``x`` and return the output."""
+        """Filter one sample.
+
+        Parameters
+        ----------
+        x : float
+            The input sample (finite).
+
+        Returns
+        -------
+        float
+            The output sample.
+        """
         x = chk.finite_scalar("x", x)
         if self.z is None:
             self.z = self.zi * x

@@ -58,15 +58,15 @@ def first_order_zoh(gain, tau, dt):
     match :func:`control.sample_system` (see ``results/errata.md``). The
     printed form is kept in :func:`first_order_zoh_as_printed` for comparison.
 
+    References
+    ----------
+    Paper, eqs (10)-(12).
+
     Examples
     --------
     >>> a1, b1 = first_order_zoh(0.3, 0.1, 0.02)
     >>> round(a1, 4), round(b1, 4)
     (-0.8187, 0.0544)
-
-    References
-    ----------
-    Paper, eqs (10)-(12).
     """
     k = v.finite_scalar("gain", gain)
     tau = v.positive("tau", tau)
@@ -78,8 +78,21 @@ def first_order_zoh(gain, tau, dt):
 def first_order_zoh_as_printed(gain, tau, dt):
     """Eq (11) exactly as printed: ``b1 = (1 + a1) K / tau`` (a misprint).
 
-    Parameters and returns as :func:`first_order_zoh`. Kept only to show the
-    discrepancy; do not use it for design.
+    Kept only to show the discrepancy; do not use it for design.
+
+    Parameters
+    ----------
+    gain : float
+        Static gain K (MPa per % of valve opening).
+    tau : float
+        Time constant (s), > 0.
+    dt : float
+        Sampling interval (s), > 0.
+
+    Returns
+    -------
+    a1, b1 : float
+        The printed coefficients (``b1`` is ``1 / tau`` times the correct one).
 
     Examples
     --------

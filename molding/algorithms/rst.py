@@ -46,6 +46,17 @@ def rst_design(a1, b1, t1, observer_pole=None, integral=False):
     model; with the integrator, ``H(1) = G(1)`` so the static gain is 1 for
     *any* plant the loop stabilises (no offset under mismatch).
 
+    Parameters
+    ----------
+    a1, b1 : float
+        The design model (eq 12), ``b1 != 0``.
+    t1 : float
+        Desired closed-loop pole, in [0, 1).
+    observer_pole : float, optional
+        ``alpha_o`` of the observer polynomial, in [0, 1) (None: ``A_o = 1``).
+    integral : bool, default False
+        Put an integrator ``1 - z^-1`` in F.
+
     Returns
     -------
     f, g, h : numpy.ndarray
@@ -90,6 +101,15 @@ def pi_design(a1, b1, dt, pole):
     is set to ``(z - pole)^2``: ``Kp = -(a1 + pole^2) / b1`` and
     ``Ki dt = (1 - 2 pole - a1) / b1 - Kp``. Choosing ``pole = t1`` gives the
     PI the STR's speed.
+
+    Parameters
+    ----------
+    a1, b1 : float
+        The design model (eq 12).
+    dt : float
+        Sampling interval (s).
+    pole : float
+        The double closed-loop pole, in [0, 1).
 
     Returns
     -------
@@ -189,22 +209,46 @@ class RSTController:
         self._mem = np.zeros(SK.N_RST_MEM)
         self._mem[SK.RST_V] = np.nan
 
-    v = property(lambda self: float(self._mem[SK.RST_V]), doc="Last preliminary output (%).")
-    n_skipped = property(
-        lambda self: int(self._mem[SK.RST_SKIPPED]), doc="Non-finite measurements (u held)."
-    )
+    @property
+    def v(self):
+        """Last preliminary output (%), before the saturation."""
+        return float(self._mem[SK.RST_V])
+
+    @property
+    def n_skipped(self):
+        """Non-finite measurements so far (the output was held at each)."""
+        return int(self._mem[SK.RST_SKIPPED])
 
     def kernel_polynomials(self):
-        """``(F, G, H, A_o, A_o - F)`` as :func:`molding.algorithms.kernels.rst_step` takes
-        them (``A_o`` empty for the naive form)."""
+        """The polynomials as :func:`molding.algorithms.kernels.rst_step` takes them.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(F, G, H, A_o, A_o - F)``; ``A_o`` empty for the naive form.
+        """
         ao = np.zeros(0) if self.observer is None else self.observer
         return self.f, self.g, self.h, ao, self.difference
 
     def step(self, r, y, u_manual=None):
-        """Advance one sample: set-point ``r`` and measurement ``y`` (MPa) -> ``u`` (%).
+        """Advance one sample.
 
-        ``u_manual`` (0-100 %) overrides the output (bumpless: the controller
-        state follows it). A non-finite ``y`` holds the last u.
+        ``u_manual`` overrides the output (bumpless: the controller state follows it). A
+        non-finite ``y`` holds the last u.
+
+        Parameters
+        ----------
+        r : float
+            Set-point (MPa).
+        y : float
+            Measurement (MPa).
+        u_manual : float, optional
+            Manual valve opening (0-100 %).
+
+        Returns
+        -------
+        float
+            The valve opening ``u`` (%).
 
         Raises
         ------
@@ -302,8 +346,20 @@ def _margins(a, b, f, g, dt, n=20000):
 def loop_analysis(a, b, f, g, h, dt):
     """Closed-loop poles and static gain (python-control) and stability margins of the loop.
 
-    Returns ``{"poles", "stable", "dc_gain", "gain_margin", "phase_margin_deg",
-    "delay_margin_s"}``; margins are ``inf`` where the loop never crosses.
+    Parameters
+    ----------
+    a, b : array_like
+        The plant ``A`` (monic) and ``B`` in z^-1 (``y(k) = z^-1 B/A u(k)``).
+    f, g, h : array_like
+        The controller polynomials ``F u = H r - G y``.
+    dt : float
+        Sampling interval (s).
+
+    Returns
+    -------
+    dict
+        ``{"poles", "stable", "dc_gain", "gain_margin", "phase_margin_deg",
+        "delay_margin_s"}``; margins are ``inf`` where the loop never crosses.
     """
     cl = closed_loop_tf(a, b, f, g, h, dt)
     poles = cl.poles()

@@ -353,12 +353,50 @@ def _alarms(scfg, smem, det, stats, ALARMS, t, sup):
 @njit
 def supervise(scfg, smem, buf, det, stats, ALARMS, th, P, design, str_cfg, t, p_n, filling, r,
               y, closed):  # fmt: skip
-    """The supervisor's work on one sample before the STR's step (see the module docstring):
-    the detectors' statistics (into ``stats``), the alarms (rows of ``ALARMS``; ``det`` holds
-    each detector's open record, -1 for none, and its samples below threshold), the causes
-    and responses: a rollback of the estimate ``th, P`` (and the redesign of the STR with
-    settings ``str_cfg`` into ``design``) and the reading handed to the STR, returned. After
-    the STR's step, :func:`supervise_after`."""
+    """The supervisor's work on one sample before the STR's step (see the module docstring).
+
+    The detectors' statistics, the alarms, the causes and the responses: a rollback of the
+    estimate (and the redesign of the STR) and the reading handed to the STR.
+
+    Parameters
+    ----------
+    scfg : numpy.ndarray
+        Thresholds and options (slots ``SC_*``).
+    smem : numpy.ndarray
+        The supervisor's memory (slots ``SM_*``), updated.
+    buf : numpy.ndarray
+        Its buffers (:func:`buffer_size`), updated.
+    det : numpy.ndarray
+        Per detector its open alarm record (-1 for none) and its samples below threshold.
+    stats : numpy.ndarray
+        Receives the detectors' statistics of this sample.
+    ALARMS : numpy.ndarray
+        The alarm records (rows), appended to.
+    th, P : numpy.ndarray
+        The STR's estimate and covariance, rolled back in place on a response.
+    design : numpy.ndarray
+        The STR's design vector, redesigned after a rollback.
+    str_cfg : numpy.ndarray
+        The STR's settings (for the redesign).
+    t : float
+        Time (s).
+    p_n : float
+        Nozzle reading (MPa).
+    filling : bool
+        Whether melt flows into the cavity.
+    r : float
+        Set-point (MPa).
+    y : float
+        Cavity reading (MPa).
+    closed : bool
+        Whether the loop is closed.
+
+    Returns
+    -------
+    float
+        The reading handed to the STR (MPa): ``y``, or the virtual reading ``p_n - d`` on a
+        sensor alarm. After the STR's step, call :func:`supervise_after`.
+    """
     window, chi2 = int(scfg[SC_WINDOW]), int(scfg[SC_CHI2])
     _, drops, _, _, work, est = _buffers(buf, window, chi2)
     smem[SM_K] += 1.0
@@ -410,8 +448,26 @@ def supervise(scfg, smem, buf, det, stats, ALARMS, th, P, design, str_cfg, t, p_
 
 @njit
 def supervise_after(scfg, smem, buf, th, P, p_n, filling, r, y, u):
-    """The supervisor's work after the STR's step ``u`` (%) on the sample of
-    :func:`supervise`: the relation learns, the estimate is kept for a rollback."""
+    """The supervisor's work after the STR's step on the sample of :func:`supervise`: the
+    relation learns, the estimate is kept for a rollback.
+
+    Parameters
+    ----------
+    scfg, smem, buf : numpy.ndarray
+        As for :func:`supervise`.
+    th, P : numpy.ndarray
+        The STR's estimate and covariance after its step.
+    p_n : float
+        Nozzle reading (MPa).
+    filling : bool
+        Whether melt flows into the cavity.
+    r : float
+        Set-point (MPa).
+    y : float
+        The reading the STR saw (MPa).
+    u : float
+        The STR's output (%).
+    """
     window, chi2 = int(scfg[SC_WINDOW]), int(scfg[SC_CHI2])
     _, drops, u_buf, _, _, est = _buffers(buf, window, chi2)
     if filling and smem[SM_STEADY] != 0.0 and smem[SM_SENSOR_BAD] == 0.0 and math.isfinite(y):
@@ -440,6 +496,9 @@ QUANTILE = 1.0
 class Thresholds:
     """Alarm thresholds of the detectors (an alarm while the statistic exceeds one).
 
+    ``inf`` disables a detector (its statistic is still recorded): :data:`MONITOR` disables
+    all but ``dropout``.
+
     Parameters
     ----------
     dropout : float
@@ -456,9 +515,6 @@ class Thresholds:
         % per MPa, on the command span over the nozzle span, >= 0.
     excitation : float
         Samples, on the run of unchanged set-points, >= 0.
-
-    ``inf`` disables a detector (its statistic is still recorded):
-    :data:`MONITOR` disables all but ``dropout``.
 
     Raises
     ------
@@ -711,8 +767,14 @@ class Supervisor:
         ]
 
     def reserve(self, n):
-        """Room in :attr:`alarm_table` for ``n`` more samples' alarms (each may open one per
-        detector)."""
+        """Make room in ``alarm_table`` for ``n`` more samples' alarms (each may open one per
+        detector).
+
+        Parameters
+        ----------
+        n : int
+            Samples to come.
+        """
         need = int(self.memory[SM_N_ALARMS]) + N_DET * n
         if need > len(self.alarm_table):
             grown = np.zeros((max(need, 2 * len(self.alarm_table)), N_ALARM_COLUMNS))
@@ -720,16 +782,39 @@ class Supervisor:
             self.alarm_table = grown
 
     def observe(self, t, p_n, filling):
-        """Hand over the time ``t`` (s), the nozzle reading ``p_n`` (MPa) and whether
-        melt flows into the cavity, for the next :meth:`step`."""
+        """Hand over what the next :meth:`step` needs besides the cavity reading.
+
+        Parameters
+        ----------
+        t : float
+            Time (s from injection start).
+        p_n : float
+            Nozzle pressure reading (MPa).
+        filling : bool
+            Whether melt flows into the cavity.
+        """
         self._obs = (float(t), float(p_n), bool(filling))
 
     def step(self, r, y, u_manual=None):
-        """One supervised sample: return the valve opening ``u(k)`` (%).
+        """One supervised sample.
 
-        Parameters and return as :meth:`SelfTuningRegulator.step`; the nozzle
-        reading, time and phase come from the last :meth:`observe` (without
-        one, the sample is not supervised).
+        The nozzle reading, time and phase come from the last :meth:`observe` (without one, the
+        sample is not supervised).
+
+        Parameters
+        ----------
+        r : float
+            Set-point (MPa).
+        y : float
+            Cavity pressure reading (MPa).
+        u_manual : float, optional
+            Manual valve opening (%), as for
+            :meth:`~molding.algorithms.controllers.SelfTuningRegulator.step`.
+
+        Returns
+        -------
+        float
+            The valve opening ``u(k)`` (%).
         """
         t, p_n, filling = self._obs
         self._obs = (math.nan, math.nan, False)

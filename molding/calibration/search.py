@@ -129,10 +129,20 @@ TARGETS = {
 
 
 def search_bounds(start=None, span=None):
-    """``[(log10 low, log10 high)]`` of :data:`CALIBRATED`: their typical ranges.
+    """The search box of :data:`CALIBRATED`: their typical ranges, in log10.
 
-    With a ``start`` press and ``span`` (decades), each range is narrowed to
-    ``span`` decades either side of the start's value (a refining search).
+    Parameters
+    ----------
+    start : MachineParams, optional
+        A press to refine around.
+    span : float, optional
+        With ``start``: each range is narrowed to ``span`` decades either side of the start's
+        value.
+
+    Returns
+    -------
+    list of tuple
+        ``[(log10 low, log10 high)]``, one per calibrated parameter.
     """
     out = []
     for name in CALIBRATED:
@@ -150,13 +160,22 @@ def _with(base, x):
 
 
 def seed_facts(params, seed):
-    """The static and dynamic facts of the press on one seed (a dict of numbers).
+    """The static and dynamic facts of the press on one seed.
 
-    The staircase fit (``coefficient``, ``intercept``, ``r2``), ``slope_min``
-    and ``slope_max`` (MPa/s), per opening the mean slope, the mean and sd of
-    tau_p (s) and the largest fill time (s), ``short_shots`` and
-    ``filling_samples`` of the dynamic experiment; ``slope``/``peak`` hold the
-    cycles for the pooled fit.
+    Parameters
+    ----------
+    params : MachineParams
+        The press.
+    seed : int
+        Press seed.
+
+    Returns
+    -------
+    dict
+        The staircase fit (``coefficient``, ``intercept``, ``r2``), ``slope_min`` and
+        ``slope_max`` (MPa/s), per opening the mean slope, the mean and sd of tau_p (s) and the
+        largest fill time (s), ``short_shots`` and ``filling_samples`` of the dynamic
+        experiment; ``slope``/``peak`` hold the cycles for the pooled fit.
     """
     res = static_open_loop(TEXT_OPENINGS, 5, dt=0.04, seed=seed, params=params)
     out = {"short_shots": int(np.sum(~np.isfinite(res.slope) | ~np.isfinite(res.fill_time)))}
@@ -195,7 +214,20 @@ def _finite(reduce, x):
 
 
 def evaluate(params, seeds=SEEDS):
-    """Every calibration target's value: ``{"pooled": fit, "per_seed": {seed: facts}}``."""
+    """Every calibration target's value on the press.
+
+    Parameters
+    ----------
+    params : MachineParams
+        The press.
+    seeds : sequence of int, default (0, 1, 2)
+        The press seeds, pooled for the eq 34 fit.
+
+    Returns
+    -------
+    dict
+        ``{"pooled": fit, "per_seed": {seed: seed_facts}}``.
+    """
     facts = {seed: seed_facts(params, seed) for seed in seeds}
     slope = np.concatenate([f.pop("slope") for f in facts.values()])
     peak = np.concatenate([f.pop("peak") for f in facts.values()])
@@ -210,7 +242,18 @@ def evaluate(params, seeds=SEEDS):
 
 
 def implausible_parameters(params):
-    """Names of the press parameters outside their typical range (target 7)."""
+    """The press parameters outside their typical range (target 7).
+
+    Parameters
+    ----------
+    params : MachineParams
+        The press.
+
+    Returns
+    -------
+    list of str
+        Their names.
+    """
     out = []
     for name in MachineParams.units():
         rng = typical_range(name)
@@ -220,9 +263,21 @@ def implausible_parameters(params):
 
 
 def parameters_at_bounds(params, bounds=None):
-    """Names of :data:`CALIBRATED` within 2 % (of the log10 range) of a bound of
-    their typical range, or of ``bounds`` (``[(log10 low, log10 high)]``, e.g.
-    a refining search's)."""
+    """The parameters of :data:`CALIBRATED` within 2 % (of the log10 range) of a bound.
+
+    Parameters
+    ----------
+    params : MachineParams
+        The press.
+    bounds : list of tuple, optional
+        ``[(log10 low, log10 high)]``, for instance a refining search's (default their typical
+        ranges).
+
+    Returns
+    -------
+    list of str
+        Their names.
+    """
     bounds = search_bounds() if bounds is None else bounds
     out = []
     for name, (a, b) in zip(CALIBRATED, bounds, strict=True):
@@ -246,7 +301,18 @@ def _hinge(x):
 
 
 def residuals(report):
-    """Hinge residuals of every target (0 inside its band with a margin)."""
+    """Hinge residuals of every target (0 inside its band with a margin).
+
+    Parameters
+    ----------
+    report : dict
+        A result of :func:`evaluate` (``provenance["residuals"]`` of a calibrated press).
+
+    Returns
+    -------
+    numpy.ndarray
+        One residual per target term.
+    """
     c0, cs, i0, is_, n0, ns, tlo, thi, slo, shi = _bands()
     pooled = report["pooled"]
     r = [
@@ -293,8 +359,21 @@ SHORTFALL_SCALES = {
 
 
 def excess(miss, allowed):
-    """Scaled excess of each :func:`shortfalls` entry over an ``allowed`` one (0 where
-    ``miss <= allowed``; a non-finite miss counts as 100 units)."""
+    """Scaled excess of each :func:`shortfalls` entry over an allowed one.
+
+    Parameters
+    ----------
+    miss : dict
+        :func:`shortfalls` of a press.
+    allowed : dict
+        The allowed shortfalls (for instance the reference press's).
+
+    Returns
+    -------
+    numpy.ndarray
+        Per target the excess in its scale (0 where ``miss <= allowed``; a non-finite miss
+        counts as 100 units).
+    """
     return np.array([
         min(max(miss[k] - allowed[k], 0.0) / scale, 100.0) for k, scale in SHORTFALL_SCALES.items()
     ])  # fmt: skip
@@ -482,15 +561,24 @@ def _miss(x, lo, hi):
 
 
 def shortfalls(report):
-    """By how much a report of :func:`evaluate` misses each required target 1-7 (0 = met).
+    """By how much a report misses each required target 1-7 (0 = met).
 
-    In the target's own unit, the worst seed: eq (34) coefficient (s) and
-    intercept (MPa) outside their bands, R^2 below its floor; the slopes'
-    gap to covering the CP set-points (MPa/s); short shots (count) plus the
-    largest fill time past the injection time (s); filling-record samples
-    outside 100 +- 25; the worst per-opening mean tau_p outside 0.05-0.16 s;
-    the 80 % slope outside 5.5-10 MPa/s; the number of implausible parameters.
+    In the target's own unit, the worst seed: eq (34) coefficient (s) and intercept (MPa)
+    outside their bands, R^2 below its floor; the slopes' gap to covering the CP set-points
+    (MPa/s); short shots (count) plus the largest fill time past the injection time (s);
+    filling-record samples outside 100 +- 25; the worst per-opening mean tau_p outside
+    0.05-0.16 s; the 80 % slope outside 5.5-10 MPa/s; the number of implausible parameters.
     Non-finite values count as an infinite miss.
+
+    Parameters
+    ----------
+    report : dict
+        A result of :func:`evaluate` (``provenance["residuals"]`` of a calibrated press).
+
+    Returns
+    -------
+    dict
+        ``{target: miss}``.
     """
     c0, cs, i0, is_, n0, ns, tlo, thi, slo, shi = _bands()
     pooled = report["pooled"]
@@ -522,8 +610,19 @@ def shortfalls(report):
 
 
 def requirements_met(report):
-    """Which of the required targets 1-7 a report of :func:`evaluate` meets (all seeds):
-    those whose :func:`shortfalls` entry is 0."""
+    """Which of the required targets 1-7 a report meets (all seeds): those whose
+    :func:`shortfalls` entry is 0.
+
+    Parameters
+    ----------
+    report : dict
+        A result of :func:`evaluate` (``provenance["residuals"]`` of a calibrated press).
+
+    Returns
+    -------
+    dict
+        ``{target: bool}``.
+    """
     return {k: bool(miss == 0) for k, miss in shortfalls(report).items()}
 
 
@@ -568,14 +667,22 @@ def main(argv=None):
 def targets_markdown(report, at_bounds=None):
     """Markdown table of targets 1-7: required band, value per seed and pooled, met or not.
 
-    With ``at_bounds`` (names, e.g. ``provenance["parameters_at_bounds"]``) a
-    last, informative row lists the parameters inside but at an end of their
-    typical range.
+    Per seed: the seed's own eq (34) fit; the range of the slopes, of the per-opening mean tau_p
+    (with the largest per-cycle sd) and the largest fill time; the filling record length; the
+    mean slope at 80 %.
 
-    ``report`` is an :func:`evaluate` result (``provenance["residuals"]`` of a
-    calibrated press). Per seed: the seed's own eq (34) fit; the range of the
-    slopes, of the per-opening mean tau_p (with the largest per-cycle sd) and
-    the largest fill time; the filling record length; the mean slope at 80 %.
+    Parameters
+    ----------
+    report : dict
+        A result of :func:`evaluate` (``provenance["residuals"]`` of a calibrated press).
+    at_bounds : list of str, optional
+        Names (for instance ``provenance["parameters_at_bounds"]``): a last, informative row
+        lists the parameters inside but at an end of their typical range.
+
+    Returns
+    -------
+    str
+        The table (``results/calibration_targets.md``).
     """
     met = requirements_met(report)
     per = [report["per_seed"][str(s)] for s in report["seeds"]]

@@ -129,10 +129,14 @@ FULL_BUDGET = {"n_ident": summaries.N_IDENT, "cycles_per_opening": summaries.CYC
 #: The saved ensemble's presses, as the package carries them (``data/presses``; read by
 #: default, written only in a source checkout: elsewhere :func:`run` and :func:`reevaluate`
 #: write below :func:`molding.utils.paths.user_data`).
+#:
+#: :meta hide-value:
 PRESSES = paths.DATA / "presses"
 #: Where the claim evaluations are saved (``make ensemble``'s ``results/ensemble`` below
 #: :func:`molding.utils.paths.output_root`; a notebook run with another output folder still
 #: reads these).
+#:
+#: :meta hide-value:
 EVALUATIONS = paths.output_root() / "results" / "ensemble"
 #: The member id of ``data/machine_params.json``.
 REFERENCE_ID = "reference"
@@ -140,9 +144,25 @@ STRICT, AS_REFERENCE = "strict", "as good as the reference"
 
 
 def task_specs(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN):
-    """The calibration tasks: ``[{"id", "seed", "variant", "maxiter", "popsize", "span"}]``
-    for search seeds 1..k (seed 0 is not used: the reference's own searches used low seeds,
-    and 1..k keeps the ids stable when k grows)."""
+    """The calibration tasks of the ensemble, one per search seed 1..k.
+
+    Seed 0 is not used: the reference's own searches used low seeds, and 1..k keeps the ids
+    stable when k grows.
+
+    Parameters
+    ----------
+    k : int, default 12
+        Number of calibrations.
+    maxiter, popsize : int, default 30 and 5
+        Differential-evolution generations and population factor of each search.
+    span : float, default 0.1
+        Half-width of the search box around the reference press (decades).
+
+    Returns
+    -------
+    list of dict
+        ``{"id", "seed", "variant", "maxiter", "popsize", "span"}`` per task.
+    """
     for name, x, lo in (("k", k, 1), ("maxiter", maxiter, 1), ("popsize", popsize, 1)):
         if not isinstance(x, (int, np.integer)) or isinstance(x, bool) or x < lo:
             raise ValueError(f"{name} must be an integer >= {lo}, got {x!r}")
@@ -156,12 +176,21 @@ def task_specs(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN):
 
 
 def admissibility(shortfalls, reference):
-    """``(rule met or None, reasons)`` of a press from its
-    :func:`molding.calibration.shortfalls` and the reference press's.
+    """Whether a press is admissible, judged against the reference press.
 
-    ``"strict"`` when every shortfall is 0; ``"as good as the reference"`` when
-    none exceeds the reference's; else None, with ``reasons`` naming each
-    target missed beyond the reference (``"target: miss (reference miss)"``).
+    Parameters
+    ----------
+    shortfalls : dict
+        ``{target: miss}`` of the press (:func:`molding.calibration.shortfalls`, 0 when met).
+    reference : dict
+        The same for the reference press.
+
+    Returns
+    -------
+    tuple
+        ``(rule, reasons)``: ``rule`` is ``"strict"`` when every shortfall is 0, ``"as good as
+        the reference"`` when none exceeds the reference's, else None; ``reasons`` names each
+        target missed beyond the reference (``"target: miss (reference miss)"``).
     """
     if set(shortfalls) != set(reference):
         raise ValueError(f"shortfalls must name the targets {sorted(reference)}")
@@ -173,9 +202,21 @@ def admissibility(shortfalls, reference):
 
 
 def calibration_task(spec, reference_text):
-    """Run one calibration of :func:`task_specs` around the reference press (JSON text)
-    and return the press as JSON text, with the spec, the reference's hash, the
-    shortfalls and the admissibility in its provenance."""
+    """Run one calibration of :func:`task_specs` around the reference press.
+
+    Parameters
+    ----------
+    spec : dict
+        One task of :func:`task_specs`.
+    reference_text : str
+        The reference press as JSON text (:meth:`MachineParams.to_json`).
+
+    Returns
+    -------
+    str
+        The calibrated press as JSON text, with the spec, the reference's hash, the shortfalls
+        and the admissibility in its provenance.
+    """
     ref = MachineParams.from_json(reference_text)
     allowed = calibration.shortfalls(ref.provenance["residuals"])
     press = calibration.calibrate(
@@ -199,19 +240,48 @@ def _judged(press, allowed, reference_text):
 
 
 def reevaluate_press(press_text, reference_text):
-    """A saved press (JSON text) with its report, shortfalls and admissibility
-    recomputed against the reference (JSON text) on the current integration of
-    the press, parameters unchanged (:func:`molding.calibration.reevaluate`)."""
+    """Recompute a saved press's report on the current integration of the press.
+
+    The parameters are unchanged (:func:`molding.calibration.reevaluate`); the report,
+    shortfalls and admissibility are recomputed against the reference.
+
+    Parameters
+    ----------
+    press_text : str
+        The saved press as JSON text.
+    reference_text : str
+        The reference press as JSON text.
+
+    Returns
+    -------
+    str
+        The press as JSON text with its new report in the provenance.
+    """
     ref = MachineParams.from_json(reference_text)
     press = calibration.reevaluate(MachineParams.from_json(press_text))
     return _judged(press, calibration.shortfalls(ref.provenance["residuals"]), reference_text)
 
 
 def reevaluate(presses=None, reference=None, log=print):
-    """Re-evaluate every saved press of ``presses`` (:func:`reevaluate_press`) in place
-    against the reference press (default ``data/machine_params.json``); their claim
-    evaluations then no longer match and :func:`run` recomputes them. Returns
-    ``{id: admissibility}``."""
+    """Re-evaluate every saved press of ``presses`` (:func:`reevaluate_press`) in place.
+
+    Their claim evaluations then no longer match and :func:`run` recomputes them.
+
+    Parameters
+    ----------
+    presses : str or pathlib.Path, optional
+        Folder of the saved presses (default ``presses`` below
+        :func:`molding.utils.paths.user_data`: the checkout's ``data/presses`` in a checkout).
+    reference : str or pathlib.Path, optional
+        The reference press (default ``data/machine_params.json``).
+    log : callable, default print
+        Called with one line per press.
+
+    Returns
+    -------
+    dict
+        ``{id: admissibility rule or None}``.
+    """
     ref_text = load_machine_params(reference).to_json()
     status = {}
     for f in sorted(Path(_writable(presses)).glob("*.json")):
@@ -227,9 +297,23 @@ def _digest(text):
 
 
 def evaluation_task(member, press_text, budget=None):
-    """The claim evaluation of one press (JSON text of :meth:`MachineParams.to_json`):
-    ``{"id", "press_sha256", "budget", "results", "forced_saturation"}``,
-    rounded as the results JSON (seed 0, the notebooks' full budget by default)."""
+    """The claim evaluation of one press.
+
+    Parameters
+    ----------
+    member : str
+        The press's id.
+    press_text : str
+        The press as JSON text (:meth:`MachineParams.to_json`).
+    budget : dict, optional
+        Cycle counts of the evaluation (default the notebooks' full budget, seed 0).
+
+    Returns
+    -------
+    dict
+        ``{"id", "press_sha256", "budget", "results", "forced_saturation"}``, rounded as the
+        results JSON.
+    """
     budget = dict(FULL_BUDGET if budget is None else budget)
     params = MachineParams.from_json(press_text)
     res = summaries.press_results(
@@ -241,8 +325,18 @@ def evaluation_task(member, press_text, budget=None):
 
 
 def member_claims(evaluation):
-    """The claims rows C1-C10 and C9b of one evaluation (:func:`evaluation_task`),
-    judged now by :func:`molding.reporting.claims.evaluate_claims` from its saved summaries."""
+    """The claims rows C1-C10 and C9b of one evaluation, judged now from its saved summaries.
+
+    Parameters
+    ----------
+    evaluation : dict
+        One result of :func:`evaluation_task`.
+
+    Returns
+    -------
+    list of dict
+        Rows as :func:`molding.reporting.claims.evaluate_claims` gives them, then C9b.
+    """
     fs = {float(u): r for u, r in evaluation["forced_saturation"].items()}
     return claims.evaluate_claims(evaluation["results"]) + [claims.forced_saturation_row(fs)]
 
@@ -385,15 +479,26 @@ def _writable(presses):
     return paths.user_data("presses") if presses is None else Path(presses)
 
 
-def load_members(presses=PRESSES, results=None):
-    """The saved ensemble: ``(presses, evaluations)``.
+def load_members(presses=None, results=None):
+    """The saved ensemble: its presses and their claim evaluations.
 
-    ``presses`` is ``{id: {"ensemble", "admissible", "not_admissible_because",
-    "shortfalls"}}`` from each press's provenance, sorted by id;
-    ``evaluations`` is ``{id: evaluation}`` of the reference and of the
-    admissible presses whose evaluation names the saved press's hash (a stale
-    or orphaned evaluation is left out).
+    Parameters
+    ----------
+    presses : str or pathlib.Path, optional
+        Folder of the saved presses (default the bundled ``data/presses``, :data:`PRESSES`).
+    results : str or pathlib.Path, optional
+        Folder of the saved claim evaluations (default :data:`EVALUATIONS`).
+
+    Returns
+    -------
+    tuple of dict
+        ``(presses, evaluations)``: ``presses`` is ``{id: {"ensemble", "admissible",
+        "not_admissible_because", "shortfalls"}}`` from each press's provenance, sorted by id;
+        ``evaluations`` is ``{id: evaluation}`` of the reference and of the admissible presses
+        whose evaluation names the saved press's hash (a stale or orphaned evaluation is left
+        out).
     """
+    presses = PRESSES if presses is None else presses
     results = Path(EVALUATIONS if results is None else results)
     texts = {REFERENCE_ID: load_machine_params().to_json()}
     out_p = {}
@@ -440,8 +545,16 @@ def _orders(vn, fpe):
 
 
 def paper_quantities():
-    """The quantities the paper prints: C1-C3 on Table 4, C4's eq 34 coefficient, C5's
-    "all tau_p in 0.05-0.16 s" (the other claims are qualitative)."""
+    """The quantities the paper prints for the claims of :data:`CLAIM_QUANTITIES`.
+
+    C1-C3 on Table 4, C4's eq 34 coefficient, C5's "all tau_p in 0.05-0.16 s" (the other claims
+    are qualitative).
+
+    Returns
+    -------
+    dict
+        ``{claim id: value}``.
+    """
     from molding.paper import tables as paper
 
     t4 = paper.table4()
@@ -449,8 +562,18 @@ def paper_quantities():
 
 
 def claim_numbers(evaluation):
-    """``{claim id: quantity}`` of :data:`CLAIM_QUANTITIES` from one evaluation
-    (:func:`evaluation_task`); NaN where it cannot be computed."""
+    """The quantity of each claim of :data:`CLAIM_QUANTITIES` in one evaluation.
+
+    Parameters
+    ----------
+    evaluation : dict
+        One result of :func:`evaluation_task`.
+
+    Returns
+    -------
+    dict
+        ``{claim id: quantity}``, NaN where it cannot be computed.
+    """
     res, fs = evaluation["results"], evaluation["forced_saturation"]
     ident, cp, cl = res["identification"], res["cp_runs"], res["closed_loop"]
     pa = cl["paired"]
@@ -474,8 +597,19 @@ def claim_numbers(evaluation):
 
 
 def verdict_table(evaluations):
-    """``verdict_robustness.csv`` columns, one row per claim x press: claim, press,
-    quantity, value, rule, paper_value (NaN where the paper prints none), verdict."""
+    """The claim x press table of ``results/verdict_robustness.csv``.
+
+    Parameters
+    ----------
+    evaluations : dict
+        ``{press id: evaluation}`` (:func:`load_members`).
+
+    Returns
+    -------
+    dict
+        Columns ``claim, press, quantity, value, rule, paper_value, verdict`` (lists), one row
+        per claim and press; ``paper_value`` is NaN where the paper prints none.
+    """
     paper_q = paper_quantities()
     cols = {k: [] for k in ("claim", "press", "quantity", "value", "rule", "paper_value",
                             "verdict")}  # fmt: skip
@@ -492,8 +626,21 @@ def verdict_table(evaluations):
 
 
 def robustness_summary(table, reference=REFERENCE_ID):
-    """Per claim: the reference's verdict, how many presses give each verdict, the range
-    of the claim's quantity, and ``robust`` (every press gives the reference's verdict)."""
+    """Per claim, its verdicts across the presses and whether it is robust.
+
+    Parameters
+    ----------
+    table : dict
+        The columns of :func:`verdict_table`.
+    reference : str, default "reference"
+        The id of the reference press.
+
+    Returns
+    -------
+    dict
+        ``{claim id: {"reference_verdict", "presses", <count per verdict>, "value_min",
+        "value_max", "robust"}}``; ``robust`` when every press gives the reference's verdict.
+    """
     out = {}
     for cid in dict.fromkeys(table["claim"]):
         idx = [i for i, c in enumerate(table["claim"]) if c == cid]
@@ -512,9 +659,22 @@ def robustness_summary(table, reference=REFERENCE_ID):
 
 
 def robustness_markdown(summary, presses):
-    """The README's robustness table: per claim the reference's verdict, the verdict
-    counts over the admissible presses, the range of the claim's quantity and whether the
-    verdict is robust; then one line per rejected press with the targets it misses."""
+    """The robustness table of ``results/verdict_robustness.md``.
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`robustness_summary`.
+    presses : dict
+        The presses of :func:`load_members`.
+
+    Returns
+    -------
+    str
+        Markdown: per claim the reference's verdict, the verdict counts over the admissible
+        presses, the range of the claim's quantity and whether the verdict is robust; then one
+        line per rejected press with the targets it misses.
+    """
     n_adm = sum(1 for p in presses.values() if p["admissible"])
     lines = [
         f"{len(presses)} calibrations, {n_adm} admissible "
@@ -539,10 +699,23 @@ def robustness_markdown(summary, presses):
     return "\n".join(lines) + "\n"
 
 
-def saved_robustness(presses=PRESSES, results=None):
-    """``(presses, table, summary)`` of the saved ensemble (:func:`load_members`,
-    :func:`verdict_table`, :func:`robustness_summary`); ``table`` and ``summary`` are
-    None when no evaluation is saved."""
+def saved_robustness(presses=None, results=None):
+    """The saved ensemble judged: its presses, the verdict table and its summary.
+
+    Parameters
+    ----------
+    presses : str or pathlib.Path, optional
+        Folder of the saved presses (default the bundled ``data/presses``, :data:`PRESSES`).
+    results : str or pathlib.Path, optional
+        Folder of the saved claim evaluations (default :data:`EVALUATIONS`).
+
+    Returns
+    -------
+    tuple
+        ``(presses, table, summary)`` of :func:`load_members`, :func:`verdict_table` and
+        :func:`robustness_summary`; ``table`` and ``summary`` are None when no evaluation is
+        saved.
+    """
     members, evaluations = load_members(presses, results)
     if not evaluations:
         return members, None, None
@@ -550,11 +723,24 @@ def saved_robustness(presses=PRESSES, results=None):
     return members, table, robustness_summary(table)
 
 
-def parameter_spread(presses=PRESSES, reference=None):
-    """``{parameter: (lowest, highest)}`` of log10(admissible press / reference) over the
-    calibrated parameters of the saved admissible presses (decades; the search box is
-    ``+-span``)."""
+def parameter_spread(presses=None, reference=None):
+    """How far the admissible presses lie from the reference, per calibrated parameter.
+
+    Parameters
+    ----------
+    presses : str or pathlib.Path, optional
+        Folder of the saved presses (default the bundled ``data/presses``, :data:`PRESSES`).
+    reference : str or pathlib.Path, optional
+        The reference press (default ``data/machine_params.json``).
+
+    Returns
+    -------
+    dict
+        ``{parameter: (lowest, highest)}`` of log10(admissible press / reference) in decades
+        (the search box is ``+-span``); empty when no press is admissible.
+    """
     ref = load_machine_params(reference)
+    presses = PRESSES if presses is None else presses
     rows = []
     for f in sorted(Path(presses).glob("*.json")):
         p = MachineParams.from_json(f)
@@ -575,15 +761,43 @@ NEAR_EDGE = 0.8
 
 
 def near_edge(spread, span, fraction=NEAR_EDGE):
-    """The parameters of :func:`parameter_spread` that reach ``fraction`` of ``span``
-    (decades) on some admissible press (a list of names, in order)."""
+    """The parameters that reach the edge of the search box on some admissible press.
+
+    Parameters
+    ----------
+    spread : dict
+        :func:`parameter_spread`.
+    span : float
+        Half-width of the search box (decades).
+    fraction : float, default 0.8
+        The share of ``span`` that counts as near the edge.
+
+    Returns
+    -------
+    list of str
+        Parameter names, in the order of ``spread``.
+    """
     return [k for k, (lo, hi) in spread.items() if max(-lo, hi) >= fraction * span]
 
 
 def robustness_reading(summary, spread, span):
-    """The reading of :func:`robustness_summary` (Markdown): the claims robust over the
-    ensemble and the rest with their value ranges, and what the box around the reference
-    leaves out (``spread``, ``span``: :func:`parameter_spread` and the box's half-width)."""
+    """The reading of the robustness summary, as notebook 12 prints it.
+
+    Parameters
+    ----------
+    summary : dict
+        :func:`robustness_summary`.
+    spread : dict
+        :func:`parameter_spread`.
+    span : float
+        Half-width of the search box (decades).
+
+    Returns
+    -------
+    str
+        Markdown: the claims robust over the ensemble, the rest with their value ranges, and
+        what the box around the reference leaves out.
+    """
     robust = [c for c, s in summary.items() if s["robust"]]
     fragile = [
         f"{c} ({s['value_min']:.3g} .. {s['value_max']:.3g})"
@@ -607,9 +821,21 @@ def robustness_reading(summary, spread, span):
 
 
 def robust_column(rows, summary):
-    """The claims table's ``robust`` column for ``rows`` (:func:`molding.reporting.claims.evaluate_claims`
-    and C9b) from :func:`robustness_summary`: "yes (N presses)", "no (r/p/n of N)", or "not
-    assessed" (no ensemble saved, or the reference verdict differs from the row's)."""
+    """The claims table's ``robust`` column.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Claims rows (:func:`molding.reporting.claims.evaluate_claims` and C9b).
+    summary : dict or None
+        :func:`robustness_summary` of the saved ensemble (None when none is saved).
+
+    Returns
+    -------
+    list of str
+        Per row ``"yes (N presses)"``, ``"no (r reproduced, p partially, n not, of N)"`` or
+        ``"not assessed"`` (no ensemble saved, or the reference verdict differs from the row's).
+    """
     out = []
     for r in rows:
         s = None if summary is None else summary.get(r["id"])

@@ -134,7 +134,22 @@ def _check_pole_or_nan(name, x):
 
 
 def progress_bar(progress, total, desc):
-    """A tqdm bar (``progress`` True), none (False), or one shown only on a terminal (None)."""
+    """A tqdm progress bar, or none.
+
+    Parameters
+    ----------
+    progress : bool or None
+        True: shown; False: none; None: shown only on a terminal.
+    total : int
+        Steps.
+    desc : str
+        Its label.
+
+    Returns
+    -------
+    tqdm.tqdm or None
+        The bar (None for ``progress=False``).
+    """
     if progress is False:
         return None
     from tqdm.auto import tqdm
@@ -146,15 +161,41 @@ def progress_bar(progress, total, desc):
 class BatchResult:
     """Many closed-loop cycles.
 
-    Arrays over (cycle, control instant k): ``p`` the measured cavity pressure
-    the controller saw (MPa), ``u`` the opening applied (%), ``r`` the
-    set-point (MPa), ``v`` the preliminary output (%, NaN in open loop),
-    ``theta`` (cycle, k, 2: a1, b1), ``active`` (closed loop), ``phase``
-    (codes into :data:`molding.press.machine.PHASES`), ``p_true`` (true cavity
-    pressure at the end of interval k, MPa) and ``p_end`` (the measurement at
-    the end of interval k, MPa). ``t`` (s) are the control instants;
-    ``settings`` holds the per-cycle tuning arrays and ``metrics`` the
-    per-cycle :func:`~molding.experiments.tracking_metrics` (arrays).
+    Arrays are over (cycle, control instant k).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        The control instants (s).
+    p : numpy.ndarray
+        The measured cavity pressure the controller saw (MPa).
+    u : numpy.ndarray
+        The opening applied (%).
+    r : numpy.ndarray
+        The set-point (MPa).
+    v : numpy.ndarray
+        The preliminary output (%, NaN in open loop).
+    theta : numpy.ndarray
+        Estimates (cycle, k, 2: a1, b1).
+    active : numpy.ndarray of bool
+        Closed loop.
+    phase : numpy.ndarray of int
+        Codes into :data:`molding.press.machine.PHASES`.
+    p_true : numpy.ndarray
+        True cavity pressure at the end of interval k (MPa).
+    p_end : numpy.ndarray
+        The measurement at the end of interval k (MPa).
+    dt : float
+        Sampling interval (s).
+    seed : int
+        Press seed.
+    cycles : numpy.ndarray
+        Cycle numbers.
+    settings : dict
+        The per-cycle tuning arrays.
+    metrics : dict, optional
+        The per-cycle :func:`~molding.experiments.result.tracking_metrics` (arrays), filled by
+        :meth:`compute_metrics`.
     """
 
     t: np.ndarray
@@ -182,8 +223,18 @@ class BatchResult:
         return self.p.shape[1]
 
     def result(self, i):
-        """Cycle ``i`` as a :class:`~molding.experiments.ClosedLoopResult` (record
-        fields the batch does not keep, ``p_n``, ``p_h``, ``fill``, are NaN)."""
+        """One cycle as a :class:`~molding.experiments.result.ClosedLoopResult`.
+
+        Parameters
+        ----------
+        i : int
+            Index of the cycle in this batch.
+
+        Returns
+        -------
+        ClosedLoopResult
+            The cycle (record fields the batch does not keep, ``p_n``, ``p_h``, ``fill``, are NaN).
+        """
         n = self.n_samples
         phase = np.asarray(PHASES)[self.phase[i]]
         nan = np.full(n, np.nan)
@@ -211,7 +262,18 @@ class BatchResult:
         )  # fmt: skip
 
     def compute_metrics(self, progress=False):
-        """Fill :attr:`metrics` with the per-cycle tracking metrics (arrays)."""
+        """Fill ``metrics`` with the per-cycle tracking metrics.
+
+        Parameters
+        ----------
+        progress : bool or None, default False
+            A progress bar (:func:`progress_bar`).
+
+        Returns
+        -------
+        dict
+            ``{metric: array over cycles}``, also kept in ``metrics``.
+        """
         out = {k: np.empty(len(self)) for k in METRICS}
         bar = progress_bar(progress, len(self), "metrics")
         for i in range(len(self)):

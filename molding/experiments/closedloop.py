@@ -33,9 +33,23 @@ __all__ = [
 
 
 def default_theta0(seed=0, params=None):
-    """Initial ``[a1, b1]`` for the STR: the lambda = 1 first-order RLS fit of
-    the filling phase of the dynamic open-loop experiment (the paper does not
-    say how it initialised the estimator)."""
+    """Initial ``[a1, b1]`` for the STR.
+
+    The lambda = 1 first-order RLS fit of the filling phase of the dynamic open-loop
+    experiment (the paper does not say how it initialised the estimator).
+
+    Parameters
+    ----------
+    seed : int, default 0
+        Press seed of the open-loop cycle.
+    params : MachineParams, optional
+        Press parameters (default the calibrated reference press).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``[a1, b1]``.
+    """
     rec = dynamic_open_loop(seed=seed, cycle=0, params=params)
     sel = rec.mask("filling")
     return identify_arx(rec.p[sel], rec.u[sel], 1, 1, forgetting=1.0).theta
@@ -52,9 +66,31 @@ def str_controller(
     rls_options=None,
     str_options=None,
 ):
-    """The STR of :func:`closed_loop_cycle` (same defaults), e.g. to wrap it in a
-    :class:`molding.algorithms.supervision.Supervisor`; ``theta0`` default
-    :func:`default_theta0` of seed 0, ``t1`` default :data:`~molding.experiments.settings.T1`)."""
+    """The STR of :func:`closed_loop_cycle` (same defaults), for instance to wrap it in a
+    :class:`molding.algorithms.supervision.Supervisor`.
+
+    Parameters
+    ----------
+    forgetting, u_min, u_max
+        See :class:`molding.algorithms.controllers.SelfTuningRegulator`.
+    t1 : float, optional
+        Desired closed-loop pole (default :data:`~molding.experiments.settings.T1`).
+    observer_pole : float, optional
+        The observer pole (None: the plain STR).
+    theta0 : array_like, optional
+        Initial estimate (default :func:`default_theta0` of seed 0).
+    p0 : float, default 100
+        Initial covariance ``P0 = p0 I``.
+    rls_options : dict, optional
+        Estimator safeguards.
+    str_options : dict, optional
+        Further keyword arguments of the STR.
+
+    Returns
+    -------
+    SelfTuningRegulator
+        A new controller.
+    """
     return SelfTuningRegulator(
         forgetting,
         LOOP.t1 if t1 is None else t1,
@@ -106,8 +142,16 @@ def closed_loop_cycle(
         Slope set-point (MPa/s), > 0.
     seed, cycle : int
         Press seed and cycle index.
+    dt : float, default 0.02
+        Sampling interval (s).
     duration : float
         Seconds simulated from injection start.
+    u_start : float, default 10
+        Valve opening (%) held in open loop until take-over.
+    start_fill : float, default 0.25
+        Fraction of the cavity filled at take-over.
+    tau_p : float, default 0.16
+        Time constant of the packing set-point, eq (33) (s).
     theta0 : array_like, optional
         Initial ``[a1, b1]``; default :func:`default_theta0`.
     p0 : float
@@ -233,8 +277,24 @@ def closed_loop_cycle(
 def closed_loop_campaign(n_cycles, seed=0, first_cycle=0, **settings):
     """Run :func:`closed_loop_cycle` on cycles ``first_cycle`` to ``first_cycle + n_cycles - 1``.
 
-    Returns ``{metric: array over cycles}`` plus ``"results"`` (the list of
-    :class:`ClosedLoopResult`). The STR's initial estimate is computed once.
+    The STR's initial estimate is computed once.
+
+    Parameters
+    ----------
+    n_cycles : int
+        Cycles, >= 1.
+    seed : int, default 0
+        Press seed.
+    first_cycle : int, default 0
+        First cycle.
+    **settings
+        Keyword arguments of :func:`closed_loop_cycle`.
+
+    Returns
+    -------
+    dict
+        ``{metric: array over cycles}`` plus ``"results"`` (the list of
+        :class:`~molding.experiments.result.ClosedLoopResult`).
     """
     n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
     params = settings.pop("params", None) or load_machine_params()

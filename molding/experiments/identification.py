@@ -49,6 +49,19 @@ def identification_rows(
     ``burn_in`` errors (:data:`BURN_IN`; N of eq 35 is then the number of
     errors kept).
 
+    Parameters
+    ----------
+    record : CycleRecord
+        The open-loop cycle (Table 1's experiment, or a recorded cycle).
+    lambdas : sequence of float, default (0.75, 0.9, 0.95, 0.99)
+        Forgetting factors of Table 4.
+    phases : sequence of str, default ("filling",)
+        The phases whose samples are fitted.
+    p0 : float, default 1e4
+        Initial covariance ``P0 = p0 I``.
+    burn_in : int, default 10
+        Errors left out of the ``*_burn`` readings.
+
     Returns
     -------
     rows : list of dict
@@ -91,7 +104,18 @@ def _scores(errors, n_params):
 
 
 def summarize(values):
-    """``(mean, std, n)`` of the finite values (NaN-safe)."""
+    """Mean, standard deviation and count of the finite values (NaN-safe).
+
+    Parameters
+    ----------
+    values : array_like
+        Values, NaN or infinite ones ignored.
+
+    Returns
+    -------
+    tuple
+        ``(mean, std, n)``; NaN for the mean and sd when no value is finite.
+    """
     x = np.asarray(values, float)
     x = x[np.isfinite(x)]
     if not len(x):
@@ -114,10 +138,24 @@ IDENT_KEYS = (
 def identification_campaign(n_cycles, seed=0, lambdas=(0.75, 0.90, 0.95, 0.99), params=None):
     """:func:`identification_rows` on cycles 0 to ``n_cycles - 1`` of the dynamic experiment.
 
-    Returns a dict with ``record`` and ``fits`` of cycle 0, ``rows`` (cycle 0),
-    ``values`` (cycle x row x :data:`IDENT_KEYS`), ``mean`` and ``sd`` over
-    the cycles of the finite values (NaN where none), and ``unstable`` (per
-    row, the number of cycles whose final model could not be simulated).
+    Parameters
+    ----------
+    n_cycles : int
+        Cycles, >= 1.
+    seed : int, default 0
+        Press seed.
+    lambdas : sequence of float, default (0.75, 0.9, 0.95, 0.99)
+        Forgetting factors of Table 4.
+    params : MachineParams, optional
+        Press parameters (default the calibrated reference press).
+
+    Returns
+    -------
+    dict
+        ``record`` and ``fits`` of cycle 0, ``rows`` (cycle 0), ``values`` (cycle x row x
+        :data:`IDENT_KEYS`), ``mean`` and ``sd`` over the cycles of the finite values (NaN
+        where none), and ``unstable`` (per row, the number of cycles whose final model could
+        not be simulated).
     """
     n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
     record = fits = rows0 = None

@@ -51,6 +51,22 @@ def square_wave(n, dt, low=0.5, high=70.0, period=0.16):
 
     Starts at ``high`` for the first half period.
 
+    Parameters
+    ----------
+    n : int
+        Samples.
+    dt : float
+        Sampling interval (s).
+    low, high : float, default 0.5 and 70
+        The two openings (%).
+    period : float, default 0.16
+        Period (s).
+
+    Returns
+    -------
+    numpy.ndarray
+        The openings (%), one per sample.
+
     Examples
     --------
     >>> square_wave(8, 0.02).tolist()
@@ -74,14 +90,31 @@ def dynamic_open_loop(
 ):
     """Dynamic open-loop experiment of Table 1 on the press.
 
-    A square wave of ``low``-``high`` % with period ``period`` s drives the
-    valve during the injection time; sampled every ``dt`` s.
+    A square wave of ``low``-``high`` % with period ``period`` s drives the valve during the
+    injection time; sampled every ``dt`` s.
+
+    Parameters
+    ----------
+    seed : int, default 0
+        Press seed.
+    cycle : int, default 0
+        Cycle number.
+    dt : float, default 0.02
+        Sampling interval (s), Table 1.
+    duration : float, default 13
+        Injection time simulated (s).
+    low, high : float, default 0.5 and 70
+        The openings of the square wave (%).
+    period : float, default 0.16
+        Its period (s).
+    params : MachineParams, optional
+        Press parameters (default the calibrated reference press).
 
     Returns
     -------
     CycleRecord
-        ``record.mask("filling")`` selects the samples from the arrival of
-        the melt at the gate sensor to switch-over.
+        ``record.mask("filling")`` selects the samples from the arrival of the melt at the gate
+        sensor to switch-over.
     """
     params = load_machine_params() if params is None else params
     machine = InjectionMoldingMachine(params, dt=dt, seed=seed)
@@ -91,23 +124,46 @@ def dynamic_open_loop(
 
 
 def phase_start(record, phase):
-    """Index of the first sample of ``record`` in ``phase`` (e.g. ``"packing"``), None if none."""
+    """Index of the first sample of ``record`` in ``phase``.
+
+    Parameters
+    ----------
+    record : CycleRecord
+        A cycle of the press or a record read from a file.
+    phase : str
+        A phase name, for instance ``"packing"``.
+
+    Returns
+    -------
+    int or None
+        The index, None if no sample is in ``phase``.
+    """
     idx = np.flatnonzero(record.phase == phase)
     return int(idx[0]) if len(idx) else None
 
 
 def filling_slope(record, start=0.2, stop=0.9):
-    """Filling slope (MPa/s) of a record: eq (32)'s ``(dp/dt)``.
+    """Filling slope of a record: eq (32)'s ``(dp/dt)``.
 
-    Definition: the least-squares slope of the *measured* cavity pressure
-    against time over the samples between ``start`` and ``stop`` (fractions)
-    of the interval from the arrival of the melt at the gate sensor (first
-    'filling' sample) to switch-over (first 'packing' sample). A real press
-    takes both instants from the screw position; the window skips the
-    arrival transient and the switch-over knee. The window is counted in
-    samples, so a sample that lies on its boundary is always inside.
+    Definition: the least-squares slope of the *measured* cavity pressure against time over the
+    samples between ``start`` and ``stop`` (fractions) of the interval from the arrival of the
+    melt at the gate sensor (first 'filling' sample) to switch-over (first 'packing' sample). A
+    real press takes both instants from the screw position; the window skips the arrival
+    transient and the switch-over knee. The window is counted in samples, so a sample that lies
+    on its boundary is always inside.
 
-    Returns NaN when the cavity did not fill or the window holds < 3 samples.
+    Parameters
+    ----------
+    record : CycleRecord
+        A cycle of the press or a record read from a file.
+    start, stop : float, default 0.2 and 0.9
+        The window, as fractions of the filling interval.
+
+    Returns
+    -------
+    float
+        The slope (MPa/s); NaN when the cavity did not fill or the window holds fewer than 3
+        samples.
     """
     i0, i1 = phase_start(record, "filling"), phase_start(record, "packing")
     if i0 is None or i1 is None:
@@ -131,14 +187,39 @@ def _smooth(p, width=5):
 
 
 def peak_pressure(record, width=5):
-    """Peak cavity pressure (MPa): maximum of the ``width``-sample centred
-    moving average of the measured pressure (so the noise does not bias it
-    upwards)."""
+    """Peak cavity pressure: maximum of the ``width``-sample centred moving average of the
+    measured pressure (so the noise does not bias it upwards).
+
+    Parameters
+    ----------
+    record : CycleRecord
+        A cycle of the press or a record read from a file.
+    width : int, default 5
+        Samples of the moving average.
+
+    Returns
+    -------
+    float
+        The peak (MPa).
+    """
     return smoothed_peak(record.p, width)
 
 
 def smoothed_peak(p, width=5):
-    """Maximum of the ``width``-sample centred moving average of a pressure trace (MPa)."""
+    """Maximum of the ``width``-sample centred moving average of a pressure trace.
+
+    Parameters
+    ----------
+    p : numpy.ndarray
+        Pressure trace (MPa).
+    width : int, default 5
+        Samples of the moving average.
+
+    Returns
+    -------
+    float
+        The peak (MPa).
+    """
     return float(np.max(_smooth(np.asarray(p, dtype=float), width)))
 
 
@@ -176,13 +257,26 @@ def fit_packing_time_constant(t, p):
 
 
 def packing_fit(t, p):
-    """Eq (33) fit returning ``(p_ef, p_pp, tau_p)``; see :func:`fit_packing_time_constant`.
+    """Eq (33) fit; see :func:`fit_packing_time_constant`.
 
-    Least squares by variable projection: for a given ``tau_p`` the model is
-    linear in ``(p_ef, p_pp)`` (solved exactly), and the residual is minimised
-    over ``log tau_p`` in ``[1e-4 s, 100 x the window]`` by bounded Brent
-    search. The same optimum as a three-parameter ``curve_fit`` (to 1e-4
-    relative on the static experiment) in a tenth of the time.
+    Least squares by variable projection: for a given ``tau_p`` the model is linear in
+    ``(p_ef, p_pp)`` (solved exactly), and the residual is minimised over ``log tau_p`` in
+    ``[1e-4 s, 100 x the window]`` by bounded Brent search. The same optimum as a
+    three-parameter ``curve_fit`` (to 1e-4 relative on the static experiment) in a tenth of
+    the time.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Times from the start of the packing rise (s).
+    p : numpy.ndarray
+        Cavity pressure (MPa).
+
+    Returns
+    -------
+    tuple of float
+        ``(p_ef, p_pp, tau_p)``: pressure at the start (MPa), the final pressure (MPa) and the
+        time constant (s).
     """
     t = np.asarray(t, float) - float(t[0])
     p = np.ascontiguousarray(p, float)
@@ -217,10 +311,23 @@ def _packing_window(record, width=5, smoothed=None):
 class StaticResult:
     """Per-cycle results of :func:`static_open_loop` (arrays of length n_cycles).
 
-    ``opening`` (%), ``slope`` (MPa/s, see :func:`filling_slope`), ``peak``
-    (MPa, see :func:`peak_pressure`), ``tau_p`` (s, eq 33 fitted from the
-    last sample before switch-over, t = 0, to the peak), ``fill_time`` (s,
-    injection start to switch-over), ``cycle``; and ``records``.
+    Parameters
+    ----------
+    opening : numpy.ndarray
+        Valve opening (%).
+    slope : numpy.ndarray
+        Filling slope (MPa/s, :func:`filling_slope`).
+    peak : numpy.ndarray
+        Peak pressure (MPa, :func:`peak_pressure`).
+    tau_p : numpy.ndarray
+        Eq 33 time constant (s), fitted from the last sample before switch-over (t = 0) to the
+        peak.
+    fill_time : numpy.ndarray
+        Injection start to switch-over (s).
+    cycle : numpy.ndarray
+        Cycle numbers.
+    records : list of CycleRecord
+        The cycles.
     """
 
     opening: np.ndarray
@@ -237,15 +344,30 @@ def static_open_loop(
 ):
     """Static open-loop experiment of Table 2: a staircase of fixed openings.
 
-    Each opening is held for ``cycles_per_opening`` consecutive cycles
-    (cycle indices run on across the staircase, so the melt-temperature
-    drift is shared). Table 2 prints the staircase 10-60 %
-    (:data:`TABLE2_OPENINGS`); the text says 10 -> 80 %
-    (:data:`TEXT_OPENINGS`, the default).
+    Each opening is held for ``cycles_per_opening`` consecutive cycles (cycle indices run on
+    across the staircase, so the melt-temperature drift is shared). Table 2 prints the staircase
+    10-60 % (:data:`TABLE2_OPENINGS`); the text says 10 -> 80 % (:data:`TEXT_OPENINGS`, the
+    default).
+
+    Parameters
+    ----------
+    openings : sequence of float, default (10, 20, 40, 60, 80)
+        The staircase (%).
+    cycles_per_opening : int, default 5
+        Cycles at each opening.
+    dt : float, default 0.04
+        Sampling interval (s), Table 2.
+    seed : int, default 0
+        Press seed.
+    duration : float, default 13
+        Injection time simulated (s).
+    params : MachineParams, optional
+        Press parameters (default the calibrated reference press).
 
     Returns
     -------
     StaticResult
+        The per-cycle slopes, peaks, tau_p and fill times.
     """
     openings = v.finite_array("openings", openings, min_len=1)
     if openings.min() <= 0 or openings.max() > 100:
@@ -275,8 +397,19 @@ def static_open_loop(
 
 
 def static_metrics(rec: CycleRecord):
-    """``(slope, peak, tau_p, fill_time)`` of one static cycle (MPa/s, MPa, s, s), as
-    :class:`StaticResult` holds them; NaN where the cycle has no such value."""
+    """The static experiment's quantities of one cycle, as :class:`StaticResult` holds them.
+
+    Parameters
+    ----------
+    rec : CycleRecord
+        A cycle at a fixed opening.
+
+    Returns
+    -------
+    tuple of float
+        ``(slope, peak, tau_p, fill_time)`` in MPa/s, MPa, s, s; NaN where the cycle has no
+        such value.
+    """
     i_pack = phase_start(rec, "packing")
     fill_time = rec.t[i_pack] if i_pack is not None else np.nan
     smoothed = _smooth(np.asarray(rec.p, dtype=float))  # for the peak and the packing window
@@ -294,8 +427,18 @@ def static_metrics(rec: CycleRecord):
 class PeakSlopeFit:
     """Linear fit ``p_pp = intercept + coefficient * slope`` (eq 34 rearranged).
 
-    ``intercept`` (MPa), ``coefficient`` (s, MPa per MPa/s), ``r2``, their
-    standard errors ``intercept_se`` and ``coefficient_se``, and ``n``.
+    Parameters
+    ----------
+    intercept : float
+        Intercept (MPa).
+    coefficient : float
+        Coefficient (s: MPa of peak per MPa/s of slope).
+    r2 : float
+        Coefficient of determination.
+    intercept_se, coefficient_se : float
+        Their standard errors.
+    n : int
+        Cycles fitted.
     """
 
     intercept: float
@@ -306,7 +449,18 @@ class PeakSlopeFit:
     n: int
 
     def confidence_interval(self, level=0.95):
-        """``((lo, hi) intercept, (lo, hi) coefficient)`` from Student's t."""
+        """Confidence intervals of the intercept and the coefficient from Student's t.
+
+        Parameters
+        ----------
+        level : float, default 0.95
+            Confidence level, in (0, 1).
+
+        Returns
+        -------
+        tuple
+            ``((lo, hi) of the intercept, (lo, hi) of the coefficient)``.
+        """
         from scipy import stats  # here: scipy.stats costs half a second to import
 
         tq = stats.t.ppf(0.5 + level / 2, self.n - 2)

@@ -78,6 +78,8 @@ _PHASES = {"runner", "filling", "packing", "holding"}
 
 #: The committed example record: cycle 0 of Table 1's experiment on the reference press
 #: (:func:`write_example`), with only what a real press records.
+#:
+#: :meta hide-value:
 EXAMPLE = paths.DATA / "examples" / "table1_cycle.csv"
 #: The columns of :data:`EXAMPLE`.
 EXAMPLE_COLUMNS = ("t", "u", "p", "p_n", "phase")

@@ -25,17 +25,41 @@ __all__ = [
 class ClosedLoopResult:
     """One closed-loop cycle.
 
-    Per control instant ``k`` (time ``t[k]``, the start of interval ``k``):
-    the measurement the controller saw ``y`` (MPa), the set-point ``r``
-    (MPa), the valve opening applied ``u`` (%), the preliminary output ``v``
-    (%, NaN in open loop), the estimates ``theta`` (N x 2: a1, b1 after the
-    update at ``k``), the covariance ``P`` (N x 2 x 2), ``active`` (closed
-    loop) and ``phase``. Also the press
-    ``record``, the ``settings``, the :func:`tracking_metrics` and the ``engine`` that ran
-    the cycle: ``"compiled"`` (one compiled call, :mod:`molding.experiments.compiled`),
-    ``"batch"`` (:mod:`molding.experiments.batch`) or ``"objects"`` (the press, controller
-    and faults stepped one sample at a time, for a controller or fault the compiled cycle
-    does not know).
+    Arrays are per control instant ``k`` (time ``t[k]``, the start of interval ``k``).
+
+    Parameters
+    ----------
+    record : CycleRecord
+        The press's record of the cycle.
+    t : numpy.ndarray
+        Control instants (s).
+    y : numpy.ndarray
+        The measurement the controller saw (MPa).
+    u : numpy.ndarray
+        The valve opening applied (%).
+    phase : numpy.ndarray of str
+        Phase of each instant.
+    r : numpy.ndarray
+        The set-point (MPa).
+    v : numpy.ndarray
+        The preliminary output (%, NaN in open loop).
+    theta : numpy.ndarray
+        Estimates (N x 2: a1, b1 after the update at ``k``).
+    active : numpy.ndarray of bool
+        Closed loop at ``k``.
+    settings : dict
+        :func:`cycle_settings`.
+    metrics : dict
+        :func:`tracking_metrics`.
+    n_skipped : int, default 0
+        Non-finite measurements the controller held through.
+    P : numpy.ndarray, optional
+        The covariance (N x 2 x 2).
+    engine : {"compiled", "batch", "objects"}
+        The engine that ran the cycle: one compiled call (:mod:`molding.experiments.compiled`),
+        the batch engine (:mod:`molding.experiments.batch`) or the press, controller and faults
+        stepped one sample at a time (for a controller or fault the compiled cycle does not
+        know).
     """
 
     record: CycleRecord
@@ -58,7 +82,22 @@ def cycle_settings(
     forgetting, u_min, u_max, slope, t1, observer_pole, seed, cycle, p0, u_start, start_fill, p_pp,
     rls_options=None,
 ):  # fmt: skip
-    """The ``settings`` of a :class:`ClosedLoopResult` (``p_pp`` as ``p_pp_target``, MPa)."""
+    """The ``settings`` of a :class:`ClosedLoopResult`.
+
+    Parameters
+    ----------
+    forgetting, u_min, u_max, slope, t1, observer_pole, seed, cycle, p0, u_start, start_fill
+        As :func:`~molding.experiments.closedloop.closed_loop_cycle` takes them.
+    p_pp : float
+        The eq 34 peak target (MPa), stored as ``p_pp_target``.
+    rls_options : dict, optional
+        Estimator safeguards, stored when given.
+
+    Returns
+    -------
+    dict
+        The settings.
+    """
     settings = {
         "forgetting": forgetting,
         "u_min": u_min,
@@ -81,18 +120,28 @@ def cycle_settings(
 def tracking_metrics(res, max_lag=0.5):
     """Metrics of a :class:`ClosedLoopResult` over the closed-loop filling samples.
 
-    * ``rms_error`` (MPa): RMS of ``p - r``;
-    * ``lag`` (s): the shift ``s`` in ``[0, max_lag]`` minimising the RMS of
-      ``p(t) - r(t - s)`` (how far the pressure runs behind the ramp);
-    * ``realized_slope`` (MPa/s): least-squares slope of the measured pressure;
-    * ``saturated`` (fraction): samples with ``v`` outside ``[u_min, u_max]``;
-    * ``u_tv`` (%/s): total variation of u per second (oscillation index);
-    * ``peak`` (MPa, smoothed as :func:`peak_pressure`) and
-      ``peak_error`` = peak - eq (34) target;
-    * ``n_samples`` in the window;
-    * ``takeover_s`` and ``switchover_s`` (s from injection start): the
-      first closed-loop instant and the first packing instant (NaN when the
-      run ends before switch-over: its ``duration`` is too short).
+    Parameters
+    ----------
+    res : ClosedLoopResult
+        A closed-loop cycle.
+    max_lag : float, default 0.5
+        Largest lag searched (s).
+
+    Returns
+    -------
+    dict
+        * ``rms_error`` (MPa): RMS of ``p - r``;
+        * ``lag`` (s): the shift ``s`` in ``[0, max_lag]`` minimising the RMS of
+          ``p(t) - r(t - s)`` (how far the pressure runs behind the ramp);
+        * ``realized_slope`` (MPa/s): least-squares slope of the measured pressure;
+        * ``saturated`` (fraction): samples with ``v`` outside ``[u_min, u_max]``;
+        * ``u_tv`` (%/s): total variation of u per second (oscillation index);
+        * ``peak`` (MPa, smoothed as :func:`~molding.experiments.openloop.peak_pressure`) and
+          ``peak_error`` = peak - eq (34) target;
+        * ``n_samples`` in the window;
+        * ``takeover_s`` and ``switchover_s`` (s from injection start): the first closed-loop
+          instant and the first packing instant (NaN when the run ends before switch-over: its
+          ``duration`` is too short).
     """
     rec, s = res.record, res.settings
     sel = res.active & (res.phase == "filling")

@@ -19,9 +19,24 @@ __all__ = [
 
 
 def table3_settings(experiment):
-    """Settings of a Table 3 experiment ('CP-1' .. 'CP-4') as keyword arguments
-    (``forgetting``, ``u_min`` and ``u_max`` in %, ``slope`` in MPa/s), read from
-    ``data/paper/table3_experiments.csv`` as printed."""
+    """Settings of a Table 3 experiment, read from ``data/paper/table3_experiments.csv`` as printed.
+
+    Parameters
+    ----------
+    experiment : {"CP-1", "CP-2", "CP-3", "CP-4"}
+        The experiment.
+
+    Returns
+    -------
+    dict
+        Keyword arguments of :func:`~molding.experiments.closedloop.closed_loop_cycle`:
+        ``forgetting``, ``u_min`` and ``u_max`` (%), ``slope`` (MPa/s).
+
+    Raises
+    ------
+    ValueError
+        If ``experiment`` is not in Table 3.
+    """
     t3 = read_cached(paper.PAPER / "table3_experiments.csv", paper.table3_experiments)  # read-only
     names = [str(name) for name in t3["experiment"]]
     if experiment not in names:
@@ -53,7 +68,7 @@ class LoopSettings:
     them by default (:func:`~molding.experiments.closedloop.closed_loop_cycle`, the compiled
     cycle and the batch engine read them from :data:`LOOP`).
 
-    Attributes
+    Parameters
     ----------
     t1 : float
         Desired closed-loop pole (eq 25), :data:`T1`.

@@ -103,17 +103,68 @@ def _settings(name, path=None):
 
 
 def table1(path=None):
-    """Table 1 (dynamic open-loop conditions): ``{quantity: (value, unit)}``."""
+    """Table 1, the dynamic open-loop conditions.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        A CSV file of the same columns (default the file in ``data/paper/``).
+
+    Returns
+    -------
+    dict
+        ``{quantity: (value, unit)}``, as printed.
+
+    Raises
+    ------
+    ValueError
+        If the file is missing, a column is missing or misnamed, or a value is not a finite
+        number or lacks its unit (the message names the file and the column).
+    """
     return _settings("table1_dynamic_open_loop.csv", path)
 
 
 def table2(path=None):
-    """Table 2 (static open-loop conditions): ``{quantity: (value, unit)}``."""
+    """Table 2, the static open-loop conditions.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        A CSV file of the same columns (default the file in ``data/paper/``).
+
+    Returns
+    -------
+    dict
+        ``{quantity: (value, unit)}``, as printed.
+
+    Raises
+    ------
+    ValueError
+        If the file is missing, a column is missing or misnamed, or a value is not a finite
+        number or lacks its unit (the message names the file and the column).
+    """
     return _settings("table2_static_open_loop.csv", path)
 
 
 def table2_staircase(path=None):
-    """Table 2 staircase: columns ``u_percent``, ``first_cycle``, ``last_cycle``."""
+    """Table 2's staircase of valve openings.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        A CSV file of the same columns (default the file in ``data/paper/``).
+
+    Returns
+    -------
+    dict
+        Columns ``u_percent``, ``first_cycle``, ``last_cycle`` (arrays).
+
+    Raises
+    ------
+    ValueError
+        If the file is missing, a column is missing or misnamed, or a value is not a finite
+        number or lacks its unit (the message names the file and the column).
+    """
     return _columns(
         "table2_staircase.csv",
         {"u_percent": float, "first_cycle": int, "last_cycle": int},
@@ -122,13 +173,47 @@ def table2_staircase(path=None):
 
 
 def table3(path=None):
-    """Table 3 common conditions: ``{quantity: (value, unit)}``."""
+    """Table 3, the conditions common to CP-1..CP-4.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        A CSV file of the same columns (default the file in ``data/paper/``).
+
+    Returns
+    -------
+    dict
+        ``{quantity: (value, unit)}``, as printed.
+
+    Raises
+    ------
+    ValueError
+        If the file is missing, a column is missing or misnamed, or a value is not a finite
+        number or lacks its unit (the message names the file and the column).
+    """
     return _settings("table3_control.csv", path)
 
 
 def table3_experiments(path=None):
-    """Table 3 per experiment: ``experiment``, ``forgetting``, ``u_min_percent``,
-    ``u_max_percent``, ``slope_MPa_per_s``."""
+    """Table 3 per experiment.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        A CSV file of the same columns (default the file in ``data/paper/``).
+
+    Returns
+    -------
+    dict
+        Columns ``experiment``, ``forgetting``, ``u_min_percent``, ``u_max_percent``,
+        ``slope_MPa_per_s`` (arrays).
+
+    Raises
+    ------
+    ValueError
+        If the file is missing, a column is missing or misnamed, or a value is not a finite
+        number or lacks its unit (the message names the file and the column).
+    """
     return _columns(
         "table3_experiments.csv",
         {
@@ -143,7 +228,25 @@ def table3_experiments(path=None):
 
 
 def table4(path=None):
-    """Table 4: ``model_order``, ``equation``, ``forgetting``, ``vn_MPa2``, ``fpe_MPa2``."""
+    """Table 4, the prediction errors of the two model orders.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        A CSV file of the same columns (default the file in ``data/paper/``).
+
+    Returns
+    -------
+    dict
+        Columns ``model_order``, ``equation``, ``forgetting``, ``vn_MPa2``, ``fpe_MPa2``
+        (arrays), misprints included.
+
+    Raises
+    ------
+    ValueError
+        If the file is missing, a column is missing or misnamed, or a value is not a finite
+        number or lacks its unit (the message names the file and the column).
+    """
     return _columns(
         "table4_prediction_errors.csv",
         {
@@ -158,7 +261,24 @@ def table4(path=None):
 
 
 def constants(path=None):
-    """Printed constants: ``{name: (value, unit, source)}``."""
+    """The constants the paper prints in its text.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        A CSV file of the same columns (default the file in ``data/paper/``).
+
+    Returns
+    -------
+    dict
+        ``{name: (value, unit, source)}``.
+
+    Raises
+    ------
+    ValueError
+        If the file is missing, a column is missing or misnamed, or a value is not a finite
+        number or lacks its unit (the message names the file and the column).
+    """
     rows = _with_units(
         "constants.csv", _read("constants.csv", ["name", "value", "unit", "source"], path), "name"
     )
@@ -172,7 +292,23 @@ def constants(path=None):
 
 
 def constant(name):
-    """One printed constant's value (see :func:`constants` for units and sources)."""
+    """One printed constant's value (see :func:`constants` for units and sources).
+
+    Parameters
+    ----------
+    name : str
+        A name of ``data/paper/constants.csv``, for instance ``"t1"``.
+
+    Returns
+    -------
+    float
+        The value, in the unit of the file.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not a printed constant.
+    """
     table = constants()
     if name not in table:
         raise ValueError(f"name must be one of {sorted(table)}, got {name!r}")

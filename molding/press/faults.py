@@ -137,7 +137,13 @@ class Fault:
     KIND = 0
 
     def parameters(self):
-        """The kind's two parameters ``(a, b)`` of :attr:`spec`."""
+        """The kind's two parameters ``(a, b)`` of :attr:`spec`.
+
+        Returns
+        -------
+        tuple of float
+            ``(a, b)``, their meaning set by the fault's kind (``(0, 0)`` when it has none).
+        """
         return 0.0, 0.0
 
     @property
@@ -147,26 +153,90 @@ class Fault:
         return np.array([self.start, self.stop, *self.parameters()])
 
     def active(self, t):
-        """True while the fault acts at time ``t`` (s)."""
+        """Whether the fault acts at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time (s from injection start).
+
+        Returns
+        -------
+        bool
+            True on ``start <= t < stop``.
+        """
         return self.start <= t < self.stop
 
     def reset(self, rng):
-        """Start a new cycle (``rng``: the cycle's seeded generator); clears :attr:`state`."""
+        """Start a new cycle; clears :attr:`state`.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The cycle's seeded generator (random faults draw from it).
+        """
         self.state[:] = 0.0
 
     def valve(self, t, u):
-        """The opening (%) the valve applies when ``u`` (%) is commanded at time ``t`` (s)."""
+        """The opening the valve applies when ``u`` is commanded.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        u : float
+            Commanded opening (%).
+
+        Returns
+        -------
+        float
+            Applied opening (%); ``u`` itself unless a valve fault acts.
+        """
         return u
 
     def sensor(self, t, y):
-        """The reading (MPa) the transducer gives for the measured pressure ``y`` (MPa)."""
+        """The reading the transducer gives for the measured pressure ``y``.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        y : float
+            Measured cavity pressure (MPa), noise and quantisation included.
+
+        Returns
+        -------
+        float
+            The reading (MPa), NaN for a dead channel; ``y`` itself unless a sensor fault acts.
+        """
         return y
 
     def plant(self, t, machine):
-        """Change the press at time ``t`` (called before each interval)."""
+        """Change the press at time ``t`` (called before each interval; no change by default).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        machine : InjectionMoldingMachine
+            The press, whose ``params`` a plant fault replaces and restores.
+        """
 
     def setpoint(self, t, r):
-        """The set-point (MPa) the controller receives for the scheduled ``r`` (MPa)."""
+        """The set-point the controller receives for the scheduled ``r``.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        r : float
+            Scheduled set-point (MPa).
+
+        Returns
+        -------
+        float
+            Set-point passed on (MPa); ``r`` itself unless a set-point fault acts.
+        """
         return r
 
     def __repr__(self):
@@ -186,7 +256,15 @@ class _SensorFault(Fault):
 
 
 class SensorDropout(_SensorFault):
-    """The cavity pressure transducer returns NaN (a dead channel)."""
+    """The cavity pressure transducer returns NaN (a dead channel).
+
+    Parameters
+    ----------
+    start : float
+        Onset (s from injection start), >= 0.
+    stop : float, optional
+        End (s), > start; ``inf`` (default) for a permanent fault.
+    """
 
     KIND = DROPOUT
 
@@ -225,13 +303,33 @@ class Spikes(Fault):
 
 
 class StuckSensor(_SensorFault):
-    """The transducer freezes at its reading at ``start``."""
+    """The transducer freezes at its reading at ``start``.
+
+    Parameters
+    ----------
+    start : float
+        Onset (s from injection start), >= 0.
+    stop : float, optional
+        End (s), > start; ``inf`` (default) for a permanent fault.
+    """
 
     KIND = STUCK_SENSOR
 
 
 class SensorDrift(_SensorFault):
-    """An offset ``offset`` (MPa) plus a drift ``rate`` (MPa/s) from ``start``."""
+    """An offset ``offset`` (MPa) plus a drift ``rate`` (MPa/s) from ``start``.
+
+    Parameters
+    ----------
+    offset : float, default 0
+        Step of the reading at ``start`` (MPa).
+    rate : float, default 0
+        Drift of the reading after ``start`` (MPa/s).
+    start : float, default 0
+        Onset (s from injection start), >= 0.
+    stop : float, optional
+        End (s), > start; ``inf`` (default) for a permanent fault.
+    """
 
     def __init__(self, offset=0.0, rate=0.0, start=0.0, stop=math.inf):
         super().__init__(start, stop)
@@ -253,7 +351,15 @@ class _ValveFault(Fault):
 
 class StuckValve(_ValveFault):
     """The servo-valve ignores its command and stays at the last opening before ``start``
-    (0 % if the command never came before it)."""
+    (0 % if the command never came before it).
+
+        Parameters
+        ----------
+        start : float
+            Onset (s from injection start), >= 0.
+        stop : float, optional
+            End (s), > start; ``inf`` (default) for a permanent fault.
+    """
 
     KIND = STUCK_VALVE
 
@@ -265,8 +371,12 @@ class RateLimitedValve(_ValveFault):
     ----------
     rate : float
         Slew limit (%/s), > 0.
-    dt : float
+    dt : float, default 0.02
         Sampling interval (s), > 0.
+    start : float, default 0
+        Onset (s from injection start), >= 0.
+    stop : float, optional
+        End (s), > start; ``inf`` (default) for a permanent fault.
     """
 
     def __init__(self, rate, dt=0.02, start=0.0, stop=math.inf):
@@ -317,7 +427,18 @@ class PlantChange(Fault):
         self._base = None
 
     def changed(self, params):
-        """``params`` with this fault's resistances scaled by :attr:`factor`."""
+        """The press parameters with this fault's resistances scaled by ``factor``.
+
+        Parameters
+        ----------
+        params : MachineParams
+            The healthy parameters.
+
+        Returns
+        -------
+        MachineParams
+            A copy with the resistances of ``kind`` multiplied by ``factor``.
+        """
         return params.replace(
             **{n: getattr(params, n) * self.factor for n in self.KINDS[self.kind]}
         )
@@ -332,7 +453,15 @@ class PlantChange(Fault):
 
 
 class ConstantSetpoint(Fault):
-    """Lost excitation: the set-point freezes at its value at ``start``."""
+    """Lost excitation: the set-point freezes at its value at ``start``.
+
+    Parameters
+    ----------
+    start : float
+        Onset (s from injection start), >= 0.
+    stop : float, optional
+        End (s), > start; ``inf`` (default) for a permanent fault.
+    """
 
     KIND = HOLD_SETPOINT
 
@@ -346,9 +475,21 @@ BUILT_IN = (SensorDropout, Spikes, StuckSensor, SensorDrift, StuckValve, RateLim
 
 
 def fault_rows(faults):
-    """``(kinds, specs)`` of a fault list for the fault kernels (kind codes, and one
-    :attr:`Fault.spec` row each), or None when it holds a fault that is not built in or
-    more than one :class:`PlantChange` (the compiled cycle runs one plant change)."""
+    """The fault list as the fault kernels take it.
+
+    Parameters
+    ----------
+    faults : sequence of Fault
+        The faults of a cycle.
+
+    Returns
+    -------
+    tuple of numpy.ndarray or None
+        ``(kinds, specs)``: the kind codes (int) and one :attr:`Fault.spec` row each (an
+        ``(n, 4)`` array), or None when the list holds a fault that is not built in
+        (:data:`BUILT_IN`) or more than one :class:`PlantChange` (the compiled cycle runs one
+        plant change).
+    """
     if any(type(f) not in BUILT_IN for f in faults):
         return None
     if sum(type(f) is PlantChange for f in faults) > 1:
@@ -408,11 +549,23 @@ class FaultyMachine:
         return self.machine.last_nozzle
 
     def measure_nozzle(self):
-        """A nozzle reading of the press (MPa)."""
+        """A nozzle reading of the press (faults do not touch the nozzle transducer).
+
+        Returns
+        -------
+        float
+            Nozzle pressure reading (MPa).
+        """
         return self.machine.measure_nozzle()
 
     def reset(self, cycle=0):
-        """Reset the press (healthy parameters) and every fault for ``cycle``."""
+        """Reset the press (healthy parameters) and every fault for ``cycle``.
+
+        Parameters
+        ----------
+        cycle : int, default 0
+            Cycle number; each fault draws from the generator seeded by the fault seed and it.
+        """
         self.machine.params = self._params
         self.machine.reset(cycle)
         rng = np.random.default_rng([self.fault_seed, self.machine.cycle, 2])
@@ -425,7 +578,18 @@ class FaultyMachine:
         return y
 
     def step(self, u):
-        """One interval with the faulty valve; return the faulty measurement (MPa)."""
+        """One sampling interval with the faulty valve and plant.
+
+        Parameters
+        ----------
+        u : float
+            Commanded valve opening (%).
+
+        Returns
+        -------
+        float
+            The (faulty) cavity pressure reading at the end of the interval (MPa).
+        """
         u = v.in_range("u", u, 0.0, 100.0)
         t = self._now()
         for f in self.faults:
@@ -436,7 +600,13 @@ class FaultyMachine:
         return self._sensor(t + self.machine.dt, y)
 
     def measure(self):
-        """A new (faulty) reading of the cavity pressure (MPa)."""
+        """A new reading of the cavity pressure through the sensor faults.
+
+        Returns
+        -------
+        float
+            The (faulty) reading (MPa).
+        """
         return self._sensor(self._now(), self.machine.measure())
 
     def _now(self):
@@ -446,7 +616,20 @@ class FaultyMachine:
         return round(self.machine.state.t, 9)
 
     def setpoint(self, t, r):
-        """Pass the set-point ``r`` (MPa) at time ``t`` through the set-point faults."""
+        """Pass the set-point ``r`` at time ``t`` through the set-point faults.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        r : float
+            Scheduled set-point (MPa).
+
+        Returns
+        -------
+        float
+            The set-point the controller receives (MPa).
+        """
         for f in self.faults:
             r = f.setpoint(t, r)
         return r

@@ -169,16 +169,37 @@ TYPICAL = {
 
 
 def typical_range(name):
-    """``(low, high)`` typical range of a :class:`MachineParams` field (its unit),
-    ``None`` for the numerical settings. See :data:`TYPICAL`."""
+    """The typical range of a :class:`MachineParams` field (:data:`TYPICAL`).
+
+    Parameters
+    ----------
+    name : str
+        The field.
+
+    Returns
+    -------
+    tuple of float or None
+        ``(low, high)`` in the field's unit, None for the numerical settings.
+    """
     if name not in TYPICAL:
         return None
     return TYPICAL[name][:2]
 
 
 def parameter_table_markdown(params):
-    """Markdown table of every parameter of ``params``: value, unit, typical
-    range (:data:`TYPICAL`), whether it lies inside, and the source."""
+    """Markdown table of every parameter: value, unit, typical range (:data:`TYPICAL`), whether
+    it lies inside, and the source.
+
+    Parameters
+    ----------
+    params : MachineParams
+        The press.
+
+    Returns
+    -------
+    str
+        The table (``results/machine_params.md``).
+    """
     lines = [
         "| parameter | value | unit | typical range | inside | source or argument |",
         "|---|---|---|---|---|---|",
@@ -319,7 +340,15 @@ class MachineParams:
     def to_json(self, path=None):
         """Serialise as JSON ``{"parameters": {name: {"value", "unit", "doc"}}, "provenance"}``.
 
-        Written atomically (temporary file then rename) when ``path`` is given.
+        Parameters
+        ----------
+        path : str or pathlib.Path, optional
+            A file to write (atomically: temporary file then rename).
+
+        Returns
+        -------
+        str
+            The JSON text.
         """
         data = {
             "parameters": {
@@ -340,13 +369,23 @@ class MachineParams:
 
     @classmethod
     def from_json(cls, text_or_path):
-        """Read the format of :meth:`to_json` (a JSON string or a file path).
+        """Read the format of :meth:`to_json`.
+
+        Parameters
+        ----------
+        text_or_path : str or pathlib.Path
+            A JSON string or a file path.
+
+        Returns
+        -------
+        MachineParams
+            The parameters, validated, with their provenance.
 
         Raises
         ------
         ValueError
-            On unknown or missing names, missing or wrong units, or bad values
-            (the message names the parameter).
+            On unknown or missing names, missing or wrong units, or bad values (the message names
+            the parameter).
         """
         text = str(text_or_path)
         if not text.lstrip().startswith("{"):
@@ -377,7 +416,23 @@ class MachineParams:
         return cls(**kwargs, provenance=data.get("provenance", {}))
 
     def replace(self, **changes):
-        """A copy with some fields changed (validated)."""
+        """A copy with some fields changed (validated).
+
+        Parameters
+        ----------
+        **changes
+            ``field=value`` pairs.
+
+        Returns
+        -------
+        MachineParams
+            The new parameters.
+
+        Raises
+        ------
+        ValueError
+            If a new value is outside its field's range.
+        """
         d = asdict(self)
         d.update(changes)
         return MachineParams(**d)
@@ -415,10 +470,20 @@ MachineParams.__doc__ += _field_docs(MachineParams)
 
 
 def load_machine_params(path=None):
-    """Load :class:`MachineParams` from ``path`` (default: the calibrated reference press).
+    """Load the press parameters, by default the calibrated reference press.
 
     The reference press is ``data/machine_params.json``, which the package carries
     (:data:`molding.utils.paths.DATA`), so an installed package gets the calibrated press too.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        A file in the format of :meth:`MachineParams.to_json`.
+
+    Returns
+    -------
+    MachineParams
+        The parameters.
 
     Raises
     ------
@@ -436,12 +501,28 @@ def load_machine_params(path=None):
 class MachineState:
     """True (noise-free) state at the end of the last interval.
 
-    Attributes: ``p`` gate cavity pressure (MPa), ``p_n`` nozzle pressure (MPa),
-    ``p_h`` hydraulic pressure (MPa), ``fill`` cavity fill fraction (0-1),
-    ``phase``, ``t`` time since injection start (s), ``valve`` spool
-    position (%), ``melt_mass`` total melt mass (g), ``cycle``, and ``clock``
-    the machine time (s) since the start of cycle 0 (cycles of
-    :data:`CYCLE_TIMES`, 35 s each).
+    Parameters
+    ----------
+    p : float
+        Gate cavity pressure (MPa).
+    p_n : float
+        Nozzle pressure (MPa).
+    p_h : float
+        Hydraulic pressure (MPa).
+    fill : float
+        Cavity fill fraction (0-1).
+    phase : str
+        ``"runner"``, ``"filling"``, ``"packing"`` or ``"holding"``.
+    t : float
+        Time since injection start (s).
+    valve : float
+        Spool position (%).
+    melt_mass : float
+        Total melt mass (g).
+    cycle : int
+        Cycle number.
+    clock : float
+        Machine time (s) since the start of cycle 0 (cycles of :data:`CYCLE_TIMES`).
     """
 
     p: float
@@ -510,8 +591,15 @@ class InjectionMoldingMachine:
     def cycle_variation(self, cycle):
         """The per-cycle draws, a function of ``(seed, cycle)`` only.
 
-        Returns ``{"melt_temperature": °C, "check_ring": cm^3/(s MPa),
-        "shot_size": cm^3}``.
+        Parameters
+        ----------
+        cycle : int
+            Cycle number.
+
+        Returns
+        -------
+        dict
+            ``{"melt_temperature": degC, "check_ring": cm^3/(s MPa), "shot_size": cm^3}``.
         """
         pr = self.params
         # the three draws in one call (the same numbers as three scalar draws)
@@ -532,7 +620,13 @@ class InjectionMoldingMachine:
         return self._phase0[1]
 
     def reset(self, cycle=0):
-        """Start injection of cycle ``cycle`` (valve closed, melt at the nozzle)."""
+        """Start injection of cycle ``cycle`` (valve closed, melt at the nozzle).
+
+        Parameters
+        ----------
+        cycle : int, default 0
+            Cycle number: the cycle's variation and transducer draws follow from it and the seed.
+        """
         self.cycle = v.nonneg_int("cycle", cycle)
         self.variation = self.cycle_variation(self.cycle)
         self._noise = np.random.default_rng([self.seed, self.cycle, 1])
@@ -584,20 +678,43 @@ class InjectionMoldingMachine:
 
     # -- stepping -------------------------------------------------------------
     def step(self, u):
-        """Hold the opening ``u`` (%) for one interval; return the measured p (MPa)."""
+        """Hold the opening ``u`` for one sampling interval.
+
+        Parameters
+        ----------
+        u : float
+            Valve opening (%), in [0, 100] (else ValueError).
+
+        Returns
+        -------
+        float
+            The measured cavity pressure at the end of the interval (MPa).
+        """
         u = v.in_range("u", u, 0.0, 100.0)
         self._state = None
         K.step(self._s, self._c, self._prm, u, self.dt, self.n_sub, self.method)
         return self.measure()
 
     def measure(self):
-        """Measured gate cavity pressure (MPa): noise, quantisation, >= 0."""
+        """A new reading of the gate cavity pressure: noise, quantisation, >= 0.
+
+        Returns
+        -------
+        float
+            The reading (MPa).
+        """
         pr = self.params
         p = float(self._s[K.P]) if self._s[K.PHASE] != K.RUNNER else 0.0
         return K.sensor(p, pr.pressure_noise, pr.quantisation, self._noise.normal())
 
     def measure_nozzle(self):
-        """Measured nozzle pressure (MPa), also kept in :attr:`last_nozzle`."""
+        """A new reading of the nozzle pressure, also kept in ``last_nozzle``.
+
+        Returns
+        -------
+        float
+            The reading (MPa).
+        """
         pr = self.params
         p_n = pr.area_ratio * float(self._s[K.PH])
         self.last_nozzle = K.sensor(p_n, pr.nozzle_noise, pr.quantisation, self._noise.normal())
@@ -639,11 +756,32 @@ def initial_state(params, variation):
 class CycleRecord:
     """Sampled record of one injection phase.
 
-    Arrays (length N): ``t`` (s, end of each interval), ``u`` (% applied over
-    the interval), ``p`` (measured cavity pressure, MPa), ``p_true`` (MPa),
-    ``p_n`` (measured nozzle pressure, MPa), ``p_h`` (true hydraulic
-    pressure, MPa), ``fill`` (0-1), ``phase`` (str). Scalars: ``dt``,
-    ``cycle``, ``seed``.
+    Parameters
+    ----------
+    t : numpy.ndarray
+        End of each interval (s), length N like every array.
+    u : numpy.ndarray
+        Valve opening applied over the interval (%).
+    p : numpy.ndarray
+        Measured cavity pressure (MPa).
+    p_true : numpy.ndarray
+        True cavity pressure (MPa).
+    p_n : numpy.ndarray
+        Measured nozzle pressure (MPa).
+    p_h : numpy.ndarray
+        True hydraulic pressure (MPa).
+    fill : numpy.ndarray
+        Cavity fill fraction (0-1).
+    phase : numpy.ndarray of str
+        Phase of each sample.
+    dt : float
+        Sampling interval (s).
+    cycle : int
+        Cycle number.
+    seed : int
+        Press seed.
+    extra : dict, optional
+        Anything else a reader of the record attaches (for instance the file it came from).
     """
 
     t: np.ndarray
@@ -674,14 +812,30 @@ class CycleRecord:
         return len(self.t)
 
     def mask(self, *phases):
-        """Boolean mask of the samples in the given phases."""
+        """Boolean mask of the samples in the given phases.
+
+        Parameters
+        ----------
+        *phases : str
+            Phase names (``"runner"``, ``"filling"``, ``"packing"``, ``"holding"``).
+
+        Returns
+        -------
+        numpy.ndarray of bool
+            True where the sample's phase is one of ``phases``.
+        """
         return np.isin(self.phase, phases)
 
     def to_csv(self, path, columns=None):
         """Write the arrays as CSV with unit-suffixed headers (atomic write).
 
-        ``columns``: the names to write (default all of :attr:`COLUMNS`, in its order), e.g.
-        ``("t", "u", "p", "p_n", "phase")`` for what a real press records.
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The file.
+        columns : sequence of str, optional
+            The names to write (default all of :attr:`COLUMNS`, in its order), for instance
+            ``("t", "u", "p", "p_n", "phase")`` for what a real press records.
         """
         names = [name for name, _ in self.COLUMNS]
         wanted = names if columns is None else list(columns)

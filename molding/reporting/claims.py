@@ -31,7 +31,14 @@ REPRODUCED, PARTIAL, NOT = "reproduced", "partially", "not reproduced"
 
 
 def load_results():
-    """The JSON results of notebooks 02-04 as a dict keyed by file stem."""
+    """The JSON results of notebooks 02-04.
+
+    Returns
+    -------
+    dict
+        ``{file stem: content}`` of ``identification``, ``static``, ``cp_runs`` and
+        ``closed_loop`` (``.json`` below :func:`molding.utils.paths.results`).
+    """
     out = {}
     for name in ("identification", "static", "cp_runs", "closed_loop"):
         path = paths.results(f"{name}.json")
@@ -53,8 +60,19 @@ def _row(cid, statement, source, ours, verdict, reason):
 
 
 def z_score(mean_sd_n):
-    """A paired mean difference over its standard error, from ``(mean, sd, n)`` (NaN when
-    ``n < 2`` or the mean is missing; +-inf for a nonzero mean with zero spread)."""
+    """A paired mean difference over its standard error.
+
+    Parameters
+    ----------
+    mean_sd_n : tuple
+        ``(mean, sd, n)`` of the paired differences.
+
+    Returns
+    -------
+    float
+        ``mean / (sd / sqrt(n))``; NaN when ``n < 2`` or the mean is missing, +-inf for a
+        nonzero mean with zero spread.
+    """
     mu, sd, n = mean_sd_n
     if mu is None or n is None or n < 2:
         return math.nan
@@ -303,9 +321,26 @@ def evaluate_claims(res=None):
 def forced_saturation(n_cycles=200, u_maxes=(15.0, 20.0), seed=0, slope=5.19, params=None):
     """C9 where the valve does saturate: the CP-4 ramp with lowered bounds, plain vs observer.
 
-    Paired over the same seeded cycles (batch engine, lambda 0.75, t1 0.7,
-    tau_o 0.04 s) of ``params`` (default: the calibrated press). Returns ``{u_max: {"plain", "observer", "diff": (mean, sd, n)}}``
-    of the saturated fraction of the closed-loop fill.
+    Paired over the same seeded cycles (batch engine, lambda 0.75, t1 0.7, tau_o 0.04 s).
+
+    Parameters
+    ----------
+    n_cycles : int, default 200
+        Cycles per bound and form.
+    u_maxes : sequence of float, default (15, 20)
+        The lowered upper bounds (%).
+    seed : int, default 0
+        Press seed.
+    slope : float, default 5.19
+        The ramp (MPa/s), CP-4's.
+    params : MachineParams, optional
+        The press (default the calibrated one).
+
+    Returns
+    -------
+    dict
+        ``{u_max: {"plain", "observer", "diff": (mean, sd, n)}}`` of the saturated fraction of
+        the closed-loop fill.
     """
     import numpy as np
 
@@ -334,8 +369,19 @@ def forced_saturation(n_cycles=200, u_maxes=(15.0, 20.0), seed=0, slope=5.19, pa
 
 
 def forced_saturation_row(fs):
-    """Claim row C9b from :func:`forced_saturation` (reproduced if the observer saturates
-    significantly less at every bound, partially at some)."""
+    """Claim row C9b from :func:`forced_saturation`: reproduced if the observer saturates
+    significantly less at every bound, partially at some.
+
+    Parameters
+    ----------
+    fs : dict
+        :func:`forced_saturation`.
+
+    Returns
+    -------
+    dict
+        The claims row.
+    """
     hits = [_sig(r["diff"], +1) for r in fs.values()]
     v = REPRODUCED if all(hits) else PARTIAL if any(hits) else NOT
     ours = "; ".join(
@@ -354,7 +400,18 @@ def forced_saturation_row(fs):
 
 
 def claims_markdown(rows):
-    """The claims table as Markdown (with the ``robust`` column when the rows have one)."""
+    """The claims table as Markdown (with the ``robust`` column when the rows have one).
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of :func:`evaluate_claims` (and C9b).
+
+    Returns
+    -------
+    str
+        The table (``results/claims.md``).
+    """
     keys = ["id", "paper", "source", "ours", "verdict", "reason"]
     keys += ["robust"] if rows and "robust" in rows[0] else []
     lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
@@ -525,8 +582,16 @@ ERRATA = [
 def claims_changes(before, after):
     """Markdown table of each claim's verdict before and after a change of the press.
 
-    ``before`` and ``after`` are rows of :func:`evaluate_claims` (or of
-    ``claims.csv``); a claim present in only one is listed with a dash.
+    Parameters
+    ----------
+    before, after : list of dict
+        Rows of :func:`evaluate_claims` (or of ``claims.csv``); a claim present in only one is
+        listed with a dash.
+
+    Returns
+    -------
+    str
+        The table (``results/claims_changes.md``).
     """
     old = {r["id"]: r for r in before}
     new = {r["id"]: r for r in after}
@@ -550,8 +615,19 @@ def _lower_first(text):
 
 
 def story_markdown(rows):
-    """The claims as prose: what reproduced, what partially, what did not, each
-    claim with our figure and the rule that decided (rendered from ``rows``)."""
+    """The claims as prose: what reproduced, what partially, what did not, each claim with our
+    figure and the rule that decided.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of :func:`evaluate_claims`.
+
+    Returns
+    -------
+    str
+        Markdown rendered from ``rows``.
+    """
     heads = {
         REPRODUCED: "What reproduced",
         PARTIAL: "What reproduced only in part",
@@ -575,10 +651,22 @@ def story_markdown(rows):
 def why_markdown(res, fs, met):
     """Why the verdicts came out as they did, in prose rendered from the numbers.
 
-    ``res`` is :func:`load_results`, ``fs`` :func:`forced_saturation` and
-    ``met`` the press's ``provenance["requirements_met"]`` (calibration
-    targets 1-7). Every number and every "holds / does not hold" is taken
-    from them, so the text follows a rerun on another press.
+    Every number and every "holds / does not hold" is taken from the arguments, so the text
+    follows a rerun on another press.
+
+    Parameters
+    ----------
+    res : dict
+        :func:`load_results`.
+    fs : dict
+        :func:`forced_saturation`.
+    met : dict
+        The press's ``provenance["requirements_met"]`` (calibration targets 1-7).
+
+    Returns
+    -------
+    str
+        Markdown (``results/claims_why.md``).
     """
     ident, static, cp = res["identification"], res["static"], res["cp_runs"]
     paired = res["closed_loop"]["paired"]
@@ -679,7 +767,13 @@ def why_markdown(res, fs, met):
 
 
 def errata_markdown():
-    """The errata list as Markdown."""
+    """The errata list as Markdown.
+
+    Returns
+    -------
+    str
+        ``results/errata.md``: every misprint and unspecified choice with the choice made.
+    """
     lines = [
         "# Errata and replication notes",
         "",

@@ -23,7 +23,34 @@ _THETA0 = {}
 def explore_cycle(
     forgetting, t1, tau_o, u_max, slope, seed, cycle=0, u_min=0.5, duration=CLOSED_LOOP_DURATION
 ):
-    """One closed-loop cycle: ``tau_o`` in s (0 for the plain STR), bounds in %, slope in MPa/s."""
+    """One closed-loop cycle of the explorer.
+
+    Parameters
+    ----------
+    forgetting : float
+        Forgetting factor.
+    t1 : float
+        Desired closed-loop pole.
+    tau_o : float
+        Observer time constant (s), 0 for the plain STR.
+    u_max : float
+        Upper valve bound (%).
+    slope : float
+        Ramp of the set-point (MPa/s).
+    seed : int
+        Press seed.
+    cycle : int, default 0
+        Cycle.
+    u_min : float, default 0.5
+        Lower valve bound (%).
+    duration : float, default 5
+        Seconds simulated.
+
+    Returns
+    -------
+    ClosedLoopResult
+        The cycle.
+    """
     if seed not in _THETA0:
         _THETA0[seed] = default_theta0(seed)
     pole = None if tau_o == 0 else pole_from_time_constant(tau_o, 0.02)
@@ -34,7 +61,18 @@ def explore_cycle(
 
 
 def explore_figure(**tuning):
-    """:func:`explore_cycle` and its Fig 5-style plot; returns ``(figure, result)``."""
+    """:func:`explore_cycle` and its Fig 5-style plot.
+
+    Parameters
+    ----------
+    **tuning
+        Keyword arguments of :func:`explore_cycle`.
+
+    Returns
+    -------
+    tuple
+        ``(figure, result)``.
+    """
     res = explore_cycle(**tuning)
     title = ", ".join(f"{k} {val:g}" for k, val in tuning.items())
     return plot_closed_loop(res, title=title), res
@@ -43,8 +81,17 @@ def explore_figure(**tuning):
 def show_cycle(**tuning):
     """Draw one state in the current output: the Fig 5-style plot and a line of metrics.
 
-    This is what every slider move of :func:`build_explorer` shows; returns the
-    :class:`~molding.experiments.ClosedLoopResult`.
+    This is what every slider move of :func:`build_explorer` shows.
+
+    Parameters
+    ----------
+    **tuning
+        Keyword arguments of :func:`explore_cycle`.
+
+    Returns
+    -------
+    ClosedLoopResult
+        The cycle drawn.
     """
     import matplotlib.pyplot as plt
     from IPython.display import display

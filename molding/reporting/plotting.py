@@ -56,7 +56,20 @@ __all__ = [
 
 
 def save_figure(fig, name):
-    """Save ``figures/<name>.png`` and ``.svg`` deterministically; return the PNG path."""
+    """Save ``figures/<name>.png`` and ``.svg`` deterministically (fixed SVG hash salt, no dates).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    name : str
+        File stem below :func:`molding.utils.paths.figures`.
+
+    Returns
+    -------
+    pathlib.Path
+        The PNG file.
+    """
     png = paths.figures(f"{name}.png")
     fig.savefig(png, metadata={"Software": None})
     fig.savefig(paths.figures(f"{name}.svg"), metadata={"Date": None, "Creator": None})
@@ -64,13 +77,40 @@ def save_figure(fig, name):
 
 
 def write_json(name, obj, digits=6):
-    """Write ``results/<name>`` as sorted JSON, floats to ``digits`` significant digits."""
+    """Write ``results/<name>`` as sorted JSON (atomically).
+
+    Parameters
+    ----------
+    name : str
+        File name below :func:`molding.utils.paths.results`.
+    obj : object
+        JSON-serialisable data (numpy scalars and arrays included).
+    digits : int, default 6
+        Significant digits of every float.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+    """
     return paths.atomic_write_text(paths.results(name), paths.json_text(obj, digits))
 
 
 def csv_text(columns, digits=6):
-    """CSV text of ``{header: sequence}`` (floats to ``digits`` significant digits, non-finite
-    ones empty); put units in the headers."""
+    """CSV text of columns; put the units in the headers.
+
+    Parameters
+    ----------
+    columns : dict
+        ``{header: sequence}``, every sequence of the same length.
+    digits : int, default 6
+        Significant digits of every float; non-finite floats are written empty.
+
+    Returns
+    -------
+    str
+        The CSV text, a header row then one row per index.
+    """
     keys = list(columns)
     n = len(columns[keys[0]])
     lines = [",".join(keys)]
@@ -88,12 +128,40 @@ def csv_text(columns, digits=6):
 
 
 def write_csv(name, columns, digits=6):
-    """Write ``results/<name>`` from ``{header: sequence}`` (:func:`csv_text`)."""
+    """Write ``results/<name>`` from columns (:func:`csv_text`, atomically).
+
+    Parameters
+    ----------
+    name : str
+        File name below :func:`molding.utils.paths.results`.
+    columns : dict
+        ``{header (with unit): sequence}``.
+    digits : int, default 6
+        Significant digits of every float.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+    """
     return paths.atomic_write_text(paths.results(name), csv_text(columns, digits))
 
 
 def write_text(name, text):
-    """Write ``results/<name>`` (Markdown etc.)."""
+    """Write ``results/<name>`` (Markdown and other text), atomically.
+
+    Parameters
+    ----------
+    name : str
+        File name below :func:`molding.utils.paths.results`.
+    text : str
+        The content.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+    """
     return paths.atomic_write_text(paths.results(name), text)
 
 
@@ -101,7 +169,22 @@ def write_text(name, text):
 
 
 def plot_open_loop(record, window=None, title=None):
-    """Fig 3 style: cavity pressure (and nozzle) with the valve opening below."""
+    """Fig 3 style: cavity pressure (and nozzle) with the valve opening below.
+
+    Parameters
+    ----------
+    record : CycleRecord
+        An open-loop cycle (:func:`molding.press.machine.run_cycle`).
+    window : slice or numpy.ndarray of bool, optional
+        The samples shown (default all).
+    title : str, optional
+        Title of the first panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
     sel = slice(None) if window is None else window
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
     ax1.plot(record.t[sel], record.p[sel], label="cavity p (measured)")
@@ -118,7 +201,26 @@ def plot_open_loop(record, window=None, title=None):
 
 
 def plot_theta_history(t, fits, labels, names=None, title=None):
-    """Parameter trajectories of several :class:`~molding.algorithms.estimation.ArxFit`."""
+    """Parameter trajectories of several :class:`~molding.algorithms.estimation.ArxFit`.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times (s) of the record; each fit is drawn against its last ``n_samples``.
+    fits : sequence of ArxFit
+        Fits with the same number of parameters.
+    labels : sequence of str
+        One legend label per fit.
+    names : sequence of str, optional
+        Axis label per parameter (default ``theta[i]``).
+    title : str, optional
+        Title of the first panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
     n = fits[0].n_params
     names = names or [f"theta[{i}]" for i in range(n)]
     fig, axes = plt.subplots(n, 1, sharex=True, figsize=(7, 1.6 * n + 1))
@@ -136,8 +238,27 @@ def plot_theta_history(t, fits, labels, names=None, title=None):
 
 
 def plot_prediction_errors(t, fits, labels, burn_in=0, title=None):
-    """Per-sample a-priori errors ``e(k)^2 / 2`` of several fits (log scale),
-    the terms whose mean is V_N of eq (35); a shaded band marks the burn-in."""
+    """Per-sample a-priori errors ``e(k)^2 / 2`` of several fits (log scale), the terms whose
+    mean is V_N of eq (35); a shaded band marks the burn-in.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times (s) of the record.
+    fits : sequence of ArxFit
+        The fits.
+    labels : sequence of str
+        One legend label per fit.
+    burn_in : int, default 0
+        Samples shaded as the burn-in.
+    title : str, optional
+        Title of the first panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
     fig, ax = plt.subplots(figsize=(7, 3.2))
     for fit, lab in zip(fits, labels, strict=True):
         tk = t[-fit.n_samples :]
@@ -155,7 +276,20 @@ def plot_prediction_errors(t, fits, labels, burn_in=0, title=None):
 
 
 def plot_static(result, openings=None):
-    """Fig 4 style: nozzle and cavity pressure traces, first cycle of each opening."""
+    """Fig 4 style: nozzle and cavity pressure traces, first cycle of each opening.
+
+    Parameters
+    ----------
+    result : StaticResult
+        The static experiment (:func:`molding.experiments.openloop.static_open_loop`).
+    openings : collection of float, optional
+        The openings (%) drawn (default every one).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
     fig, ax = plt.subplots(figsize=(7, 4.5))
     shown = set()
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -176,7 +310,24 @@ def plot_static(result, openings=None):
 
 
 def plot_peak_slope(slope, peak, fit, paper=(18.95, 0.6)):
-    """Eq 34: peak pressure against filling slope, our fit and the paper's line."""
+    """Eq 34: peak pressure against filling slope, our fit and the paper's line.
+
+    Parameters
+    ----------
+    slope : numpy.ndarray
+        Filling slope per cycle (MPa/s).
+    peak : numpy.ndarray
+        Peak cavity pressure per cycle (MPa).
+    fit : PeakSlopeFit
+        Our fit (``intercept``, ``coefficient``).
+    paper : tuple of float, default (18.95, 0.6)
+        The paper's intercept (MPa) and coefficient (s) of eq 34.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
     fig, ax = plt.subplots()
     ax.plot(slope, peak, "o", ms=4, label="virtual press, one cycle each")
     s = np.linspace(0, np.nanmax(slope) * 1.05, 50)
@@ -194,7 +345,22 @@ def plot_peak_slope(slope, peak, fit, paper=(18.95, 0.6)):
 
 
 def plot_closed_loop(result, title=None, packing=True):
-    """Figs 5-8 style: (a) cavity pressure and set-point, (b) valve opening."""
+    """Figs 5-8 style: (a) cavity pressure and set-point, (b) valve opening.
+
+    Parameters
+    ----------
+    result : ClosedLoopResult
+        A closed-loop cycle (:func:`molding.experiments.closedloop.closed_loop_cycle`).
+    title : str, optional
+        Title of the first panel.
+    packing : bool, default True
+        Draw the packing and holding phases too (else the filling only).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
     sel = np.isin(result.phase, ("filling", "packing", "holding") if packing else ("filling",))
     t = result.t[sel]
@@ -216,10 +382,24 @@ def plot_closed_loop(result, title=None, packing=True):
 
 
 def plot_identified(record, report):
-    """A recorded cycle and its answers (:func:`molding.experiments.records.identify_record`):
-    (a) the cavity (and nozzle) pressure with the filling window, (b) the STR's closed loop on
-    the identified model, plain and with the observer, against the set-point ramp, (c) their
-    valve openings."""
+    """A recorded cycle and its answers (:func:`molding.experiments.records.identify_record`).
+
+    Panels: (a) the cavity (and nozzle) pressure with the filling window, (b) the STR's closed
+    loop on the identified model, plain and with the observer, against the set-point ramp,
+    (c) their valve openings.
+
+    Parameters
+    ----------
+    record : CycleRecord
+        The recorded cycle (:func:`molding.experiments.records.read_record`).
+    report : dict
+        Its answers, as :func:`molding.experiments.records.identify_record` returns them.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
     fig, (ax1, ax2, ax3) = plt.subplots(3, 1, figsize=(7, 7.5))
     w = report["window"]
     ax1.plot(record.t, record.p, label="cavity p (measured)")
@@ -249,7 +429,22 @@ def plot_identified(record, report):
 
 
 def plot_step_and_pz(systems, labels, t_end=1.0):
-    """Step responses and pole-zero maps of discrete systems (python-control)."""
+    """Step responses and pole-zero maps of discrete systems (python-control).
+
+    Parameters
+    ----------
+    systems : sequence of control.TransferFunction
+        Discrete-time systems (``dt`` set).
+    labels : sequence of str
+        One legend label per system.
+    t_end : float, default 1.0
+        Length of the step responses (s).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
     import control
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.8))
@@ -293,9 +488,19 @@ def _finish_run_grid(fig, axes):
 def plot_fault_runs(runs, reference=None, spans=None):
     """True cavity pressure, set-point and valve opening of fault runs, one column each.
 
-    ``runs``: ``{name: fault_cycle result}``; ``reference``: the fault-free
-    run (drawn thin in every panel); ``spans``: ``{name: (start, stop)}``
-    shaded (s).
+    Parameters
+    ----------
+    runs : dict
+        ``{name: result}`` of :func:`molding.studies.reliability.fault_cycle`.
+    reference : ClosedLoopResult, optional
+        The fault-free run, drawn thin in every panel.
+    spans : dict, optional
+        ``{name: (start, stop)}`` of each fault (s), shaded.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
     """
     fig, axes = _run_grid(len(runs))
     for j, (name, run) in enumerate(runs.items()):
@@ -317,11 +522,23 @@ def plot_fault_runs(runs, reference=None, spans=None):
 def plot_supervised_runs(runs, spans=None, xlim=None):
     """Unsupervised against supervised fault runs, one column per scenario.
 
-    ``runs``: ``{name: (unsupervised, supervised)}`` results of
-    :func:`molding.studies.reliability.fault_cycle` (the supervised one with its
-    ``alarms``); ``spans``: ``{name: (start, stop)}`` of the fault, shaded red
-    (s). The supervised run's alarms are shaded orange, from onset to
-    clearing. ``xlim``: the time window shown (s), default the whole run.
+    The supervised run's alarms are shaded orange, from onset to clearing.
+
+    Parameters
+    ----------
+    runs : dict
+        ``{name: (unsupervised, supervised)}`` results of
+        :func:`molding.studies.reliability.fault_cycle` (the supervised one with its
+        ``alarms``).
+    spans : dict, optional
+        ``{name: (start, stop)}`` of each fault (s), shaded red.
+    xlim : tuple of float, optional
+        The time window shown (s), default the whole run.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
     """
     fig, axes = _run_grid(len(runs))
     for j, (name, (plain, sup)) in enumerate(runs.items()):
@@ -346,7 +563,26 @@ def plot_supervised_runs(runs, spans=None, xlim=None):
 
 
 def plot_safeguard_traces(traces, key, ylabel, log=False, title=None):
-    """One line per safeguard: ``traces = {name: {key: array}}`` against the sample index."""
+    """One line per safeguard of an estimator quantity against the sample index.
+
+    Parameters
+    ----------
+    traces : dict
+        ``{name: {key: array}}``, one entry per safeguard.
+    key : str
+        The quantity drawn (a key of every trace).
+    ylabel : str
+        Its axis label, with unit.
+    log : bool, default False
+        Logarithmic y axis.
+    title : str, optional
+        Title of the first panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
     fig, ax = plt.subplots(figsize=(7, 3.6))
     for name, tr in traces.items():
         ax.plot(tr[key], lw=1.0, label=name)
@@ -362,10 +598,27 @@ def plot_safeguard_traces(traces, key, ylabel, log=False, title=None):
 
 
 def plot_maps(x, y, maps, xlabel, ylabel, mark=None, region=None, title=None):
-    """Heat maps over a grid: ``maps = {label: 2-D array (len(y), len(x))}``.
+    """Heat maps over a grid, one panel per metric.
 
-    ``mark = (x0, y0)`` draws a star (the paper's choice); ``region`` (bool
-    array of the same shape) outlines the recommended cells.
+    Parameters
+    ----------
+    x, y : numpy.ndarray
+        Grid values of the columns and rows.
+    maps : dict
+        ``{label: 2-D array of shape (len(y), len(x))}``.
+    xlabel, ylabel : str
+        Axis labels, with units.
+    mark : tuple of float, optional
+        ``(x0, y0)`` drawn as a star (the paper's choice).
+    region : numpy.ndarray of bool, optional
+        Cells outlined (the recommended region), same shape as the maps.
+    title : str, optional
+        Title of the first panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
     """
     n = len(maps)
     # two maps per row, 7.2 in wide: at the 100 dpi of the notebook display the figure fits a
@@ -399,7 +652,22 @@ def plot_maps(x, y, maps, xlabel, ylabel, mark=None, region=None, title=None):
 
 
 def plot_compare(results, title=None, t_max=None):
-    """Several closed-loop runs overlaid: measured pressure (set-point dashed) and opening."""
+    """Several closed-loop runs overlaid: measured pressure (set-point dashed) and opening.
+
+    Parameters
+    ----------
+    results : dict
+        ``{label: ClosedLoopResult}``.
+    title : str, optional
+        Title of the first panel.
+    t_max : float, optional
+        Last time drawn (s), default the whole runs.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5.2))
     for i, (label, res) in enumerate(results.items()):
         c = f"C{i}"
@@ -419,7 +687,24 @@ def plot_compare(results, title=None, t_max=None):
 
 
 def plot_distributions(groups, xlabel, title=None, bins=40):
-    """Overlaid histograms of ``groups = {label: values}`` (NaN dropped)."""
+    """Overlaid histograms of several groups of values (NaN dropped).
+
+    Parameters
+    ----------
+    groups : dict
+        ``{label: values}``.
+    xlabel : str
+        Axis label, with unit.
+    title : str, optional
+        Title of the first panel.
+    bins : int, default 40
+        Histogram bins over the pooled range.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
     fig, ax = plt.subplots(figsize=(7, 3.6))
     finite = [np.asarray(v, float)[np.isfinite(v)] for v in groups.values()]
     allv = np.concatenate(finite)
@@ -442,7 +727,26 @@ def plot_distributions(groups, xlabel, title=None, bins=40):
 
 
 def plot_traces(t, runs, r=None, u_max=None, title=None):
-    """Pressure and opening of simulated runs ``{label: {"y": MPa, "u": %}}`` against ``t`` (s)."""
+    """Pressure and opening of simulated runs against time.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times (s).
+    runs : dict
+        ``{label: {"y": pressure (MPa), "u": opening (%)}}``.
+    r : numpy.ndarray, optional
+        The set-point (MPa), drawn dashed.
+    u_max : float, optional
+        Upper valve bound (%), drawn dotted.
+    title : str, optional
+        Title of the first panel.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
     fig, (ax1, ax2) = plt.subplots(2, 1, sharex=True, figsize=(7, 5))
     for label, run in runs.items():
         ax1.plot(t, run["y"], label=label)
@@ -472,11 +776,22 @@ VERDICT_COLOURS = {
 def plot_verdict_robustness(table, lines, reference="reference"):
     """Each claim's quantity across the presses of the ensemble (one panel per claim).
 
-    ``table`` holds the columns of :func:`molding.ensemble.verdict_table`,
-    ``lines`` maps each claim to its threshold(s) (``CLAIM_QUANTITIES``).
-    Points are coloured by verdict, the reference press is ringed, the dashed
-    lines are the verdict threshold or band and the black diamond the paper's
-    value (where it prints one).
+    Points are coloured by verdict, the reference press is ringed, the dashed lines are the
+    verdict threshold or band and the black diamond the paper's value (where it prints one).
+
+    Parameters
+    ----------
+    table : dict
+        The columns of :func:`molding.ensemble.verdict_table`.
+    lines : dict
+        ``{claim: threshold or (low, high)}`` (``CLAIM_QUANTITIES``).
+    reference : str, default "reference"
+        The name of the reference press in ``table``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
     """
     claims_ = list(dict.fromkeys(table["claim"]))
     ncol = 4

@@ -88,7 +88,19 @@ OBSERVER_POLE = pole_from_time_constant(0.04, 0.02)
 
 
 def integrator_configs(params=None):
-    """The four integrations of :data:`CONFIGS` as :class:`~molding.press.machine.MachineParams`."""
+    """The four integrations of :data:`CONFIGS` of a press.
+
+    Parameters
+    ----------
+    params : MachineParams, optional
+        The press (default the calibrated reference press).
+
+    Returns
+    -------
+    dict
+        ``{name: MachineParams}``: the Euler reference, the old default, the new default and
+        the new default 4x finer.
+    """
     params = load_machine_params() if params is None else params
     return {
         "reference": params.replace(integrator="euler", substep=6.25e-5),
@@ -244,7 +256,18 @@ COLUMNS = (
 
 
 def accuracy_markdown(table):
-    """The accuracy table as Markdown (errors to 2 significant digits)."""
+    """The accuracy table as Markdown (errors to 2 significant digits).
+
+    Parameters
+    ----------
+    table : list of dict
+        Rows of :func:`integrator_accuracy`.
+
+    Returns
+    -------
+    str
+        The Markdown table.
+    """
     head = (
         "| experiment | quantity | unit | tolerance | old default (Euler 0.25 ms) "
         "| new default (TR-BDF2) | new, 4x finer | new vs 4x finer | within |"
@@ -259,7 +282,15 @@ def accuracy_markdown(table):
 
 
 def write_accuracy(table, csv_path, md_path):
-    """Write the table as CSV (units in the ``unit`` column) and Markdown, atomically."""
+    """Write the accuracy table as CSV (units in the ``unit`` column) and Markdown, atomically.
+
+    Parameters
+    ----------
+    table : list of dict
+        Rows of :func:`integrator_accuracy`.
+    csv_path, md_path : str or pathlib.Path
+        The two files.
+    """
     lines = [",".join(COLUMNS)]
     for r in table:
         lines.append(

@@ -130,15 +130,46 @@ SAFEGUARDS = {
 
 
 def make_faults(scenario, dt=0.02):
-    """Fresh fault objects of a scenario of :data:`SCENARIOS`."""
+    """Fresh fault objects of a scenario of :data:`SCENARIOS`.
+
+    Parameters
+    ----------
+    scenario : str
+        A key of :data:`SCENARIOS` (``"none"`` for the fault-free run).
+    dt : float, default 0.02
+        Sampling interval (s), for the faults that need it.
+
+    Returns
+    -------
+    list of Fault
+        The scenario's faults, new objects each call.
+
+    Raises
+    ------
+    ValueError
+        If ``scenario`` is not a key of :data:`SCENARIOS`.
+    """
     if scenario not in SCENARIOS:
         raise ValueError(f"scenario must be one of {sorted(SCENARIOS)}, got {scenario!r}")
     return SCENARIOS[scenario][1](dt)
 
 
 def scenario_span(scenario, dt=0.02):
-    """``(start, stop)`` in s from injection start of a scenario's faults
-    (``stop`` is inf for a permanent fault, both NaN for the fault-free one)."""
+    """When a scenario's faults act.
+
+    Parameters
+    ----------
+    scenario : str
+        A key of :data:`SCENARIOS`.
+    dt : float, default 0.02
+        Sampling interval (s).
+
+    Returns
+    -------
+    tuple of float
+        ``(start, stop)`` in s from injection start (``stop`` is inf for a permanent fault, both
+        NaN for the fault-free scenario).
+    """
     return _span(make_faults(scenario, dt))
 
 
@@ -308,9 +339,29 @@ def fault_cycle(
 def supervisor(
     experiment="CP-2", observer_pole=None, theta0=None, thresholds=MONITOR, seed=0, rls_options=None
 ):
-    """A :class:`~molding.algorithms.supervision.Supervisor` around the STR of ``experiment``
-    (Table 3 settings, the closed loop's defaults; ``theta0`` default
-    :func:`~molding.experiments.default_theta0` of ``seed``)."""
+    """A :class:`~molding.algorithms.supervision.Supervisor` around the STR of ``experiment``.
+
+    Parameters
+    ----------
+    experiment : str, default "CP-2"
+        The Table 3 experiment whose settings the STR takes.
+    observer_pole : float, optional
+        The observer pole (None: the plain STR).
+    theta0 : array_like, optional
+        Initial estimate (default :func:`molding.experiments.closedloop.default_theta0` of
+        ``seed``).
+    thresholds : Thresholds, default MONITOR
+        Detector thresholds (the default records alarms and never acts).
+    seed : int, default 0
+        Press seed of the default ``theta0``.
+    rls_options : dict, optional
+        Estimator safeguards.
+
+    Returns
+    -------
+    Supervisor
+        A new supervisor with its STR (Table 3 settings, the closed loop's defaults).
+    """
     st = table3_settings(experiment)
     theta0 = default_theta0(seed) if theta0 is None else theta0
     ctl = str_controller(
@@ -386,21 +437,39 @@ def fault_table(
 ):
     """The fault table: every scenario x controller form over ``n_cycles`` cycles.
 
-    Returns ``(rows, per_cycle)``: one summary row per (scenario, form) with
-    ``cycles``, ``exceptions``, ``u_out_of_bounds``, ``nonfinite`` (sums, to
-    be 0), ``p_norm_peak`` (max), ``theta_excursion`` (median and max),
-    ``recovery_time`` (median of the recovered cycles, s), ``not_recovered``
-    (count), ``rms_error`` and ``rms_reference`` (mean, MPa; the reference is
-    the unsupervised fault-free run of the same cycle) and ``rms_ratio``; and
-    the per-cycle rows. With ``thresholds`` (a Thresholds, or a dict form ->
-    Thresholds as :func:`train_thresholds` returns) every run is supervised
-    (:func:`supervisor`) and the rows add ``detected`` and ``missed``
-    (cycles with and without an alarm raised while the fault acts),
-    ``delay_median_samples`` and ``alarms_per_cycle``.
+    Parameters
+    ----------
+    n_cycles : int
+        Cycles per scenario and form, >= 1 (cycles 0 to ``n_cycles - 1``).
+    seed : int, default 0
+        Press seed.
+    scenarios : sequence of str, optional
+        Keys of :data:`SCENARIOS` (default all).
+    experiment : str, default "CP-2"
+        The Table 3 experiment whose settings the STR takes.
+    rls_options : dict, optional
+        Estimator safeguards (:class:`~molding.algorithms.estimation.RecursiveLeastSquares`).
+    workers : int, default 1
+        Processes the cycles run in (the result does not depend on it).
+    progress : callable, optional
+        A wrapper of an iterable taking ``total=`` (for instance ``tqdm``).
+    thresholds : Thresholds or dict, optional
+        With thresholds (one for both forms, or ``{form: Thresholds}`` as
+        :func:`train_thresholds` returns) every run is supervised (:func:`supervisor`).
 
-    ``workers`` > 1 runs the cycles in that many processes; the result does
-    not depend on it. ``progress`` is an optional wrapper of an iterable
-    (e.g. ``tqdm``) taking ``total=``.
+    Returns
+    -------
+    rows : list of dict
+        One summary row per (scenario, form) with ``cycles``, ``exceptions``,
+        ``u_out_of_bounds``, ``nonfinite`` (sums, to be 0), ``p_norm_peak`` (max),
+        ``theta_excursion`` (median and max of ``|theta - theta_reference|``),
+        ``recovery_time`` (median of the recovered cycles, s), ``not_recovered`` (count),
+        ``rms_error`` and ``rms_reference`` (mean, MPa; the reference is the unsupervised
+        fault-free run of the same cycle) and ``rms_ratio``; supervised, also ``detected`` and
+        ``missed`` (cycles with and without an alarm raised while the fault acts),
+        ``delay_median_samples`` and ``alarms_per_cycle``.
+    per_cycle : list of dict
+        The per-cycle rows.
     """
     n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
     workers = v.nonneg_int("workers", workers, minimum=1)
@@ -504,10 +573,25 @@ def train_thresholds(
     """Supervision thresholds per controller form from ``n_cycles`` fault-free cycles each.
 
     Runs the supervised STR of ``experiment`` in record-only mode
-    (:data:`~molding.algorithms.supervision.MONITOR`) on cycles ``first_cycle ...`` of
-    the press seed ``seed`` and applies
-    :func:`~molding.algorithms.supervision.thresholds_from_statistics` to each form's
-    cycles (the statistics depend on the controller).
+    (:data:`~molding.algorithms.supervision.MONITOR`) on cycles ``first_cycle`` onwards of the
+    press seed ``seed`` and applies
+    :func:`~molding.algorithms.supervision.thresholds_from_statistics` to each form's cycles
+    (the statistics depend on the controller).
+
+    Parameters
+    ----------
+    n_cycles : int, default 100
+        Training cycles per form.
+    seed : int, default 0
+        Press seed.
+    experiment : str, default "CP-2"
+        The Table 3 experiment whose settings the STR takes.
+    first_cycle : int, default 10000
+        First training cycle (far from the evaluated cycles, which start at 0).
+    workers : int, default 1
+        Processes the cycles run in (the result does not depend on it).
+    progress : callable, optional
+        A wrapper of an iterable taking ``total=`` (for instance ``tqdm``).
 
     Returns
     -------
@@ -568,8 +652,19 @@ def supervision_table(unsupervised, supervised):
 
 
 def alarm_records(per_cycle):
-    """The alarm records of supervised per-cycle rows of :func:`fault_table`, one
-    dict per alarm with its scenario, form and cycle."""
+    """The alarm records of the supervised per-cycle rows of :func:`fault_table`.
+
+    Parameters
+    ----------
+    per_cycle : list of dict
+        The per-cycle rows of a supervised :func:`fault_table`.
+
+    Returns
+    -------
+    list of dict
+        One record per alarm (detector, onset, clearing, response) with its scenario, form and
+        cycle.
+    """
     return [
         {"scenario": r["scenario"], "form": r["form"], "cycle": r["cycle"], **a}
         for r in per_cycle
@@ -578,9 +673,27 @@ def alarm_records(per_cycle):
 
 
 def supervision_markdown(table, false_alarms, held_out=None, held_out_seed=None):
-    """Markdown of the supervised fault table beside the unsupervised one (and, if
-    given, the supervised ratios of the same table on another press seed), and of the
-    false-alarm study (``results/supervision.md``, shown in the README)."""
+    """Markdown of ``results/supervision.md``.
+
+    The supervised fault table beside the unsupervised one (and, if given, the supervised ratios
+    of the same table on another press seed), then the false-alarm study.
+
+    Parameters
+    ----------
+    table : list of dict
+        Rows of :func:`supervision_table`.
+    false_alarms : list of dict
+        Rows of :func:`false_alarm_study`.
+    held_out : list of dict, optional
+        Rows of :func:`supervision_table` on another press seed.
+    held_out_seed : int, optional
+        That press seed (named in the column header).
+
+    Returns
+    -------
+    str
+        The Markdown tables.
+    """
 
     def num(x, fmt):
         return "–" if not math.isfinite(x) else format(x, fmt)
@@ -632,16 +745,31 @@ def false_alarm_study(
     compiled call (:mod:`molding.experiments.compiled`, bit-identical to the
     :class:`~molding.algorithms.supervision.Supervisor` object).
 
+    Parameters
+    ----------
+    n_cycles : int
+        Fault-free cycles per form.
+    thresholds : dict
+        ``{form: Thresholds}`` (:func:`train_thresholds`).
+    seed : int, default 0
+        Press seed.
+    experiment : str, default "CP-2"
+        The Table 3 experiment whose settings the STR takes.
+    workers : int, default 1
+        Processes the cycles run in (the result does not depend on it).
+    progress : callable, optional
+        A wrapper of an iterable taking ``total=`` (for instance ``tqdm``).
+    first_cycle : int, default 0
+        First cycle evaluated.
+
     Returns
     -------
     list of dict
-        Per form: ``cycles``, ``cycles_with_alarm``, ``alarm_rate`` (their
-        fraction), ``alarms_per_cycle``, ``rms_unsupervised_MPa`` and
-        ``rms_supervised_MPa`` (mean true-pressure RMS error over the
-        closed-loop fill), ``rms_sd_MPa`` (the per-cycle spread, unsupervised),
-        ``rms_difference_MPa`` (mean supervised minus unsupervised) and
-        ``detectors`` (alarm counts per detector, ``name:count`` joined by
-        spaces).
+        Per form: ``cycles``, ``cycles_with_alarm``, ``alarm_rate`` (their fraction),
+        ``alarms_per_cycle``, ``rms_unsupervised_MPa`` and ``rms_supervised_MPa`` (mean
+        true-pressure RMS error over the closed-loop fill), ``rms_sd_MPa`` (the per-cycle
+        spread, unsupervised), ``rms_difference_MPa`` (mean supervised minus unsupervised) and
+        ``detectors`` (alarm counts per detector, ``name:count`` joined by spaces).
     """
     n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
     workers = v.nonneg_int("workers", workers, minimum=1)
@@ -696,16 +824,37 @@ def synthetic_rls(
 ):
     """RLS with safeguard ``options`` on a known first-order ARX plant (eq 12).
 
-    The input is a square wave (10 / 60 %, period 10 samples) for the first
-    ``excited_steps`` samples and constant (30 %) afterwards, so that with
-    ``excited_steps < n_steps`` the regressor ``phi = [-y, u]`` stops moving
-    (lost excitation). The measurement carries Gaussian noise (``noise``
-    MPa) and, on a fraction ``spike_rate`` of the samples, spikes of
-    ``±spike_size`` MPa; all draws from ``default_rng(seed)``. The estimator
-    starts at ``0.8 a1, 1.2 b1`` with ``P0 = 100 I``.
+    The input is a square wave (10 / 60 %, period 10 samples) for the first ``excited_steps``
+    samples and constant (30 %) afterwards, so that with ``excited_steps < n_steps`` the
+    regressor ``phi = [-y, u]`` stops moving (lost excitation). The estimator starts at
+    ``0.8 a1, 1.2 b1`` with ``P0 = 100 I``.
 
-    Returns ``{"p_max": largest eigenvalue of P, "theta": estimates (N x 2),
-    "gain": b1 / (1 + a1), "error": max |theta - theta_true| per step}``.
+    Parameters
+    ----------
+    options : dict
+        Safeguard options of :class:`~molding.algorithms.estimation.RecursiveLeastSquares`.
+    forgetting : float, default 0.75
+        Forgetting factor.
+    n_steps : int, default 5000
+        Samples.
+    excited_steps : int, default 50
+        Samples of the square wave before the input stays constant.
+    noise : float, default 0.05
+        Standard deviation of the Gaussian measurement noise (MPa).
+    spike_size : float, default 0
+        Size of the spikes (MPa), added with a random sign.
+    spike_rate : float, default 0
+        Fraction of the samples with a spike.
+    seed : int, default 0
+        Seed of ``numpy.random.default_rng``, the source of every draw.
+    theta : tuple of float, default (-0.9, 0.1)
+        The true ``(a1, b1)`` of the plant.
+
+    Returns
+    -------
+    dict
+        ``{"p_max": largest eigenvalue of P per step, "theta": estimates (N x 2),
+        "gain": b1 / (1 + a1) per step, "error": max ``|theta - theta_true|`` per step}``.
     """
     n_steps = v.nonneg_int("n_steps", n_steps, minimum=2)
     rng = np.random.default_rng(seed)
@@ -740,11 +889,26 @@ def closed_loop_safeguards(
 ):
     """CP runs with each estimator safeguard over ``n_cycles`` cycles.
 
-    Returns one row per safeguard: mean and sd of the (measured-pressure)
-    RMS tracking error and of the peak error, the largest ``|a1|`` and ``|b1|``,
-    the spread of ``b1 / (1 + a1)`` (the static gain, which stays put while
-    a1 and b1 wander together) and the largest eigenvalue of P, plus the
-    CP runs themselves under ``"runs"``.
+    Parameters
+    ----------
+    n_cycles : int
+        Cycles per safeguard, >= 1.
+    seed : int, default 0
+        Press seed.
+    experiment : str, default "CP-2"
+        The Table 3 experiment.
+    safeguards : dict, optional
+        ``{name: rls_options}`` (default :data:`SAFEGUARDS`).
+    observer_pole : float, optional
+        The observer pole (None: the plain STR).
+
+    Returns
+    -------
+    list of dict
+        One row per safeguard: mean and sd of the measured-pressure RMS tracking error and of
+        the peak error (MPa), the largest ``|a1|`` and ``|b1|``, the interquartile range of
+        ``b1 / (1 + a1)`` (the static gain, which stays put while a1 and b1 wander together),
+        the largest eigenvalue of P, and the CP runs themselves under ``"runs"``.
     """
     n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
     safeguards = SAFEGUARDS if safeguards is None else safeguards
@@ -813,10 +977,24 @@ def _beyond(rows):
 
 
 def supervision_reading(table, experiment="CP-2"):
-    """The reading of a :func:`supervision_table` (Markdown, every number from ``table``):
-    the sensor faults' cost supervised against unsupervised, the rows within
-    :data:`RMS_BOUND`, lost excitation, the rows where supervision costs more than it saves
-    and the faults mostly undetected."""
+    """The reading of a :func:`supervision_table`, every number from ``table``.
+
+    The sensor faults' cost supervised against unsupervised, the rows within
+    :data:`RMS_BOUND`, lost excitation, the rows where supervision costs more than it saves and
+    the faults mostly undetected.
+
+    Parameters
+    ----------
+    table : list of dict
+        Rows of :func:`supervision_table`.
+    experiment : str, default "CP-2"
+        The Table 3 experiment whose settings the STR takes.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
     by = {(r["scenario"], r["form"]): r for r in table}
     faulty = [r for r in table if r["scenario"] != "none"]
     over = [r for r in faulty if not r["within_bound"]]
@@ -871,9 +1049,21 @@ def supervision_reading(table, experiment="CP-2"):
 
 
 def drift_onsets(per_cycle, dt=0.02):
-    """Per controller form, the drift cycles' error ratios (RMS over the fault-free RMS)
-    split by whether a ``relation`` alarm flagged the drift within two samples (of ``dt``
-    s) of its start: ``{form: (caught, late)}`` (lists of ratios)."""
+    """The drift cycles' error ratios, split by whether the drift was flagged at its start.
+
+    Parameters
+    ----------
+    per_cycle : list of dict
+        Per-cycle rows of a supervised :func:`fault_table` with the ``drift`` scenario.
+    dt : float, default 0.02
+        Sampling interval (s): a ``relation`` alarm within two samples of the drift's start
+        counts as caught.
+
+    Returns
+    -------
+    dict
+        ``{form: (caught, late)}``: lists of RMS ratios (over the fault-free RMS).
+    """
     d_start, _ = scenario_span("drift")
     out = {}
     for form in FORMS:
@@ -897,8 +1087,19 @@ def _mean(x):
 
 
 def drift_reading(onsets):
-    """The reading of :func:`drift_onsets` (Markdown): how many cycles flag the drift at its
-    start, their error, and why a missed start costs more."""
+    """The reading of :func:`drift_onsets`: how many cycles flag the drift at its start, their
+    error, and why a missed start costs more.
+
+    Parameters
+    ----------
+    onsets : dict
+        :func:`drift_onsets`.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
     text = "**Drift, cycle by cycle** (generated from the alarm records). " + "; ".join(
         f"{form}: {len(hit)} of {len(hit) + len(miss)} cycles flag the drift within two samples "
         f"of its start (mean {_mean(hit):.2f}× the fault-free error), {len(miss)} do not"
@@ -916,7 +1117,20 @@ def drift_reading(onsets):
 
 
 def held_out_reading(held, seed):
-    """The reading of the supervision table ``held`` of a held-out press seed (Markdown)."""
+    """The reading of the supervision table of a held-out press seed.
+
+    Parameters
+    ----------
+    held : list of dict
+        Rows of :func:`supervision_table` on that press seed.
+    seed : int
+        The press seed.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
     faulty = [r for r in held if r["scenario"] != "none"]
     over = [r for r in faulty if not r["within_bound"]]
     return (
@@ -926,12 +1140,21 @@ def held_out_reading(held, seed):
 
 
 def false_alarm_verdict(false_alarms, budget=FALSE_ALARM_BUDGET):
-    """Whether the rows of :func:`false_alarm_study` keep the false-alarm ``budget`` (fraction
-    of cycles) and cost no tracking beyond the cycle-to-cycle spread.
+    """Whether the false-alarm study keeps its budget and costs no tracking.
+
+    Parameters
+    ----------
+    false_alarms : list of dict
+        Rows of :func:`false_alarm_study`.
+    budget : float, default 0.01
+        The largest fraction of fault-free cycles with an alarm (:data:`FALSE_ALARM_BUDGET`).
 
     Returns
     -------
-    within_budget, no_cost : bool
+    within_budget : bool
+        Every form keeps the budget.
+    no_cost : bool
+        Supervision costs no tracking beyond the cycle-to-cycle spread.
     text : str
         The verdict (Markdown).
     """

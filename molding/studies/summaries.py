@@ -87,8 +87,21 @@ COMPARISON_METRICS = {
 
 
 def rounded(obj, digits=6):
-    """``obj`` as it reads back from the results JSON (floats to ``digits`` significant
-    digits, non-finite as None), so a summary gives the same verdicts in memory and on disk."""
+    """``obj`` as it reads back from the results JSON, so a summary gives the same verdicts in
+    memory and on disk.
+
+    Parameters
+    ----------
+    obj : object
+        Nested dicts, lists, tuples and numbers.
+    digits : int, default 6
+        Significant digits of every float; non-finite floats become None.
+
+    Returns
+    -------
+    object
+        The rounded copy.
+    """
     return json.loads(paths.json_text(obj, digits))
 
 
@@ -223,8 +236,23 @@ def static_summary(res, noise):
 
 
 def cp_runs(params=None, seed=0, theta0=None):
-    """CP-1 .. CP-4 of Table 3, cycle 0, with the paper's observer:
-    ``{name: ClosedLoopResult}``."""
+    """CP-1 .. CP-4 of Table 3, cycle 0, with the paper's observer.
+
+    Parameters
+    ----------
+    params : MachineParams, optional
+        Press parameters (default the calibrated reference press).
+    seed : int, default 0
+        Press seed.
+    theta0 : array_like, optional
+        The STR's initial estimate (default :func:`~molding.experiments.closedloop.default_theta0`
+        of ``seed``).
+
+    Returns
+    -------
+    dict
+        ``{name: ClosedLoopResult}``.
+    """
     theta0 = experiments.default_theta0(seed, params) if theta0 is None else theta0
     return {
         name: experiments.closed_loop_cycle(
@@ -240,7 +268,18 @@ def cp_runs(params=None, seed=0, theta0=None):
 
 
 def cp_summary(cp):
-    """``cp_runs.json``: per run its tracking metrics, settings and final estimate."""
+    """The content of ``cp_runs.json``: per run its tracking metrics, settings and final estimate.
+
+    Parameters
+    ----------
+    cp : dict
+        :func:`cp_runs`.
+
+    Returns
+    -------
+    dict
+        ``{name: {metric: value, "settings": dict, "theta_final": [a1, b1]}}``.
+    """
     return {
         name: {**r.metrics, "settings": r.settings, "theta_final": r.theta[-1]}
         for name, r in cp.items()
@@ -248,8 +287,25 @@ def cp_summary(cp):
 
 
 def closed_loop_comparisons(n_cycles=N_CLOSED, seed=0, params=None, theta0=None):
-    """Run every arm of :data:`COMPARISON_ARMS` on the same ``n_cycles`` cycles:
-    ``{(comparison, arm): closed_loop_campaign result}``."""
+    """Run every arm of :data:`COMPARISON_ARMS` on the same ``n_cycles`` cycles.
+
+    Parameters
+    ----------
+    n_cycles : int, default 20
+        Cycles per arm (shared by the arms, so differences are paired).
+    seed : int, default 0
+        Press seed.
+    params : MachineParams, optional
+        Press parameters (default the calibrated reference press).
+    theta0 : array_like, optional
+        The STR's initial estimate (default :func:`~molding.experiments.closedloop.default_theta0`
+        of ``seed``).
+
+    Returns
+    -------
+    dict
+        ``{(comparison, arm): closed_loop_campaign result}``.
+    """
     theta0 = experiments.default_theta0(seed, params) if theta0 is None else theta0
     out = {}
     for comp, pair in COMPARISON_ARMS.items():
@@ -264,7 +320,18 @@ def closed_loop_comparisons(n_cycles=N_CLOSED, seed=0, params=None, theta0=None)
 
 
 def comparison_columns(campaigns):
-    """``comparisons.csv`` columns: comparison, arm, metric, unit, mean, sd, n."""
+    """The columns of ``comparisons.csv``.
+
+    Parameters
+    ----------
+    campaigns : dict
+        :func:`closed_loop_comparisons`.
+
+    Returns
+    -------
+    dict
+        Columns ``comparison, arm, metric, unit, mean, sd, n`` (lists).
+    """
     cols = {"comparison": [], "arm": [], "metric": [], "unit": [], "mean": [], "sd": [], "n": []}
     for (comp, arm), out in campaigns.items():
         for k, unit in COMPARISON_METRICS.items():
@@ -275,8 +342,21 @@ def comparison_columns(campaigns):
 
 
 def closed_loop_summary(campaigns, seed=0):
-    """``closed_loop.json``: per comparison and arm (mean, sd, n) of every metric, and the
-    paired differences of :data:`PAIRED` over the shared cycles."""
+    """The content of ``closed_loop.json``.
+
+    Parameters
+    ----------
+    campaigns : dict
+        :func:`closed_loop_comparisons`.
+    seed : int, default 0
+        Press seed (recorded).
+
+    Returns
+    -------
+    dict
+        Per comparison and arm the (mean, sd, n) of every metric, and the paired differences
+        of :data:`PAIRED` over the shared cycles.
+    """
     comparisons = {}
     for (comp, arm), out in campaigns.items():
         comparisons.setdefault(comp, {})[arm] = {

@@ -61,15 +61,37 @@ def tuning_map(
 ):
     """Mean and sd of the tracking metrics over a 2-D grid of the STR tuning.
 
-    ``axis_x`` / ``axis_y`` name the varied settings among ``forgetting``,
-    ``t1``, ``tau_o`` (observer time constant in s; 0 for the plain STR),
-    ``u_max`` and ``slope``; the others come from ``experiment`` (Table 3),
-    ``t1 = 0.7`` and ``tau_o = 0.04`` unless given in ``fixed``. Every cell
-    runs the same seeded cycles ``0 .. n_per_cell-1`` (common random numbers),
-    on :func:`molding.experiments.batch.run_closed_loop_batch`.
+    Every cell runs the same seeded cycles 0 to ``n_per_cell - 1`` (common random numbers), on
+    :func:`molding.experiments.batch.run_closed_loop_batch`.
 
-    Returns ``{"x", "y", "mean": {metric: (len(y), len(x))}, "sd": ...,
-    "n_per_cell"}`` with the metrics of :data:`MAP_METRICS`.
+    Parameters
+    ----------
+    axis_x, axis_y : str
+        The varied settings, among ``forgetting``, ``t1``, ``tau_o`` (observer time constant
+        in s; 0 for the plain STR), ``u_max`` and ``slope``.
+    x_values, y_values : sequence of float
+        Their grid values.
+    n_per_cell : int
+        Cycles per cell.
+    experiment : str, default "CP-2"
+        The Table 3 experiment of the settings not varied (``t1 = 0.7`` and ``tau_o = 0.04``
+        unless given in ``fixed``).
+    seed : int, default 0
+        Press seed.
+    duration : float, default 5
+        Seconds simulated from injection start.
+    dt : float, default 0.02
+        Sampling interval (s).
+    progress : bool or None, optional
+        A progress bar (:func:`~molding.experiments.batch.progress_bar`).
+    **fixed
+        Settings held at other values.
+
+    Returns
+    -------
+    dict
+        ``{"x", "y", "mean": {metric: array (len(y), len(x))}, "sd": ..., "n_per_cell"}`` with
+        the metrics of :data:`MAP_METRICS`.
     """
     n = v.nonneg_int("n_per_cell", n_per_cell, minimum=2)
     names = ("forgetting", "t1", "tau_o", "u_max", "slope")
@@ -108,9 +130,23 @@ def tuning_map(
 
 
 def recommended_region(mean, rms_factor=1.25, peak_tol=1.0):
-    """Cells whose mean RMS error is within ``rms_factor`` of the best cell, whose mean
-    ``|peak error|`` is at most ``peak_tol`` MPa and whose u oscillation is at most the
-    map's median (boolean array)."""
+    """The recommended cells of a tuning map, by a rule fixed in advance.
+
+    Parameters
+    ----------
+    mean : dict
+        ``tuning_map(...)["mean"]``.
+    rms_factor : float, default 1.25
+        A cell's mean RMS error must be within this factor of the best cell's.
+    peak_tol : float, default 1.0
+        Largest mean ``|peak error|`` (MPa).
+
+    Returns
+    -------
+    numpy.ndarray of bool
+        True where the RMS and peak rules hold and the u oscillation is at most the map's
+        median.
+    """
     rms, peak, tv = mean["rms_error"], mean["abs_peak_error"], mean["u_tv"]
     return (rms <= rms_factor * np.nanmin(rms)) & (peak <= peak_tol) & (tv <= np.nanmedian(tv))
 
@@ -119,9 +155,21 @@ def recommended_region(mean, rms_factor=1.25, peak_tol=1.0):
 
 
 def quality(p_end, dt):
-    """Part-quality proxies of one cycle from its measured pressure at the end of each interval
-    (MPa): the peak (smoothed as :func:`~molding.experiments.peak_pressure`, MPa) and the
-    pressure integral (MPa s)."""
+    """Part-quality proxies of one cycle from its measured pressure.
+
+    Parameters
+    ----------
+    p_end : numpy.ndarray
+        Measured pressure at the end of each interval (MPa).
+    dt : float
+        Sampling interval (s).
+
+    Returns
+    -------
+    tuple of float
+        The peak (smoothed as :func:`~molding.experiments.openloop.peak_pressure`, MPa) and the
+        pressure integral (MPa s).
+    """
     p = np.asarray(p_end, dtype=float)
     return smoothed_peak(p, 5), float(np.sum(p) * dt)
 
@@ -129,7 +177,28 @@ def quality(p_end, dt):
 def open_loop_campaign(
     n_cycles, opening, seed=0, duration=CLOSED_LOOP_DURATION, dt=0.02, progress=None
 ):
-    """Fixed valve opening (%) over cycles 0 to ``n_cycles - 1``: per-cycle peak and integral."""
+    """A fixed valve opening over cycles 0 to ``n_cycles - 1``: per-cycle peak and integral.
+
+    Parameters
+    ----------
+    n_cycles : int
+        Cycles, >= 1.
+    opening : float
+        Valve opening (%).
+    seed : int, default 0
+        Press seed.
+    duration : float, default 5
+        Seconds simulated from injection start.
+    dt : float, default 0.02
+        Sampling interval (s).
+    progress : bool or None, optional
+        A progress bar (:func:`~molding.experiments.batch.progress_bar`).
+
+    Returns
+    -------
+    dict
+        ``{"peak": array (MPa), "integral": array (MPa s)}``.
+    """
     n = v.nonneg_int("n_cycles", n_cycles, minimum=1)
     machine = InjectionMoldingMachine(load_machine_params(), dt=dt, seed=seed)
     peak, integral = np.empty(n), np.empty(n)
@@ -155,9 +224,32 @@ def controller_campaign(
     progress=None,
     desc="controller",
 ):
-    """A fixed controller (``make_controller()`` returns one, for instance an
-    :class:`~molding.algorithms.rst.RSTController`) on the Table 3 set-point, cycles 0 to
-    ``n_cycles - 1``: per-cycle peak, integral and metrics."""
+    """A fixed controller on the Table 3 set-point over cycles 0 to ``n_cycles - 1``.
+
+    Parameters
+    ----------
+    n_cycles : int
+        Cycles, >= 1.
+    make_controller : callable
+        Returns the controller, for instance an :class:`~molding.algorithms.rst.RSTController`.
+    experiment : str, default "CP-2"
+        The Table 3 experiment.
+    seed : int, default 0
+        Press seed.
+    duration : float, default 5
+        Seconds simulated from injection start.
+    dt : float, default 0.02
+        Sampling interval (s).
+    progress : bool or None, optional
+        A progress bar (:func:`~molding.experiments.batch.progress_bar`).
+    desc : str, default "controller"
+        Label of the progress bar.
+
+    Returns
+    -------
+    dict
+        Per-cycle arrays of ``peak``, ``integral`` and the tracking metrics.
+    """
     n = v.nonneg_int("n_cycles", n_cycles, minimum=1)
     s = table3_settings(experiment)
     params = load_machine_params()
@@ -195,14 +287,34 @@ def monte_carlo(
 ):
     """Cycle-to-cycle spread of the part-quality proxies under four strategies.
 
-    * open loop at a fixed opening (default: the opening the STR uses on
-      average over the closed-loop fill of the first cycles);
-    * a fixed-gain PI from :func:`molding.algorithms.rst.pi_design` on the identified
-      model (``default_theta0``), double pole at ``t1 = 0.7``, anti-windup by
-      the observer form with ``A_o = 1 - alpha_o z^-1``;
+    * open loop at a fixed opening (default: the opening the STR uses on average over the
+      closed-loop fill of the first cycles);
+    * a fixed-gain PI from :func:`molding.algorithms.rst.pi_design` on the identified model
+      (``default_theta0``), double pole at ``t1 = 0.7``, anti-windup by the observer form with
+      ``A_o = 1 - alpha_o z^-1``;
     * the STR plain and in observer form (batch engine).
 
-    Returns ``{"methods": {name: {"peak", "integral", ...}}, "opening", "pi"}``.
+    Parameters
+    ----------
+    n_cycles : int
+        Cycles per strategy.
+    seed : int, default 0
+        Press seed.
+    experiment : str, default "CP-2"
+        The Table 3 experiment.
+    opening : float, optional
+        The open-loop opening (%).
+    duration : float, default 5
+        Seconds simulated from injection start.
+    dt : float, default 0.02
+        Sampling interval (s).
+    progress : bool or None, optional
+        A progress bar.
+
+    Returns
+    -------
+    dict
+        ``{"methods": {name: {"peak", "integral", ...}}, "opening", "pi"}``.
     """
     n = v.nonneg_int("n_cycles", n_cycles, minimum=2)
     s = table3_settings(experiment)
@@ -237,7 +349,23 @@ def monte_carlo(
 
 
 def integral_designs(theta, t1=0.7, observer_pole=None):
-    """The paper's design (F = 1) and the integral design (F with 1 - z^-1) at ``theta``."""
+    """The paper's design (F = 1) and the integral design (F with 1 - z^-1) at ``theta``.
+
+    Parameters
+    ----------
+    theta : array_like
+        The model ``[a1, b1]``.
+    t1 : float, default 0.7
+        Desired closed-loop pole.
+    observer_pole : float, optional
+        The observer pole (None: naive form).
+
+    Returns
+    -------
+    dict
+        ``{"paper (F = 1)": design, "integral": design}`` of
+        :func:`~molding.algorithms.rst.rst_design`.
+    """
     a1, b1 = theta
     return {
         "paper (F = 1)": rst_design(a1, b1, t1, observer_pole),
@@ -248,10 +376,23 @@ def integral_designs(theta, t1=0.7, observer_pole=None):
 def simulate_arx_loop(controller, a, b, r, noise=None):
     """Closed loop of ``controller`` on the first-order ARX plant ``y(k) = -a1 y(k-1) + b1 u(k-1)``.
 
-    ``a = [1, a1]``, ``b = [b1]`` (the "true" plant, which may differ from
-    the controller's design model), ``r`` the set-point sequence (MPa),
-    ``noise`` an optional measurement-noise sequence (MPa). Returns
-    ``{"y", "u", "v"}`` (MPa, %, %).
+    Parameters
+    ----------
+    controller : object
+        With ``step(r, y) -> u`` and ``v`` (for instance an RST controller).
+    a : array_like
+        ``[1, a1]`` of the "true" plant (which may differ from the controller's design model).
+    b : array_like
+        ``[b1]``.
+    r : numpy.ndarray
+        The set-point sequence (MPa).
+    noise : numpy.ndarray, optional
+        A measurement-noise sequence (MPa).
+
+    Returns
+    -------
+    dict
+        ``{"y", "u", "v"}`` (MPa, %, %).
     """
     a1, b1 = float(a[1]), float(b[0])
     r = v.finite_array("r", r, min_len=2)
@@ -280,9 +421,30 @@ def windup_runs(
 ):
     """CP run with a low valve bound so the valve saturates on the ramp.
 
-    Compares the paper's STR (observer form, adaptive), and the frozen-parameter
-    integral RST at ``theta0`` run naively (winds up) and in the observer form
-    (anti-windup). Returns ``{label: ClosedLoopResult}``.
+    Compares the paper's STR (observer form, adaptive), and the frozen-parameter integral RST
+    at ``theta0`` run naively (winds up) and in the observer form (anti-windup).
+
+    Parameters
+    ----------
+    theta0 : array_like
+        The model ``[a1, b1]`` of the frozen designs and the STR's initial estimate.
+    experiment : str, default "CP-4"
+        The Table 3 experiment.
+    u_max : float, default 20
+        The lowered upper valve bound (%).
+    seed, cycle : int, default 0
+        Press seed and cycle.
+    duration : float, default 5
+        Seconds simulated.
+    t1 : float, default 0.7
+        Desired closed-loop pole.
+    dt : float, default 0.02
+        Sampling interval (s).
+
+    Returns
+    -------
+    dict
+        ``{label: ClosedLoopResult}``.
     """
     s = dict(table3_settings(experiment), u_max=u_max)
     alpha = pole_from_time_constant(0.04, dt)
@@ -321,9 +483,28 @@ def filter_study(
 ):
     """The STR with a measurement filter in the loop or only in the estimator.
 
-    ``configs = {label: None or (filter (b, a), mode)}`` with ``mode`` in
-    ``{"loop", "estimator"}`` (see :class:`molding.algorithms.controllers.SelfTuningRegulator`).
-    Returns ``{label: {metric: per-cycle array}}`` over cycles ``0 .. n_cycles-1``.
+    Parameters
+    ----------
+    configs : dict
+        ``{label: None or (filter (b, a), mode)}`` with ``mode`` in ``{"loop", "estimator"}``
+        (see :class:`molding.algorithms.controllers.SelfTuningRegulator`).
+    n_cycles : int
+        Cycles per configuration.
+    experiment : str, default "CP-2"
+        The Table 3 experiment.
+    observer_pole : float, optional
+        The observer pole (None: the plain STR).
+    seed : int, default 0
+        Press seed.
+    duration : float, default 5
+        Seconds simulated.
+    progress : bool or None, optional
+        A progress bar.
+
+    Returns
+    -------
+    dict
+        ``{label: {metric: per-cycle array}}`` over cycles 0 to ``n_cycles - 1``.
     """
     n = v.nonneg_int("n_cycles", n_cycles, minimum=1)
     s = table3_settings(experiment)
