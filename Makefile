@@ -26,7 +26,6 @@ $(STAMP): requirements.txt requirements-extra.txt requirements-nodeps.txt pyproj
 ## writing results/ and figures/, then refresh the README's generated tables from results/.
 reproduce: $(STAMP)
 	$(BIN)/python -m molding.reporting.run_notebooks --timings $(VENV)/notebook-seconds.json $(NOTEBOOKS)
-	$(BIN)/python -m molding.reporting.gallery
 	$(BIN)/python -m molding.reporting.readme
 
 ## Run reproduce twice, each from a clean state (generated results/ and figures/ removed;

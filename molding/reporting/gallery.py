@@ -4,14 +4,14 @@ For each figure the paper's caption (``data/paper/figures.csv``), our figure fro
 ``figures/`` and a table of what the paper printed for that experiment (Tables 1-3, eq 34,
 Table 4) beside what our run measured (``results/identification.json``,
 ``results/static.json``, ``results/cp_runs.json``, written by notebooks 02-04). The file is
-a generated block of the documentation page on the claims, refreshed by ``make reproduce``
-(``python -m molding.reporting.gallery``) and checked by ``make test``.
+a generated block of the documentation page on the claims, written by
+``python -m molding.reporting.readme`` (in ``make reproduce``) before it refreshes the blocks,
+and checked by ``make test``.
 """
 
 from __future__ import annotations
 
 import json
-import sys
 
 from molding import paper
 from molding.utils import paths
@@ -136,8 +136,3 @@ def write_gallery(results=None):
     path = results / GALLERY
     paths.atomic_write_text(path, gallery_text(results))
     return path
-
-
-if __name__ == "__main__":
-    print(paths.shown(write_gallery()))
-    sys.exit(0)

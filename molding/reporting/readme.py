@@ -9,7 +9,7 @@ A block is written in ``README.md`` or a page ``docs/*.md`` (:func:`documents`) 
 
 Usage::
 
-    python -m molding.reporting.readme          # rewrite every block from results/
+    python -m molding.reporting.readme          # results/figures.md, then every block
     python -m molding.reporting.readme --check  # exit 1, naming the stale blocks, if any differs
 
 ``make reproduce`` and ``make bench`` rewrite the blocks after regenerating
@@ -31,6 +31,7 @@ import json
 import re
 import sys
 
+from molding.reporting import gallery
 from molding.utils import paths
 
 _BLOCK = re.compile(r"(<!-- (results/[\w./-]+) -->\n)(.*?)(<!-- /\2 -->)", re.S)
@@ -209,6 +210,7 @@ def main(argv=None):
         for place, x in loose:
             print(f"{place}: {x} is quoted in prose but comes neither from the paper nor a setting")
         return 1 if bad or loose else 0
+    gallery.write_gallery()  # the figures beside the paper's, a block of docs/claims.md
     for doc in documents():
         text = doc.read_text(encoding="utf-8")
         fresh = render(text)
