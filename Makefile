@@ -70,7 +70,7 @@ docs: $(STAMP)
 	@if [ ! -f $(MATHJAX) ]; then \
 	  echo "make docs: MathJax is missing ($(MATHJAX)): run 'make setup-docs' (npm install mathjax@$(MATHJAX_VERSION))"; exit 1; fi
 	rm -rf docs/_build docs/api/generated
-	$(BIN)/sphinx-build -q -E -W --keep-going -n -b html docs docs/_build/html
+	$(BIN)/sphinx-build -q -E -W --keep-going -n -j $(JOBS) -b html docs docs/_build/html
 	$(BIN)/python -m molding.reporting.readme --links
 	@echo "make docs: open docs/_build/html/index.html"
 
