@@ -28,7 +28,7 @@ def test_the_generated_blocks_are_where_their_text_is():
         },
         "docs/press.md": {"results/calibration_targets.md", "results/machine_params.md"},
         "docs/robustness.md": {"results/verdict_robustness.md"},
-        "docs/reliability.md": {"results/supervision.md"},
+        "docs/reliability.md": {"results/supervision.md", "results/supervision_presses.md"},
         "docs/performance.md": {"results/bench.md", "results/integrator_accuracy.md"},
         "docs/replication-notes.md": {"results/errata.md"},
     }  # fmt: skip

@@ -13,8 +13,10 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
 from molding.algorithms.estimation import RecursiveLeastSquares
 from molding.algorithms.supervision import MONITOR, Supervisor, thresholds_from_statistics
@@ -39,7 +41,8 @@ from molding.press.faults import (
     StuckSensor,
     StuckValve,
 )
-from molding.press.machine import InjectionMoldingMachine, load_machine_params
+from molding.press.machine import InjectionMoldingMachine, MachineParams, load_machine_params
+from molding.utils import paths
 from molding.utils import validation as v
 
 __all__ = [
@@ -57,6 +60,15 @@ __all__ = [
     "supervisor",
     "train_thresholds",
     "supervision_table",
+    "paired_comparison",
+    "held_out_presses",
+    "supervision_presses",
+    "upper_confidence",
+    "supervision_presses_markdown",
+    "HELD_OUT_SEEDS",
+    "WORSE_SE",
+    "WORSE_CYCLES",
+    "WORSE_FACTOR",
     "false_alarm_study",
     "alarm_records",
     "supervision_markdown",
@@ -218,6 +230,7 @@ def fault_cycle(
     reference=None,
     thresholds=None,
     engine="compiled",
+    params=None,
 ):
     """One closed-loop cycle of ``experiment`` under a fault scenario, and its metrics.
 
@@ -252,6 +265,8 @@ def fault_cycle(
         times faster; ``"python"`` steps the objects themselves
         (:class:`~molding.press.faults.FaultyMachine`, the STR, the supervisor) in
         :func:`~molding.experiments.closed_loop_cycle`.
+    params : MachineParams, optional
+        The press (default the calibrated reference press).
 
     Returns
     -------
@@ -279,7 +294,7 @@ def fault_cycle(
         "exception": "",
     }
     try:
-        params = load_machine_params()
+        params = load_machine_params() if params is None else params
         ctl = None
         if thresholds is not None:
             ctl = supervisor(experiment, observer_pole, theta0, thresholds, seed, rls_options)
@@ -393,8 +408,8 @@ def _recovery(t, err, fill, end, tol):
 
 def _run(job):
     """All scenarios of one (form, cycle), sharing the unsupervised fault-free reference."""
-    scenarios, pole, seed, cycle, theta0, experiment, rls_options, thresholds = job
-    ref = fault_cycle("none", pole, seed, cycle, theta0, experiment, rls_options)
+    scenarios, pole, seed, cycle, theta0, experiment, rls_options, thresholds, params = job
+    ref = fault_cycle("none", pole, seed, cycle, theta0, experiment, rls_options, params=params)
     rows = []
     for scenario in scenarios:
         if scenario == "none" and thresholds is None:
@@ -402,7 +417,7 @@ def _run(job):
         else:
             row = fault_cycle(
                 scenario, pole, seed, cycle, theta0, experiment, rls_options, reference=ref,
-                thresholds=thresholds,
+                thresholds=thresholds, params=params,
             )  # fmt: skip
         row["rms_reference"] = ref.get("rms_error", math.nan)
         for key in ("theta", "true_p", "r", "u", "t", "active"):
@@ -434,6 +449,8 @@ def fault_table(
     workers=1,
     progress=None,
     thresholds=None,
+    params=None,
+    first_cycle=0,
 ):
     """The fault table: every scenario x controller form over ``n_cycles`` cycles.
 
@@ -456,6 +473,10 @@ def fault_table(
     thresholds : Thresholds or dict, optional
         With thresholds (one for both forms, or ``{form: Thresholds}`` as
         :func:`train_thresholds` returns) every run is supervised (:func:`supervisor`).
+    params : MachineParams, optional
+        The press (default the calibrated reference press).
+    first_cycle : int, default 0
+        First cycle (the cycles are ``first_cycle`` to ``first_cycle + n_cycles - 1``).
 
     Returns
     -------
@@ -476,11 +497,22 @@ def fault_table(
     scenarios = list(SCENARIOS) if scenarios is None else list(scenarios)
     for s in scenarios:
         make_faults(s)
-    theta0 = default_theta0(seed)
+    params = load_machine_params() if params is None else params
+    theta0 = default_theta0(seed, params)
     jobs = [
-        (scenarios, pole, seed, c, theta0, experiment, rls_options, _for_form(thresholds, form))
+        (
+            scenarios,
+            pole,
+            seed,
+            c,
+            theta0,
+            experiment,
+            rls_options,
+            _for_form(thresholds, form),
+            params,
+        )  # fmt: skip
         for form, pole in FORMS.items()
-        for c in range(n_cycles)
+        for c in range(first_cycle, first_cycle + n_cycles)
     ]
     per_cycle = [row for rows in _map(_run, jobs, workers, progress) for row in rows]
     rows = [
@@ -535,23 +567,24 @@ def _summary(scenario, form, runs):
 
 def _supervised_cycle(job):
     """A fault-free supervised cycle: ``(history as arrays, alarm records, true RMS)``."""
-    pole, seed, cycle, theta0, experiment, thresholds = job
+    pole, seed, cycle, theta0, experiment, thresholds, params = job
     ctl = supervisor(experiment, pole, theta0, thresholds, seed)
     settings = table3_settings(experiment)
-    params = load_machine_params()
     res = compiled.run([], settings, pole, seed, cycle, theta0, params, CLOSED_LOOP_DURATION, ctl)
     if res is None:  # a case the objects raise on
         res = closed_loop_cycle(
-            **settings, observer_pole=pole, seed=seed, cycle=cycle, theta0=theta0, controller=ctl
-        )
+            **settings, observer_pole=pole, seed=seed, cycle=cycle, theta0=theta0, controller=ctl,
+            params=params,
+        )  # fmt: skip
     history = {k: np.asarray(val) for k, val in ctl.history.items()}
     return history, [{k: a[k] for k in a if k != "k"} for a in ctl.alarms], _true_rms(res)
 
 
-def _fault_free_jobs(n_cycles, seed, experiment, first_cycle, thresholds):
-    theta0 = default_theta0(seed)
+def _fault_free_jobs(n_cycles, seed, experiment, first_cycle, thresholds, params):
+    params = load_machine_params() if params is None else params
+    theta0 = default_theta0(seed, params)
     return [
-        (pole, seed, first_cycle + c, theta0, experiment, _for_form(thresholds, form))
+        (pole, seed, first_cycle + c, theta0, experiment, _for_form(thresholds, form), params)
         for form, pole in FORMS.items()
         for c in range(n_cycles)
     ]
@@ -601,7 +634,7 @@ def train_thresholds(
     n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
     workers = v.nonneg_int("workers", workers, minimum=1)
     first_cycle = v.nonneg_int("first_cycle", first_cycle)
-    jobs = _fault_free_jobs(n_cycles, seed, experiment, first_cycle, MONITOR)
+    jobs = _fault_free_jobs(n_cycles, seed, experiment, first_cycle, MONITOR, None)
     runs = _map(_supervised_cycle, jobs, workers, progress)
     return {
         form: thresholds_from_statistics(h for h, _, _ in runs[i * n_cycles : (i + 1) * n_cycles])
@@ -609,7 +642,58 @@ def train_thresholds(
     }
 
 
-def supervision_table(unsupervised, supervised):
+#: The never-worse rule: supervised no worse than unsupervised beyond this many standard errors
+#: of the paired per-cycle difference of the true-pressure RMS error ...
+WORSE_SE = 2.0
+#: ... and at most this fraction of single cycles worse than unsupervised ...
+WORSE_CYCLES = 0.05
+#: ... by more than this factor.
+WORSE_FACTOR = 1.1
+
+
+def paired_comparison(unsupervised, supervised):
+    """Supervised against unsupervised, cycle by cycle: the never-worse rule.
+
+    Parameters
+    ----------
+    unsupervised, supervised : list of dict
+        The per-cycle rows of :func:`fault_table` without and with ``thresholds``, on the
+        same cycles.
+
+    Returns
+    -------
+    dict
+        ``{(scenario, form): row}`` with ``rms_difference_MPa`` (mean of supervised minus
+        unsupervised RMS over the cycles), ``rms_difference_se_MPa`` (its standard error),
+        ``worse_cycles`` (the fraction of cycles supervised worse than
+        :data:`WORSE_FACTOR` times unsupervised) and ``never_worse`` (the mean difference
+        at most :data:`WORSE_SE` standard errors and ``worse_cycles`` at most
+        :data:`WORSE_CYCLES`).
+    """
+    plain = {(r["scenario"], r["form"], r["cycle"]): r["rms_error"] for r in unsupervised}
+    groups = {}
+    for r in supervised:
+        u = plain[(r["scenario"], r["form"], r["cycle"])]
+        groups.setdefault((r["scenario"], r["form"]), []).append((u, r["rms_error"]))
+    out = {}
+    for key, pairs in groups.items():
+        u, sup = np.array(pairs, float).T
+        ok = np.isfinite(u) & np.isfinite(sup)
+        d = sup[ok] - u[ok]
+        se = float(d.std(ddof=1) / math.sqrt(d.size)) if d.size > 1 else math.nan
+        worse = float(np.mean(sup[ok] > WORSE_FACTOR * u[ok])) if d.size else math.nan
+        mean = float(d.mean()) if d.size else math.nan
+        out[key] = {
+            "rms_difference_MPa": mean,
+            "rms_difference_se_MPa": se,
+            "worse_cycles": worse,
+            "never_worse": bool(mean <= WORSE_SE * (se if se == se else 0.0))
+            and bool(worse <= WORSE_CYCLES),
+        }
+    return out
+
+
+def supervision_table(unsupervised, supervised, unsupervised_cycles=None, supervised_cycles=None):
     """Unsupervised and supervised fault-table rows side by side.
 
     Parameters
@@ -617,6 +701,8 @@ def supervision_table(unsupervised, supervised):
     unsupervised, supervised : list of dict
         The summary rows of :func:`fault_table` without and with
         ``thresholds``, same scenarios and forms.
+    unsupervised_cycles, supervised_cycles : list of dict, optional
+        Their per-cycle rows: the table then adds the columns of :func:`paired_comparison`.
 
     Returns
     -------
@@ -625,9 +711,15 @@ def supervision_table(unsupervised, supervised):
         ``rms_ratio_supervised`` (both against the unsupervised fault-free
         run), ``within_bound`` (supervised ratio <= :data:`RMS_BOUND`), the
         detection columns and the supervised safety counts (``exceptions``,
-        ``u_out_of_bounds``, ``nonfinite``).
+        ``u_out_of_bounds``, ``nonfinite``); with the per-cycle rows also the paired
+        comparison.
     """
     plain = {(r["scenario"], r["form"]): r for r in unsupervised}
+    paired = (
+        paired_comparison(unsupervised_cycles, supervised_cycles)
+        if unsupervised_cycles is not None and supervised_cycles is not None
+        else {}
+    )
     rows = []
     for r in supervised:
         u = plain[(r["scenario"], r["form"])]
@@ -646,6 +738,7 @@ def supervision_table(unsupervised, supervised):
                 "exceptions": r["exceptions"],
                 "u_out_of_bounds": r["u_out_of_bounds"],
                 "nonfinite": r["nonfinite"],
+                **paired.get((r["scenario"], r["form"]), {}),
             }
         )
     return rows
@@ -735,9 +828,104 @@ def supervision_markdown(table, false_alarms, held_out=None, held_out_seed=None)
     return "\n".join(lines) + "\n"
 
 
+#: The press seeds the supervision is rerun on besides seed 0, thresholds unchanged.
+HELD_OUT_SEEDS = (1, 2)
+
+
+def held_out_presses(folder=None):
+    """The presses the supervision table is rerun on, thresholds trained on the reference.
+
+    Parameters
+    ----------
+    folder : str or pathlib.Path, optional
+        The ensemble's presses (default the bundled ``data/presses``).
+
+    Returns
+    -------
+    list of tuple
+        ``(name, params, seed)``: the reference press on seed 0 and on each of
+        :data:`HELD_OUT_SEEDS`, then every admissible press of the ensemble on seed 0, by
+        file name.
+    """
+    ref = load_machine_params()
+    out = [("reference", ref, 0)] + [(f"reference seed {s}", ref, s) for s in HELD_OUT_SEEDS]
+    folder = paths.DATA / "presses" if folder is None else Path(folder)
+    for f in sorted(folder.glob("*.json")):
+        press = MachineParams.from_json(f)
+        if press.provenance.get("admissible"):
+            out.append((f.stem, press, 0))
+    return out
+
+
+def supervision_presses(thresholds, n_cycles, presses=None, workers=1, progress=None):
+    """The supervision table on every press of :func:`held_out_presses`, thresholds unchanged.
+
+    Parameters
+    ----------
+    thresholds : dict
+        ``{form: Thresholds}`` (:func:`train_thresholds`, on the reference press).
+    n_cycles : int
+        Cycles per scenario and form on each press (cycles 0 to ``n_cycles - 1``).
+    presses : list of tuple, optional
+        ``(name, params, seed)`` (default :func:`held_out_presses`).
+    workers : int, default 1
+        Processes (the result does not depend on it).
+    progress : callable, optional
+        A wrapper of an iterable taking ``total=`` (for instance ``tqdm``), per press.
+
+    Returns
+    -------
+    list of dict
+        The rows of :func:`supervision_table` with the paired comparison, each with its
+        ``press``.
+    """
+    presses = held_out_presses() if presses is None else presses
+    rows = []
+    todo = presses if progress is None else progress(presses, total=len(presses))
+    for name, params, seed in todo:
+        un, un_cycles = fault_table(n_cycles, seed=seed, workers=workers, params=params)
+        su, su_cycles = fault_table(
+            n_cycles, seed=seed, workers=workers, thresholds=thresholds, params=params
+        )
+        rows += [{"press": name, **r} for r in supervision_table(un, su, un_cycles, su_cycles)]
+    return rows
+
+
+def upper_confidence(k, n, level=0.95):
+    """One-sided upper confidence bound of a rate from ``k`` events in ``n`` trials.
+
+    Parameters
+    ----------
+    k : int
+        Events (cycles with an alarm), 0 <= k <= n.
+    n : int
+        Trials (cycles), >= 1.
+    level : float, default 0.95
+        Confidence level, in (0, 1).
+
+    Returns
+    -------
+    float
+        The Clopper-Pearson (exact binomial) upper bound: the rate whose probability of
+        ``k`` or fewer events is ``1 - level`` (1 when ``k = n``).
+
+    Examples
+    --------
+    >>> round(upper_confidence(0, 1000), 5)  # about 3 / n, the "rule of three"
+    0.00299
+    """
+    n = v.nonneg_int("n", n, minimum=1)
+    k = v.nonneg_int("k", k)
+    if k > n:
+        raise ValueError(f"k must be in [0, n = {n}], got {k}")
+    level = v.in_range("level", level, 0.0, 1.0, low_open=True, high_open=True)
+    return 1.0 if k == n else float(stats.beta.ppf(level, k + 1, n - k))
+
+
 def false_alarm_study(
-    n_cycles, thresholds, seed=0, experiment="CP-2", workers=1, progress=None, first_cycle=0
-):
+    n_cycles, thresholds, seed=0, experiment="CP-2", workers=1, progress=None, first_cycle=0,
+    params=None,
+):  # fmt: skip
     """False alarms and the cost of supervision over ``n_cycles`` fault-free cycles per form.
 
     The unsupervised cycles run on the batch engine
@@ -761,12 +949,15 @@ def false_alarm_study(
         A wrapper of an iterable taking ``total=`` (for instance ``tqdm``).
     first_cycle : int, default 0
         First cycle evaluated.
+    params : MachineParams, optional
+        The press (default the calibrated reference press).
 
     Returns
     -------
     list of dict
         Per form: ``cycles``, ``cycles_with_alarm``, ``alarm_rate`` (their fraction),
-        ``alarms_per_cycle``, ``rms_unsupervised_MPa`` and ``rms_supervised_MPa`` (mean
+        ``alarm_rate_upper95`` (:func:`upper_confidence`), ``alarms_per_cycle``,
+        ``rms_unsupervised_MPa`` and ``rms_supervised_MPa`` (mean
         true-pressure RMS error over the closed-loop fill), ``rms_sd_MPa`` (the per-cycle
         spread, unsupervised), ``rms_difference_MPa`` (mean supervised minus unsupervised) and
         ``detectors`` (alarm counts per detector, ``name:count`` joined by spaces).
@@ -774,14 +965,14 @@ def false_alarm_study(
     n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
     workers = v.nonneg_int("workers", workers, minimum=1)
     settings = table3_settings(experiment)
-    jobs = _fault_free_jobs(n_cycles, seed, experiment, first_cycle, thresholds)
+    jobs = _fault_free_jobs(n_cycles, seed, experiment, first_cycle, thresholds, params)
     runs = _map(_supervised_cycle, jobs, workers, progress)
     rows = []
     for i, (form, pole) in enumerate(FORMS.items()):
         batch = run_closed_loop_batch(
             n_cycles, **settings, t1=T1, observer_pole=pole, seed=seed,
             duration=CLOSED_LOOP_DURATION, cycles=np.arange(first_cycle, first_cycle + n_cycles),
-            theta0=jobs[0][3], metrics=False, progress=False,
+            theta0=jobs[0][3], metrics=False, progress=False, params=jobs[0][6],
         )  # fmt: skip
         plain = np.array([_true_rms(batch.result(c)) for c in range(n_cycles)])
         mine = runs[i * n_cycles : (i + 1) * n_cycles]
@@ -797,6 +988,7 @@ def false_alarm_study(
                 "cycles": n_cycles,
                 "cycles_with_alarm": with_alarm,
                 "alarm_rate": with_alarm / n_cycles,
+                "alarm_rate_upper95": upper_confidence(with_alarm, n_cycles),
                 "alarms_per_cycle": len(alarms) / n_cycles,
                 "rms_unsupervised_MPa": float(plain.mean()),
                 "rms_supervised_MPa": float(sup.mean()),
@@ -974,6 +1166,69 @@ def _beyond(rows):
         + ", ".join(f"{_name(r['scenario'])} ({r['form']}, {r['rms_ratio_supervised']:.2f}×)" for r in rows)
         + "."
     )  # fmt: skip
+
+
+def supervision_presses_markdown(rows, false_alarms, budget=None):
+    """Markdown of ``results/supervision_presses.md``: the bounds across presses.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`supervision_presses`.
+    false_alarms : list of dict
+        Rows of :func:`false_alarm_study`, each with its ``press``.
+    budget : float, optional
+        The false-alarm budget (default :data:`FALSE_ALARM_BUDGET`).
+
+    Returns
+    -------
+    str
+        Per scenario and form: the largest supervised RMS ratio over the presses, the
+        presses within :data:`RMS_BOUND`, the presses where supervision is never worse
+        (:func:`paired_comparison`) and the largest fraction of cycles worse by more than
+        :data:`WORSE_FACTOR`; then per press and form the false-alarm rate, its 95 % upper
+        confidence bound and the margin of both to the budget.
+    """
+    budget = FALSE_ALARM_BUDGET if budget is None else budget
+    n_press = len(dict.fromkeys(r["press"] for r in rows))
+    lines = [
+        f"{n_press} presses (thresholds trained on the reference press, seed 0); "
+        f"never worse: mean paired difference <= {WORSE_SE:g} s.e. and at most "
+        f"{100 * WORSE_CYCLES:g} % of cycles worse than {WORSE_FACTOR:g}x unsupervised.",
+        "",
+        "| scenario | form | largest RMS × supervised | presses ≤ "
+        f"{RMS_BOUND:g}× | presses never worse | largest share of cycles worse |",
+        "|---|---|---|---|---|---|",
+    ]
+    groups = {}
+    for r in rows:
+        if r["scenario"] != "none":
+            groups.setdefault((r["scenario"], r["form"]), []).append(r)
+    for (scenario, form), rs in groups.items():
+        within = sum(r["within_bound"] for r in rs)
+        never = sum(r["never_worse"] for r in rs)
+        lines.append(
+            f"| {scenario} | {form} | {max(r['rms_ratio_supervised'] for r in rs):.2f} | "
+            + (f"{within} / {len(rs)}" if within == len(rs) else f"**{within} / {len(rs)}**")
+            + " | "
+            + (f"{never} / {len(rs)}" if never == len(rs) else f"**{never} / {len(rs)}**")
+            + f" | {max(r['worse_cycles'] for r in rs):.2f} |"
+        )
+    lines += [
+        "",
+        f"| false alarms | form | cycles | with an alarm | rate | 95 % upper bound | "
+        f"margin to {100 * budget:g} % (rate; upper bound) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in false_alarms:
+        rate, up = r["alarm_rate"], r["alarm_rate_upper95"]
+        mark = "" if rate <= budget else "**"
+        lines.append(
+            f"| {r['press']} | {r['form']} | {r['cycles']} | {r['cycles_with_alarm']} | "
+            f"{mark}{100 * rate:.1f} %{mark} | {100 * up:.2f} % | "
+            f"{100 * (budget - rate):+.1f}; {100 * (budget - up):+.2f} points |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def supervision_reading(table, experiment="CP-2"):
