@@ -25,7 +25,7 @@ from molding.studies import sweeps as studies
 
 PARAMS = load_machine_params()
 SETTINGS = E.table3_settings("CP-2")
-#: Thresholds low enough that every response (virtual sensor, rollback, relation change) occurs.
+#: Thresholds low enough that every response (virtual sensor, rollback, the records) occurs.
 ALARMING = Thresholds(
     above_nozzle=0.3, stuck=2.0, relation=0.5, innovation=0.05, valve=20.0, excitation=8.0
 )
@@ -102,10 +102,14 @@ def test_every_scenario_is_bit_identical_to_the_objects(theta0, form, thresholds
 def test_alarm_responses_are_exercised(theta0):
     _, sup = _compiled(R.make_faults("dropout"), None, 0, theta0, ALARMING)
     causes = {a["cause"] for a in sup.alarms}
-    assert {"sensor", "relation change"} <= causes
+    assert {"sensor", "relation"} <= causes
     assert "virtual sensor" in set(sup.history["mode"])
+    _, sup = _compiled(R.make_faults("stuck_sensor"), None, 0, theta0, ALARMING)
+    assert "stuck" in {a["detector"] for a in sup.alarms}  # rolled back over the stuck run
     _, sup = _compiled(R.make_faults("stuck_valve"), None, 0, theta0, ALARMING)
-    assert "frozen" in set(sup.history["mode"])
+    assert "valve" in {a["cause"] for a in sup.alarms} and "virtual sensor" not in set(
+        sup.history["mode"]
+    )
 
 
 def test_several_faults_in_order_on_each_channel(theta0):

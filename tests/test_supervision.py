@@ -86,17 +86,19 @@ def test_a_healthy_ramp_raises_nothing_and_changes_nothing():
     assert u_sup == u_bare  # bit-identical: supervision is invisible without an alarm
 
 
-def test_relation_flags_an_offset_at_its_onset_and_uses_the_virtual_reading():
+def test_relation_flags_an_offset_at_its_onset_and_leaves_the_loop_alone():
+    """A departure from the relation is recorded, not acted on: a drifting reading and a
+    changed melt path look alike."""
     samples = ramp(40)
     samples[25:] = [(r, y + 1.0, p_n) for r, y, p_n in samples[25:]]  # +1 MPa offset
     sup = make()
-    feed(sup, samples)
+    u_sup = feed(sup, samples)
     first = sup.alarms[0]
-    assert first["detector"] == "relation" and first["cause"] == "sensor"
+    assert first["detector"] == "relation" and first["cause"] == "relation"
     assert first["k"] == 26  # the sample of the onset (k counts from 1)
-    assert sup.mode == "virtual sensor"
-    # the STR was handed p_n - d (d = 8 learnt before), not the offset reading
-    assert sup.history["y_used"][-1] == pytest.approx(samples[-1][2] - 8.0)
+    assert sup.mode == "normal" and sup.history["y_used"][-1] == samples[-1][1]
+    bare = SelfTuningRegulator(0.95, 0.7, 0.5, 90.0, theta0=[-0.9, 0.05], p0=1e-6)
+    assert u_sup == [bare.step(r, y) for r, y, _ in samples]  # bit-identical
 
 
 def test_relation_is_not_evaluated_while_the_nozzle_swings():
@@ -125,6 +127,23 @@ def test_stuck_reading_needs_the_nozzle_to_move():
     assert not [a for a in sup.alarms if a["detector"] == "stuck"]
 
 
+def test_a_stuck_reading_rolls_estimation_back_over_its_run_and_freezes_it():
+    moving = ramp(30, slope=0.07)
+    moving[15:] = [(r, moving[14][1], p_n) for r, _, p_n in moving[15:]]  # frozen reading
+    sup = make(p0=1.0)  # an estimate that moves
+    thetas = []
+    for k, (r, y, p_n) in enumerate(moving):
+        sup.observe(k * DT, p_n, filling=True)
+        sup.step(r, y)
+        thetas.append(sup.theta)
+    stuck = next(a for a in sup.alarms if a["detector"] == "stuck")
+    onset, run = stuck["k"], stuck["evidence"]  # k counts from 1; the run of repeats
+    assert sup.history["mode"][onset - 1] == "virtual sensor"
+    # the estimate of the onset is the one from before the run of repeats was learnt ...
+    np.testing.assert_array_equal(thetas[onset - 1], thetas[onset - 1 - int(run)])
+    np.testing.assert_array_equal(thetas[-1], thetas[onset - 1])  # ... and it stays frozen
+
+
 def test_dropout_and_above_nozzle_are_sensor_alarms():
     samples = ramp(30)
     samples[20] = (samples[20][0], math.nan, samples[20][2])
@@ -136,7 +155,7 @@ def test_dropout_and_above_nozzle_are_sensor_alarms():
     assert math.isfinite(sup.history["y_used"][20])  # the STR got the virtual reading
 
 
-def test_a_valve_alarm_rolls_estimation_back_and_freezes_it():
+def test_a_valve_alarm_is_recorded_and_estimation_goes_on():
     samples = ramp(40)
     sup = make(S.MONITOR, p0=1.0)  # an estimate that moves
     thetas = []
@@ -151,33 +170,32 @@ def test_a_valve_alarm_rolls_estimation_back_and_freezes_it():
         sup.step(r + (20.0 if k % 2 else -20.0), y + 0.01 * k)
         thetas.append(sup.theta)
     valve = [a for a in sup.alarms if a["detector"] == "valve"]
-    assert valve and valve[0]["cause"] == "valve" and sup.mode == "frozen"
-    onset = valve[0]["k"]  # samples count from 1
-    np.testing.assert_array_equal(thetas[onset - 1], thetas[onset - 1 - sup.window])  # rolled back
-    np.testing.assert_array_equal(thetas[-1], thetas[onset - 1])  # and frozen
+    assert valve and valve[0]["cause"] == "valve" and sup.mode == "normal"
+    assert not np.array_equal(thetas[-1], thetas[valve[0]["k"] - 1])  # still adapting
 
 
 def test_alarm_clears_after_clear_samples_and_the_str_resumes():
     samples = ramp(60)
-    samples[25:35] = [(r, y + 1.0, p_n) for r, y, p_n in samples[25:35]]
+    samples[25:35] = [(r, y + 20.0, p_n) for r, y, p_n in samples[25:35]]  # above the nozzle
     sup = make()
     feed(sup, samples)
-    rel = next(a for a in sup.alarms if a["detector"] == "relation")
-    assert rel["t"] == pytest.approx(25 * DT)
-    assert rel["cleared"] == pytest.approx((35 + sup.clear_samples - 1) * DT)
+    above = next(a for a in sup.alarms if a["detector"] == "above_nozzle")
+    assert above["t"] == pytest.approx(25 * DT) and above["cause"] == "sensor"
+    assert sup.history["mode"][30] == "virtual sensor"
+    assert above["cleared"] == pytest.approx((35 + sup.clear_samples - 1) * DT)
     assert sup.mode == "normal" and sup.history["mode"][-1] == "normal"
     assert sup.history["y_used"][-1] == samples[-1][1]  # the real reading again
 
 
-def test_a_lasting_departure_is_taken_for_a_relation_change():
+def test_a_lasting_sensor_alarm_gives_the_reading_back():
     samples = ramp(100)
-    samples[20:] = [(r, y + 1.0, p_n) for r, y, p_n in samples[20:]]
+    samples[20:] = [(r, math.nan, p_n) for r, _, p_n in samples[20:]]  # a dead channel
     sup = make(max_virtual=30)
     feed(sup, samples)
-    rel = next(a for a in sup.alarms if a["detector"] == "relation")
-    assert rel["cause"] == "relation change"
+    drop = next(a for a in sup.alarms if a["detector"] == "dropout")
+    assert drop["cause"] == "stale relation"
     assert sup.history["mode"][20 + 29] == "virtual sensor"
-    assert sup.history["mode"][-1] == "normal"
+    assert sup.history["mode"][-1] == "normal" and math.isnan(sup.history["y_used"][-1])
 
 
 def test_a_frozen_setpoint_is_an_alarm_that_does_not_freeze_estimation():
@@ -293,7 +311,7 @@ def test_drift_onsets_split_cycles_by_an_early_relation_alarm():
     assert onsets["plain"] == ([2.0, 4.0], [6.0]) and onsets["observer"] == ([], [])
     text = rl.drift_reading({"plain": onsets["plain"]})
     assert "plain: 2 of 3 cycles flag the drift" in text and "(6.00×)" in text
-    assert "A missed start happens" in text  # the missed cycle costs more than the caught ones
+    assert "leaves the loop to the reading" in text
 
 
 def test_false_alarm_verdict_holds_the_budget():

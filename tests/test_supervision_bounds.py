@@ -21,24 +21,23 @@ from molding.studies import reliability as R
 from molding.utils import paths
 
 #: (scenario, form) -> (presses within RMS_BOUND, presses never worse), as committed, for the
-#: rows that miss a bound on some press (of 12).
+#: rows that miss a bound on some press (of 12). Why: drift, the supervisor cannot tell a
+#: drifting reading from a changed melt path by the two pressures, so it records the drift and
+#: leaves the loop alone (the error is the unsupervised one); lost excitation, the set-point
+#: itself is frozen and resumes with a step no loop can follow; spikes (observer), unsupervised
+#: already beyond the bound on some presses, and left to the adaptation; dropout (observer), the
+#: virtual reading is worse than holding the output in a few cycles of some presses while far
+#: better on average.
 SHORT = {
-    ("dropout", "plain"): (12, 11),
-    ("dropout", "observer"): (12, 7),
-    ("spikes", "plain"): (12, 9),
-    ("spikes", "observer"): (12, 0),
-    ("drift", "plain"): (0, 0),
-    ("drift", "observer"): (0, 0),
-    ("stuck_valve", "plain"): (12, 10),
-    ("stuck_valve", "observer"): (12, 1),
-    ("slow_valve", "observer"): (12, 2),
-    ("gate_jump", "plain"): (12, 1),
-    ("gate_jump", "observer"): (12, 6),
-    ("lost_excitation", "plain"): (3, 6),
-    ("lost_excitation", "observer"): (6, 9),
+    ("dropout", "observer"): (12, 10),
+    ("spikes", "observer"): (10, 12),
+    ("drift", "plain"): (0, 12),
+    ("drift", "observer"): (0, 12),
+    ("lost_excitation", "plain"): (3, 12),
+    ("lost_excitation", "observer"): (8, 12),
 }
 #: (press, form) whose false-alarm rate exceeds the budget, as committed.
-FALSE_ALARMS_OVER = {("reference", "plain"), ("reference seed 2", "plain")}
+FALSE_ALARMS_OVER = set()
 
 
 def _rows(name):

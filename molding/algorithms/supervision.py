@@ -46,24 +46,32 @@ Every threshold comes from fault-free cycles by one rule fixed in advance
 maximum of the statistic over the fault-free training cycles.
 
 Each alarm is attributed to a cause, and the cause sets the response
-(:data:`RESPONSES`):
+(:data:`RESPONSES`). The supervisor cannot know the fault, so a response touches the loop only
+where the evidence itself shows the reading to be wrong, and records the alarm where it cannot
+tell that acting helps:
 
-* ``sensor`` (``dropout``, ``above_nozzle``, ``stuck``, ``relation``): the
-  reading is replaced by the virtual reading ``p_n - d`` on the relation
-  frozen at its last good value, and estimation is rolled back to its value
-  ``chi2_window`` samples before the alarm (these detectors fire within a
-  few samples of the fault; the estimator learnt from the bad data until
-  then) and frozen;
-* ``valve``: estimation rolled back ``window`` samples (the valve detector
-  needs the command to swing, long after the fault began) and frozen: the
-  valve did not apply the opening the estimator sees;
-* ``relation change``: a ``relation`` alarm that outlasts ``max_virtual``
-  samples: the frozen relation is taken to be stale, relearnt, and the
-  reading trusted again;
-* ``plant`` (``innovation``) and ``set-point`` (``excitation``): an alarm
-  record only -- the data still describe the plant, and adaptation is the
-  remedy (freezing estimation while the set-point stands still lets the
-  model go stale as the cavity fills).
+* ``sensor`` (``dropout``, ``above_nozzle``, ``stuck``): a reading that is missing, above the
+  pressure that drives the flow, or frozen while the nozzle moves, is wrong by itself. It is
+  replaced by the virtual reading ``p_n - d`` on the relation frozen at its last good value,
+  estimation is frozen (nothing to learn from a virtual reading) and, for a stuck reading,
+  rolled back over the run of identical readings it learnt (a missing reading or one above
+  the nozzle is flagged on its first sample, before the estimator saw it). The evidence is
+  the sample itself, so a reading is replaced only while its own statistic is beyond the
+  threshold (the alarm record keeps its ``clear_samples`` hysteresis); the next good reading
+  goes to the STR. A sensor alarm that outlasts ``max_virtual`` samples becomes ``stale
+  relation``: the frozen relation no longer stands in for the reading, and the STR gets the
+  reading itself again;
+* ``relation``: a departure from the learnt nozzle -> cavity relation is what a drifting
+  reading does, and also what a change of the melt path does (a partly blocked gate, a
+  viscosity change move the drop); acting on it (a virtual reading on the old relation)
+  made a changed melt path worse and, once a drift had been learnt into the relation, a
+  drifting one too. An alarm record only;
+* ``valve``: a command that swings while the nozzle hardly answers is what a stuck or slow
+  valve does, and also what a plant that needs more opening does; freezing estimation made a
+  slow valve worse. An alarm record only;
+* ``plant`` (``innovation``) and ``set-point`` (``excitation``): an alarm record only -- the
+  data still describe the plant, and adaptation is the remedy (freezing estimation while the
+  set-point stands still lets the model go stale as the cavity fills).
 
 The STR keeps running throughout (on the virtual reading under a sensor
 alarm), so resuming is bumpless: once the alarms have cleared, the real
@@ -94,8 +102,12 @@ Examples
 ...     _ = sup.step(r=4.0, y=4.0)
 >>> sup.observe(0.24, 12.0, filling=True)
 >>> _ = sup.step(r=4.0, y=5.5)  # the reading jumps 1.5 MPa, the nozzle does not
+>>> sup.alarms[-1]["detector"], sup.alarms[-1]["cause"], sup.mode
+('relation', 'relation', 'normal')
+>>> sup.observe(0.26, 12.0, filling=True)
+>>> _ = sup.step(r=4.0, y=float("nan"))  # the reading is missing
 >>> sup.alarms[-1]["detector"], sup.mode
-('relation', 'virtual sensor')
+('dropout', 'virtual sensor')
 """
 
 from __future__ import annotations
@@ -136,33 +148,35 @@ UNITS = {
     "valve": "% per MPa",
     "excitation": "samples",
 }
-#: The cause each detector's alarm is attributed to by default (a ``relation``
-#: alarm can be re-attributed: see the module docstring).
+#: The cause each detector's alarm is attributed to (a ``sensor`` alarm that outlasts
+#: ``max_virtual`` samples becomes ``stale relation``: see the module docstring).
 _CAUSE = {
     "dropout": "sensor",
     "above_nozzle": "sensor",
     "stuck": "sensor",
-    "relation": "sensor",
+    "relation": "relation",
     "innovation": "plant",
     "valve": "valve",
     "excitation": "set-point",
 }
-#: Cause -> response (see the module docstring).
+#: Cause -> response (see the module docstring): the loop is touched only where the evidence
+#: itself shows the reading to be wrong.
 RESPONSES = {
-    "sensor": "virtual sensor, estimation rolled back and frozen",
-    "valve": "estimation rolled back and frozen",
+    "sensor": "virtual sensor, estimation frozen (rolled back over a stuck run)",
+    "relation": "alarm only: a drifting reading and a changed melt path look alike",
+    "valve": "alarm only: a valve that answers less and a plant that needs more look alike",
     "set-point": "alarm only",
     "plant": "alarm only",
-    "relation change": "relation relearned, alarm only",
+    "stale relation": "alarm only: the frozen relation no longer stands in for the reading",
 }
 #: Alarm causes, in the order the kernels code them (``ALARMS[:, 5]``).
 CAUSES = tuple(RESPONSES)
-SENSOR, VALVE, RELATION_CHANGE = (CAUSES.index(c) for c in ("sensor", "valve", "relation change"))
+SENSOR, STALE = (CAUSES.index(c) for c in ("sensor", "stale relation"))
 #: The cause code of each detector, in the order of :data:`DETECTORS`.
 DETECTOR_CAUSE = np.array([CAUSES.index(_CAUSE[d]) for d in DETECTORS], dtype=np.int64)
 N_DET = len(DETECTORS)
 #: The modes of :attr:`Supervisor.mode`, in the order the kernels code them.
-MODES = ("normal", "frozen", "virtual sensor")
+MODES = ("normal", "virtual sensor")
 #: Columns of an alarm record row (``ALARMS``): onset time (s), detector index, evidence,
 #: threshold, clearing time (s, NaN while active), cause code, sample index.
 A_T, A_DETECTOR, A_EVIDENCE, A_THRESHOLD, A_CLEARED, A_CAUSE, A_K, N_ALARM_COLUMNS = range(8)
@@ -351,6 +365,15 @@ def _alarms(scfg, smem, det, stats, ALARMS, t, sup):
 
 
 @njit
+def _latency(det, stats, ALARMS, kk):
+    """Samples of bad data the estimator learnt before the sensor alarms of this sample: none
+    for a missing reading or one above the nozzle (each flagged on its first bad sample), the
+    run of identical readings for a stuck one."""
+    rec = int(det[0][2])
+    return int(stats[2]) if rec >= 0 and ALARMS[rec, A_K] == kk else 0
+
+
+@njit
 def supervise(scfg, smem, buf, det, stats, ALARMS, th, P, design, str_cfg, t, p_n, filling, r,
               y, closed):  # fmt: skip
     """The supervisor's work on one sample before the STR's step (see the module docstring).
@@ -409,28 +432,23 @@ def supervise(scfg, smem, buf, det, stats, ALARMS, th, P, design, str_cfg, t, p_
         _statistics(scfg, smem, buf, stats, th, P, p_n, r, y, closed)
     _alarms(scfg, smem, det, stats, ALARMS, t, sup)
     open_rec = det[0]
-    rel = int(open_rec[3])
-    if (
-        rel >= 0
-        and ALARMS[rel, A_CAUSE] == SENSOR
-        and kk - ALARMS[rel, A_K] >= scfg[SC_MAX_VIRTUAL]
-    ):
-        # a virtual reading on a frozen relation drifts from the truth as the fill goes on:
-        # past max_virtual samples the relation, not the reading, is taken to have changed
-        ALARMS[rel, A_CAUSE] = RELATION_CHANGE
-        smem[SM_N_DROPS] = 0.0
-    sensor_bad = valve_bad = False
+    sensor_bad = False
     for d in range(N_DET):
-        if open_rec[d] >= 0:
-            cause = ALARMS[int(open_rec[d]), A_CAUSE]
-            sensor_bad = sensor_bad or cause == SENSOR
-            valve_bad = valve_bad or cause == VALVE
-    freeze = sensor_bad or valve_bad
+        rec = int(open_rec[d])
+        if rec >= 0 and ALARMS[rec, A_CAUSE] == SENSOR:
+            if kk - ALARMS[rec, A_K] >= scfg[SC_MAX_VIRTUAL]:
+                # a virtual reading on a frozen relation drifts from the truth as the fill
+                # goes on: past max_virtual samples the STR gets the reading itself again
+                ALARMS[rec, A_CAUSE] = STALE
+            elif stats[d] > scfg[d]:
+                # the evidence is the sample itself: a reading is replaced while it is missing,
+                # above the nozzle or stuck, and the next good one goes to the STR
+                sensor_bad = True
     n_est = int(smem[SM_N_EST])
-    if freeze and smem[SM_MODE] == 0.0 and n_est:
-        # roll back to the estimate from before the bad data: a sensor fault is flagged
-        # within a few samples, a valve fault only once the command has swung
-        i = 6 * (n_est - min(chi2 if sensor_bad else window, n_est))
+    back = min(_latency(det, stats, ALARMS, kk), n_est)
+    if sensor_bad and smem[SM_MODE] == 0.0 and back:
+        # roll back to the estimate from before the bad data the estimator learnt
+        i = 6 * (n_est - back)
         e = est[i : i + 6]
         th[0], th[1] = e[0], e[1]
         P[0, 0], P[0, 1], P[1, 0], P[1, 1] = e[2], e[3], e[4], e[5]
@@ -440,8 +458,9 @@ def supervise(scfg, smem, buf, det, stats, ALARMS, th, P, design, str_cfg, t, p_
     if sensor_bad:
         n_drops = int(smem[SM_N_DROPS])
         y_used = p_n - _median(drops, n_drops, work) if n_drops else math.nan
-    smem[SM_MODE] = 2.0 if sensor_bad else 1.0 if freeze else 0.0
-    smem[SM_SUPERVISED], smem[SM_SENSOR_BAD], smem[SM_FREEZE] = sup, sensor_bad, freeze
+    smem[SM_MODE] = 1.0 if sensor_bad else 0.0
+    # the virtual reading is the relation's, not the press's: nothing to learn from it
+    smem[SM_SUPERVISED], smem[SM_SENSOR_BAD], smem[SM_FREEZE] = sup, sensor_bad, sensor_bad
     smem[SM_Y_USED] = y_used
     return y_used
 
@@ -602,11 +621,9 @@ class Supervisor:
         Alarm thresholds (default :data:`MONITOR`: record only).
     window : int, optional
         Samples (>= 2) over which the nozzle -> cavity drop ``d`` is learnt
-        (median), and the rollback of the estimate on a valve alarm (default
-        10 = 0.2 s).
+        (median) (default 10 = 0.2 s).
     chi2_window : int, optional
-        Samples (>= 1) of the windowed statistics, and the rollback of the
-        estimate on a sensor alarm (default 4).
+        Samples (>= 1) of the windowed statistics (default 4).
     clear_samples : int, optional
         Samples (>= 1) a statistic must stay below its threshold before its
         alarm clears (default 5 = 0.1 s at 20 ms).
@@ -614,11 +631,10 @@ class Supervisor:
         Closed-loop samples (>= 0) after take-over before alarms are raised:
         the STR's own take-over transient (default 5 = 0.1 s).
     max_virtual : int, optional
-        Samples (>= 1) a ``relation`` alarm may keep the virtual reading
-        (default 50 = 1 s): the frozen relation drifts from the truth as the
-        flow changes, so a departure that lasts longer is taken for a change
-        of the relation (cause ``"relation change"``: relearned, the reading
-        trusted again).
+        Samples (>= 1) a sensor alarm may keep the virtual reading (default 50 = 1 s): the
+        frozen relation drifts from the truth as the flow changes, so past them the alarm
+        stays on record (cause ``"stale relation"``) and the STR gets the reading itself
+        again (held where it is missing).
     nozzle_move : float, optional
         MPa (> 0): the nozzle range over a run of identical cavity readings
         that makes the run a stuck reading (default 0.3, three times the
@@ -648,8 +664,8 @@ class Supervisor:
         ``mode``, ``y_used`` (the reading handed to the STR, MPa) and each
         detector's statistic.
     mode : str
-        ``"normal"``, ``"frozen"`` (estimation frozen) or ``"virtual sensor"``
-        (also the reading replaced).
+        ``"normal"`` or ``"virtual sensor"`` (the STR on the virtual reading, estimation
+        frozen).
     settings, memory, buffers, detectors, alarm_table : numpy.ndarray
         The kernels' state: the thresholds and options (slots ``SC_*``), the memory
         (slots ``SM_*``), the buffers (:func:`buffer_size`), each detector's open alarm
@@ -747,7 +763,7 @@ class Supervisor:
 
     @property
     def mode(self):
-        """``"normal"``, ``"frozen"`` or ``"virtual sensor"`` (of the last sample)."""
+        """``"normal"`` or ``"virtual sensor"`` (of the last sample)."""
         return MODES[int(self.memory[SM_MODE])]
 
     @property

@@ -1149,7 +1149,7 @@ def closed_loop_safeguards(
 #: The false-alarm budget of the supervisor: at most this fraction of fault-free cycles
 #: with an alarm, per controller form.
 FALSE_ALARM_BUDGET = 0.01
-#: The sensor-fault scenarios (the supervisor's virtual reading answers them).
+#: The sensor-fault scenarios.
 SENSOR_SCENARIOS = ("dropout", "spikes", "stuck_sensor", "drift")
 
 
@@ -1258,6 +1258,9 @@ def supervision_reading(table, experiment="CP-2"):
     settings = table3_settings(experiment)
     step = settings["slope"] * (stop - start)
     missed = sorted({r["scenario"] for r in faulty if r["missed"] > r["detected"]})
+    acted = [s for s in dict.fromkeys(r["scenario"] for r in faulty)
+             if any(by[(s, f)]["rms_ratio_supervised"] != by[(s, f)]["rms_ratio_unsupervised"]
+                    for f in FORMS)]  # fmt: skip
 
     def pair(s):
         return " / ".join(
@@ -1267,6 +1270,9 @@ def supervision_reading(table, experiment="CP-2"):
 
     text = (
         "**Reading the table** (generated from it; plain / observer STR). "
+        + "The supervisor changes the loop under "
+        + ", ".join(_name(s) for s in acted)
+        + " and records the other faults without touching it. "
         + "Supervised, the sensor faults cost "
         + "; ".join(f"{_name(s)} {pair(s)}" for s in SENSOR_SCENARIOS)
         + f". {len(faulty) - len(over)} of the {len(faulty)} faulty rows stay within "
@@ -1361,14 +1367,11 @@ def drift_reading(onsets):
         + (f" ({_mean(miss):.2f}×)" if miss else "")
         for form, (hit, miss) in onsets.items()
     )
-    if any(miss and _mean(miss) > _mean(hit) for hit, miss in onsets.values()):
-        return text + (
-            ". A missed start happens when the first step of the drift stays under the relation "
-            "threshold or falls while the relation relearns after a flow move; the drift is then "
-            "learnt into the relation, and its end looks like the fault: the supervisor holds a "
-            "virtual reading on the stale relation until `max_virtual` runs out."
-        )
-    return text + "."
+    return text + (
+        ". A `relation` alarm is an alarm record only: the supervisor names the drift and leaves "
+        "the loop to the reading, because a changed melt path moves the relation alike, and a "
+        "virtual reading on a relation that had learnt the drift's start made the drift worse."
+    )
 
 
 def held_out_reading(held, seed):
