@@ -102,68 +102,71 @@ def _settings(name, path=None):
     return {r["quantity"]: (conv(r["value"]), r["unit"]) for r in rows}
 
 
+#: The Parameters and Raises sections every table loader shares (:func:`_loader`).
+_LOADER_SECTIONS = {
+    "parameters": """Parameters
+    ----------
+    path : str or pathlib.Path, optional
+        A CSV file of the same columns (default the file in ``data/paper/``).""",
+    "raises": """Raises
+    ------
+    ValueError
+        If the file is missing, a column is missing or misnamed, or a value is not a finite
+        number or lacks its unit (the message names the file and the column).""",
+}
+
+
+def _loader(fn):
+    """Fill a table loader's ``{parameters}`` and ``{raises}`` with :data:`_LOADER_SECTIONS`."""
+    for key, text in _LOADER_SECTIONS.items():
+        fn.__doc__ = fn.__doc__.replace("{" + key + "}", text)
+    return fn
+
+
+@_loader
 def table1(path=None):
     """Table 1, the dynamic open-loop conditions.
 
-    Parameters
-    ----------
-    path : str or pathlib.Path, optional
-        A CSV file of the same columns (default the file in ``data/paper/``).
+    {parameters}
 
     Returns
     -------
     dict
         ``{quantity: (value, unit)}``, as printed.
 
-    Raises
-    ------
-    ValueError
-        If the file is missing, a column is missing or misnamed, or a value is not a finite
-        number or lacks its unit (the message names the file and the column).
+    {raises}
     """
     return _settings("table1_dynamic_open_loop.csv", path)
 
 
+@_loader
 def table2(path=None):
     """Table 2, the static open-loop conditions.
 
-    Parameters
-    ----------
-    path : str or pathlib.Path, optional
-        A CSV file of the same columns (default the file in ``data/paper/``).
+    {parameters}
 
     Returns
     -------
     dict
         ``{quantity: (value, unit)}``, as printed.
 
-    Raises
-    ------
-    ValueError
-        If the file is missing, a column is missing or misnamed, or a value is not a finite
-        number or lacks its unit (the message names the file and the column).
+    {raises}
     """
     return _settings("table2_static_open_loop.csv", path)
 
 
+@_loader
 def table2_staircase(path=None):
     """Table 2's staircase of valve openings.
 
-    Parameters
-    ----------
-    path : str or pathlib.Path, optional
-        A CSV file of the same columns (default the file in ``data/paper/``).
+    {parameters}
 
     Returns
     -------
     dict
         Columns ``u_percent``, ``first_cycle``, ``last_cycle`` (arrays).
 
-    Raises
-    ------
-    ValueError
-        If the file is missing, a column is missing or misnamed, or a value is not a finite
-        number or lacks its unit (the message names the file and the column).
+    {raises}
     """
     return _columns(
         "table2_staircase.csv",
@@ -172,35 +175,27 @@ def table2_staircase(path=None):
     )
 
 
+@_loader
 def table3(path=None):
     """Table 3, the conditions common to CP-1..CP-4.
 
-    Parameters
-    ----------
-    path : str or pathlib.Path, optional
-        A CSV file of the same columns (default the file in ``data/paper/``).
+    {parameters}
 
     Returns
     -------
     dict
         ``{quantity: (value, unit)}``, as printed.
 
-    Raises
-    ------
-    ValueError
-        If the file is missing, a column is missing or misnamed, or a value is not a finite
-        number or lacks its unit (the message names the file and the column).
+    {raises}
     """
     return _settings("table3_control.csv", path)
 
 
+@_loader
 def table3_experiments(path=None):
     """Table 3 per experiment.
 
-    Parameters
-    ----------
-    path : str or pathlib.Path, optional
-        A CSV file of the same columns (default the file in ``data/paper/``).
+    {parameters}
 
     Returns
     -------
@@ -208,11 +203,7 @@ def table3_experiments(path=None):
         Columns ``experiment``, ``forgetting``, ``u_min_percent``, ``u_max_percent``,
         ``slope_MPa_per_s`` (arrays).
 
-    Raises
-    ------
-    ValueError
-        If the file is missing, a column is missing or misnamed, or a value is not a finite
-        number or lacks its unit (the message names the file and the column).
+    {raises}
     """
     return _columns(
         "table3_experiments.csv",
@@ -227,13 +218,11 @@ def table3_experiments(path=None):
     )
 
 
+@_loader
 def table4(path=None):
     """Table 4, the prediction errors of the two model orders.
 
-    Parameters
-    ----------
-    path : str or pathlib.Path, optional
-        A CSV file of the same columns (default the file in ``data/paper/``).
+    {parameters}
 
     Returns
     -------
@@ -241,11 +230,7 @@ def table4(path=None):
         Columns ``model_order``, ``equation``, ``forgetting``, ``vn_MPa2``, ``fpe_MPa2``
         (arrays), misprints included.
 
-    Raises
-    ------
-    ValueError
-        If the file is missing, a column is missing or misnamed, or a value is not a finite
-        number or lacks its unit (the message names the file and the column).
+    {raises}
     """
     return _columns(
         "table4_prediction_errors.csv",
@@ -260,24 +245,18 @@ def table4(path=None):
     )
 
 
+@_loader
 def constants(path=None):
     """The constants the paper prints in its text.
 
-    Parameters
-    ----------
-    path : str or pathlib.Path, optional
-        A CSV file of the same columns (default the file in ``data/paper/``).
+    {parameters}
 
     Returns
     -------
     dict
         ``{name: (value, unit, source)}``.
 
-    Raises
-    ------
-    ValueError
-        If the file is missing, a column is missing or misnamed, or a value is not a finite
-        number or lacks its unit (the message names the file and the column).
+    {raises}
     """
     rows = _with_units(
         "constants.csv", _read("constants.csv", ["name", "value", "unit", "source"], path), "name"
