@@ -295,14 +295,14 @@ def fault_cycle(
     }
     try:
         params = load_machine_params() if params is None else params
+        theta0 = default_theta0(seed, params) if theta0 is None else theta0
         ctl = None
         if thresholds is not None:
             ctl = supervisor(experiment, observer_pole, theta0, thresholds, seed, rls_options)
         res = None
         if engine == "compiled":
-            th0 = default_theta0(seed, params) if theta0 is None else theta0
             res = compiled.run(
-                faults, settings, observer_pole, seed, cycle, th0, params, duration, ctl,
+                faults, settings, observer_pole, seed, cycle, theta0, params, duration, ctl,
                 rls_options=rls_options,
             )  # fmt: skip
         if res is None:  # a case the objects raise on
