@@ -144,6 +144,18 @@ def test_a_stuck_reading_rolls_estimation_back_over_its_run_and_freezes_it():
     np.testing.assert_array_equal(thetas[-1], thetas[onset - 1])  # ... and it stays frozen
 
 
+def test_no_virtual_reading_for_a_wrong_signed_model():
+    """With b1 at or below its floor the STR cannot close the loop on a virtual reading: the
+    missing reading is passed on, and the STR holds its output."""
+    samples = ramp(30)
+    samples[20] = (samples[20][0], math.nan, samples[20][2])
+    ctl = SelfTuningRegulator(0.95, 0.7, 0.5, 90.0, theta0=[-0.9, -0.05], p0=1e-6)
+    sup = S.Supervisor(ctl, S.Thresholds(relation=0.6), settle=0)
+    u = feed(sup, samples)
+    assert sup.alarms[0]["detector"] == "dropout" and sup.alarms[0]["cause"] == "sensor"
+    assert math.isnan(sup.history["y_used"][20]) and u[20] == u[19]
+
+
 def test_dropout_and_above_nozzle_are_sensor_alarms():
     samples = ramp(30)
     samples[20] = (samples[20][0], math.nan, samples[20][2])

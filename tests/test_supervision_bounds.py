@@ -29,7 +29,7 @@ from molding.utils import paths
 #: virtual reading is worse than holding the output in a few cycles of some presses while far
 #: better on average.
 SHORT = {
-    ("dropout", "observer"): (12, 10),
+    ("dropout", "observer"): (12, 11),
     ("spikes", "observer"): (10, 12),
     ("drift", "plain"): (0, 12),
     ("drift", "observer"): (0, 12),

@@ -55,7 +55,10 @@ tell that acting helps:
   replaced by the virtual reading ``p_n - d`` on the relation frozen at its last good value,
   estimation is frozen (nothing to learn from a virtual reading) and, for a stuck reading,
   rolled back over the run of identical readings it learnt (a missing reading or one above
-  the nozzle is flagged on its first sample, before the estimator saw it). The evidence is
+  the nozzle is flagged on its first sample, before the estimator saw it). The virtual reading
+  needs a model the STR can close the loop with: while the estimate's gain ``b1`` is not above
+  its floor (an opening must raise the pressure), the reading is left as it is and the STR
+  holds its output on a missing one. The evidence is
   the sample itself, so a reading is replaced only while its own statistic is beyond the
   threshold (the alarm record keeps its ``clear_samples`` hysteresis); the next good reading
   goes to the STR. A sensor alarm that outlasts ``max_virtual`` samples becomes ``stale
@@ -455,7 +458,10 @@ def supervise(scfg, smem, buf, det, stats, ALARMS, th, P, design, str_cfg, t, p_
         SK.str_design(th[0], th[1], str_cfg[SK.CFG_T1], str_cfg[SK.CFG_ALPHA],
                       str_cfg[SK.CFG_B1_MIN], design)  # fmt: skip
     y_used = y
-    if sensor_bad:
+    if sensor_bad and th[1] > str_cfg[SK.CFG_B1_MIN]:
+        # a virtual reading only for a model the STR can close the loop with: an opening
+        # raises the pressure (b1 > 0); with a wrong-signed estimate the reading is left as it
+        # is, and the STR holds its output on a missing one
         n_drops = int(smem[SM_N_DROPS])
         y_used = p_n - _median(drops, n_drops, work) if n_drops else math.nan
     smem[SM_MODE] = 1.0 if sensor_bad else 0.0
