@@ -670,8 +670,8 @@ class Supervisor:
         ``mode``, ``y_used`` (the reading handed to the STR, MPa) and each
         detector's statistic.
     mode : str
-        ``"normal"`` or ``"virtual sensor"`` (the STR on the virtual reading, estimation
-        frozen).
+        ``"normal"`` or ``"virtual sensor"`` (a sensor alarm's response: estimation frozen,
+        and the STR on the virtual reading where its model allows it, see ``y_used``).
     settings, memory, buffers, detectors, alarm_table : numpy.ndarray
         The kernels' state: the thresholds and options (slots ``SC_*``), the memory
         (slots ``SM_*``), the buffers (:func:`buffer_size`), each detector's open alarm
