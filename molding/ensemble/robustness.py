@@ -76,7 +76,7 @@ from pathlib import Path
 import numpy as np
 
 from molding.calibration import search as calibration
-from molding.press.machine import MachineParams, load_machine_params
+from molding.press.machine import MachineParams, admissible_presses, load_machine_params
 from molding.reporting import claims
 from molding.studies import summaries
 from molding.utils import paths
@@ -740,14 +740,10 @@ def parameter_spread(presses=None, reference=None):
         (the search box is ``+-span``); empty when no press is admissible.
     """
     ref = load_machine_params(reference)
-    presses = PRESSES if presses is None else presses
-    rows = []
-    for f in sorted(Path(presses).glob("*.json")):
-        p = MachineParams.from_json(f)
-        if p.provenance.get("admissible"):
-            rows.append(
-                [math.log10(getattr(p, k) / getattr(ref, k)) for k in calibration.CALIBRATED]
-            )
+    rows = [
+        [math.log10(getattr(p, k) / getattr(ref, k)) for k in calibration.CALIBRATED]
+        for _, p in admissible_presses(PRESSES if presses is None else presses)
+    ]
     if not rows:
         return {}
     a = np.array(rows)

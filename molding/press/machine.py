@@ -85,6 +85,7 @@ __all__ = [
     "InjectionMoldingMachine",
     "CycleRecord",
     "load_machine_params",
+    "admissible_presses",
     "run_cycle",
     "CYCLE_TIMES",
     "INTEGRATORS",
@@ -863,6 +864,30 @@ def _policy_fn(policy, n):
     if arr.min() < 0 or arr.max() > 100:
         raise ValueError("policy openings must be in [0, 100] %")
     return lambda k, t, y: arr[k]
+
+
+def admissible_presses(folder=None):
+    """The saved presses of the ensemble that its calibration judged admissible.
+
+    Parameters
+    ----------
+    folder : str or pathlib.Path, optional
+        A folder of press files (default the bundled ``data/presses``, written by
+        ``make ensemble``).
+
+    Returns
+    -------
+    list of tuple
+        ``(name, params)`` with ``name`` the file's stem, in name order, for every press whose
+        ``provenance["admissible"]`` is set.
+    """
+    folder = DATA / "presses" if folder is None else Path(folder)
+    out = []
+    for f in sorted(folder.glob("*.json")):
+        press = MachineParams.from_json(f)
+        if press.provenance.get("admissible"):
+            out.append((f.stem, press))
+    return out
 
 
 def run_cycle(machine, policy, duration=13.0):

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 
 import numpy as np
 from scipy import stats
@@ -41,8 +40,7 @@ from molding.press.faults import (
     StuckSensor,
     StuckValve,
 )
-from molding.press.machine import InjectionMoldingMachine, MachineParams, load_machine_params
-from molding.utils import paths
+from molding.press.machine import InjectionMoldingMachine, admissible_presses, load_machine_params
 from molding.utils import validation as v
 
 __all__ = [
@@ -683,12 +681,12 @@ def paired_comparison(unsupervised, supervised):
         se = float(d.std(ddof=1) / math.sqrt(d.size)) if d.size > 1 else math.nan
         worse = float(np.mean(sup[ok] > WORSE_FACTOR * u[ok])) if d.size else math.nan
         mean = float(d.mean()) if d.size else math.nan
+        bound = WORSE_SE * se if d.size > 1 else 0.0  # one cycle: no spread to allow
         out[key] = {
             "rms_difference_MPa": mean,
             "rms_difference_se_MPa": se,
             "worse_cycles": worse,
-            "never_worse": bool(mean <= WORSE_SE * (se if se == se else 0.0))
-            and bool(worse <= WORSE_CYCLES),
+            "never_worse": bool(mean <= bound and worse <= WORSE_CYCLES),
         }
     return out
 
@@ -832,32 +830,32 @@ def supervision_markdown(table, false_alarms, held_out=None, held_out_seed=None)
 HELD_OUT_SEEDS = (1, 2)
 
 
-def held_out_presses(folder=None):
+def held_out_presses(folder=None, seed=0):
     """The presses the supervision table is rerun on, thresholds trained on the reference.
 
     Parameters
     ----------
     folder : str or pathlib.Path, optional
         The ensemble's presses (default the bundled ``data/presses``).
+    seed : int, default 0
+        The press seed of ``"reference"`` and of the ensemble's presses.
 
     Returns
     -------
     list of tuple
-        ``(name, params, seed)``: the reference press on seed 0 and on each of
-        :data:`HELD_OUT_SEEDS`, then every admissible press of the ensemble on seed 0, by
+        ``(name, params, seed)``: the reference press on ``seed`` and on each other seed of
+        :data:`HELD_OUT_SEEDS`, then every admissible press of the ensemble on ``seed``, by
         file name.
     """
     ref = load_machine_params()
-    out = [("reference", ref, 0)] + [(f"reference seed {s}", ref, s) for s in HELD_OUT_SEEDS]
-    folder = paths.DATA / "presses" if folder is None else Path(folder)
-    for f in sorted(folder.glob("*.json")):
-        press = MachineParams.from_json(f)
-        if press.provenance.get("admissible"):
-            out.append((f.stem, press, 0))
-    return out
+    out = [("reference", ref, seed)]
+    out += [(f"reference seed {s}", ref, s) for s in HELD_OUT_SEEDS if s != seed]
+    return out + [(name, press, seed) for name, press in admissible_presses(folder)]
 
 
-def supervision_presses(thresholds, n_cycles, presses=None, workers=1, progress=None):
+def supervision_presses(
+    thresholds, n_cycles, presses=None, workers=1, progress=None, computed=None
+):
     """The supervision table on every press of :func:`held_out_presses`, thresholds unchanged.
 
     Parameters
@@ -872,6 +870,10 @@ def supervision_presses(thresholds, n_cycles, presses=None, workers=1, progress=
         Processes (the result does not depend on it).
     progress : callable, optional
         A wrapper of an iterable taking ``total=`` (for instance ``tqdm``), per press.
+    computed : dict, optional
+        ``{name: (unsupervised, unsupervised_cycles, supervised, supervised_cycles)}``: the
+        two :func:`fault_table` results of a press already run with these thresholds and
+        cycles (not run again).
 
     Returns
     -------
@@ -880,13 +882,17 @@ def supervision_presses(thresholds, n_cycles, presses=None, workers=1, progress=
         ``press``.
     """
     presses = held_out_presses() if presses is None else presses
+    computed = {} if computed is None else computed
     rows = []
     todo = presses if progress is None else progress(presses, total=len(presses))
     for name, params, seed in todo:
-        un, un_cycles = fault_table(n_cycles, seed=seed, workers=workers, params=params)
-        su, su_cycles = fault_table(
-            n_cycles, seed=seed, workers=workers, thresholds=thresholds, params=params
-        )
+        if name in computed:
+            un, un_cycles, su, su_cycles = computed[name]
+        else:
+            un, un_cycles = fault_table(n_cycles, seed=seed, workers=workers, params=params)
+            su, su_cycles = fault_table(
+                n_cycles, seed=seed, workers=workers, thresholds=thresholds, params=params
+            )
         rows += [{"press": name, **r} for r in supervision_table(un, su, un_cycles, su_cycles)]
     return rows
 
