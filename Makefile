@@ -51,7 +51,8 @@ check-reproducible: $(STAMP)
 ## the browser tests when Chromium is installed (`make setup-browser`; .ci/run installs it first).
 test: lint unit notebooks-test nbval docs browser-if-present
 
-## MathJax for the docs site, from npm's registry (the site serves it itself: no CDN).
+## MathJax for the docs site, from npm's registry (the site serves it itself: no CDN); `make docs`
+## installs it when it is missing, and says how to get npm when that is missing.
 MATHJAX_VERSION := 3.2.2
 DOCS_STATIC := $(VENV)/docs-static
 MATHJAX := $(DOCS_STATIC)/mathjax/tex-chtml.js
@@ -66,9 +67,7 @@ $(MATHJAX):
 ## The documentation site: Sphinx into docs/_build/html, from scratch each time (an incremental
 ## build would not repeat the warnings of unchanged pages), warnings as errors, nitpicky; then
 ## the README's links into the built site.
-docs: $(STAMP)
-	@if [ ! -f $(MATHJAX) ]; then \
-	  echo "make docs: MathJax is missing ($(MATHJAX)): run 'make setup-docs' (npm install mathjax@$(MATHJAX_VERSION))"; exit 1; fi
+docs: $(STAMP) $(MATHJAX)
 	rm -rf docs/_build docs/api/generated
 	$(BIN)/sphinx-build -q -E -W --keep-going -n -j $(JOBS) -b html docs docs/_build/html
 	$(BIN)/python -m molding.reporting.readme --links
