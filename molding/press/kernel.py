@@ -18,7 +18,8 @@ TR-BDF2, :func:`substep` in pressure coordinates for the Euler step.
 
 Vectors
 -------
-state ``s`` (float64, length :data:`N_STATE`), indices ``XV`` .. ``PFREEZE``,
+state ``s`` (float64, length :data:`N_STATE`), indices ``XV`` .. ``PFREEZE``
+(and ``XV_RATE``, ``ARRIVE`` of the structural variants),
 ``H`` (the next TR-BDF2 step proposed, s; 0 at injection start) and the
 integrator's memory ``F_PH`` .. ``RATE`` (the rates at the state from the last
 step, first same as last, and its Newton contraction rate; 0 at injection
@@ -65,6 +66,12 @@ FIELDS = (
     "tolerance",
     "pump_flow",
     "line_conductance",
+    "viscosity",
+    "fill",
+    "valve",
+    "valve_frequency",
+    "valve_damping",
+    "valve_rate_limit",
 )
 (
     SUPPLY,
@@ -96,7 +103,23 @@ FIELDS = (
     TOL,
     Q_PUMP,
     C_LINE,
+    VISCOSITY,
+    FILL,
+    VALVE,
+    F_VALVE,
+    ZETA_VALVE,
+    RATE_VALVE,
 ) = range(len(FIELDS))
+#: The press's structural variants: ``{field: choices}``, the reference structure first; the
+#: kernel reads a choice as its index in the tuple (:data:`ELLIS`, :data:`CROSS`, ...).
+STRUCTURES = {
+    "viscosity": ("ellis", "cross_wlf"),
+    "fill": ("lumped", "flow_length"),
+    "valve": ("first_order", "second_order"),
+}
+ELLIS, CROSS = 0.0, 1.0
+LUMPED, FLOW_LENGTH = 0.0, 1.0
+FIRST_ORDER, SECOND_ORDER = 0.0, 1.0
 #: Sharpness k of the pump's flow limit in :func:`valve_flow` (the relief
 #: valve's pressure override: the supply pressure sags gradually, not at a corner).
 PUMP_SHARPNESS = 4.0
@@ -106,7 +129,13 @@ PUMP_SHARPNESS = 4.0
 #: ``RATE``: the contraction rate of that stage's Newton iteration.
 XV, PH, VF, MC, MB, MRING, P, SG, TCAV, T, PHASE, TFREEZE, PFREEZE, H = range(14)
 F_PH, F_MC, F_VF, F_SG, F_RING, F_OK, RATE = range(14, 21)
-N_STATE = 21
+#: ``XV_RATE``: the spool's velocity (1/s) of the second-order valve; ``ARRIVE`` ..
+#: ``ARRIVE + N_SEGMENTS - 1``: the cavity time (``TCAV``, s) at which the front of the
+#: flow-length fill passed the end of each of the cavity's :data:`N_SEGMENTS` equal segments.
+XV_RATE, ARRIVE = 21, 22
+#: Segments of the cavity's flow length in the ``flow_length`` fill (6.3 mm each).
+N_SEGMENTS = 16
+N_STATE = ARRIVE + N_SEGMENTS
 #: Per-cycle constants layout.
 AT, SKIN, CRING = range(3)
 N_CONST = 3
@@ -121,6 +150,162 @@ def ellis(dp, r0, pstar, m):
     s = math.exp(m * math.log(a)) if a > 0.0 else a**m  # a^m, faster than pow
     g = 1.0 / r0
     return dp * g * (1.0 + s), (1.0 + (m + 1.0) * s) * g
+
+
+#: Newton iterations (at most) of the Cross law's inversion in :func:`cross` and their
+#: convergence test on ``log x``.
+CROSS_ITERATIONS, CROSS_TOL = 30, 1e-13
+
+
+@njit(inline="always")
+def cross(dp, r0, pstar, n):
+    """Cross law of a channel: the flow ``Q`` at the pressure drop ``dp`` and ``dQ/d(dp)``.
+
+    The Cross viscosity ``eta = eta0 / (1 + (eta0 gamma / tau*)^(1 - n))`` (Cross 1965; the
+    shear-rate law of Cross-WLF) written for a channel of zero-shear resistance ``r0`` and
+    transition pressure drop ``P*`` (the drop at the wall stress ``tau*``) is
+    ``dp = r0 Q / (1 + (r0 |Q| / P*)^(1 - n))``: Newtonian at small flows and a power law
+    of index ``n`` at large ones, like :func:`ellis`, whose law is written in the stress
+    (``Q`` explicit) where the Cross law is written in the rate (``dp`` explicit). Solved
+    for ``x = r0 |Q| / P*`` by Newton's method on ``log x - log(1 + x^(1-n)) = log(|dp|/P*)``
+    (increasing with a slope of at least ``n`` and concave, so every iterate after the
+    first approaches the root from below).
+    """
+    a = abs(dp) / pstar
+    g = 1.0 / r0
+    if a <= 0.0:
+        return 0.0, g
+    e = 1.0 - n
+    la = math.log(a)
+    y = la if la < 0.0 else la / n  # the Newtonian or the power-law asymptote
+    slope = 1.0
+    for _ in range(CROSS_ITERATIONS):
+        w = math.exp(e * y)
+        f = y - math.log1p(w) - la
+        slope = 1.0 - e * w / (1.0 + w)
+        step = f / slope
+        y -= step
+        if abs(step) < CROSS_TOL:
+            break
+    x = math.exp(y)
+    w = math.exp(e * y)
+    slope = 1.0 - e * w / (1.0 + w)
+    q = pstar * x * g
+    return (q if dp > 0.0 else -q), x / (a * slope) * g
+
+
+@njit(inline="always")
+def melt_flow(prm, dp, r0, pstar, m):
+    """Melt flow of a channel by the press's viscosity law (:data:`VISCOSITY`): :func:`ellis`
+    (``m = 1/n - 1``) or :func:`cross`. Returns ``Q`` (cm^3/s) and ``dQ/d(dp)``."""
+    if prm[VISCOSITY] == CROSS:
+        return cross(dp, r0, pstar, prm[N_POWER])
+    return ellis(dp, r0, pstar, m)
+
+
+@njit(inline="always")
+def skin_gap(prm, c, age):
+    """Open fraction of the cavity's thickness after ``age`` s of skin growth (>= 0.05)."""
+    skin = math.sqrt(2.0 * prm[KAPPA_C] * c[SKIN] * max(age, 0.0))
+    return max(1.0 - 2.0 * skin / prm[THICK], 0.05)
+
+
+@njit
+def flow_length_integral(s, c, prm, vf, tcav):
+    """``integral dV / gap(V)^3`` over the filled cavity (cm^3) of the flow-length fill.
+
+    The front advances along the cavity's length; the melt at a distance from the gate
+    arrived there when the front passed it, so its frozen skin is as old as that (the
+    lumped fill gives the whole filled length the skin of the oldest melt). The cavity is
+    cut into :data:`N_SEGMENTS` equal segments; a segment's skin is that of its mid-point
+    (arrival midway between its ends' arrival times ``ARRIVE``, the gate's at 0), the front's
+    partial segment's that of half its age; an end the committed state's front has not yet
+    passed is taken as reached now (``tcav``, within a step). The front's own channel is
+    open (gap 1), so the integral grows by ``dV_f`` at the front.
+    """
+    vcav = prm[LENGTH] * prm[WIDTH] * prm[THICK]
+    dv = vcav / N_SEGMENTS
+    vr = prm[V_RUNNER]
+    filled = min(max(vf - vr, 0.0), vcav)
+    total = 0.0
+    before = 0.0
+    j = 0
+    while j < N_SEGMENTS and (j + 1) * dv <= filled:
+        after = s[ARRIVE + j] if vr + (j + 1) * dv <= s[VF] else tcav
+        g = skin_gap(prm, c, tcav - 0.5 * (before + after))
+        total += dv / (g * g * g)
+        before = after
+        j += 1
+    rest = filled - j * dv
+    if rest > 0.0:
+        g = skin_gap(prm, c, 0.5 * (tcav - before))
+        total += rest / (g * g * g)
+    return total
+
+
+@njit
+def record_arrivals(s, prm, vf0, t0):
+    """Write into ``ARRIVE`` the cavity time at which the front passed each segment end
+    between the filled volumes ``vf0`` (at cavity time ``t0``) and ``s[VF]`` (at
+    ``s[TCAV]``), by linear interpolation (the flow-length fill's memory)."""
+    vcav = prm[LENGTH] * prm[WIDTH] * prm[THICK]
+    dv = vcav / N_SEGMENTS
+    vr = prm[V_RUNNER]
+    vf1 = s[VF]
+    if not vf1 > vf0:
+        return
+    for j in range(N_SEGMENTS):
+        end = vr + (j + 1) * dv
+        if vf0 < end <= vf1:
+            s[ARRIVE + j] = t0 + (s[TCAV] - t0) * (end - vf0) / (vf1 - vf0)
+
+
+#: Spool integration steps per period of the second-order valve's natural frequency.
+SPOOL_STEPS = 40
+
+
+@njit
+def spool(prm, x, v, u, h):
+    """Second-order servo-valve spool: ``(x, v)`` after ``h`` s at the command ``u`` (%).
+
+    ``x'' = w^2 (u/100 - x) - 2 zeta w x'`` with ``w = 2 pi valve_frequency`` and
+    ``zeta = valve_damping`` (the second-order fit of a valve data sheet's frequency
+    response), the spool's speed limited to ``valve_rate_limit`` full strokes per second
+    (the slew limit of the pilot stage, the data sheet's step response) and its position to
+    the stroke, 0-1. The trapezoidal rule (A-stable, exact for the oscillator's energy) at
+    :data:`SPOOL_STEPS` steps per period, the speed clipped after each.
+    """
+    w = 2.0 * math.pi * prm[F_VALVE]
+    z = prm[ZETA_VALVE]
+    vmax = prm[RATE_VALVE]
+    uu = u / 100.0
+    n = max(1, int(math.ceil(h * prm[F_VALVE] * SPOOL_STEPS - 1e-9)))
+    d = h / n
+    # (I - d/2 A) y1 = (I + d/2 A) y0 + d b, A = [[0, 1], [-w^2, -2 z w]], b = [0, w^2 uu]
+    a11, a12 = 1.0, -0.5 * d
+    a21, a22 = 0.5 * d * w * w, 1.0 + d * z * w
+    det = a11 * a22 - a12 * a21
+    for _ in range(n):
+        r1 = x + 0.5 * d * v
+        r2 = v + 0.5 * d * (-w * w * x - 2.0 * z * w * v) + d * w * w * uu
+        x1 = (r1 * a22 - a12 * r2) / det
+        v1 = (a11 * r2 - a21 * r1) / det
+        if abs(v1) > vmax:
+            v1 = math.copysign(vmax, v1)
+            x1 = x + 0.5 * d * (v + v1)
+        if x1 < 0.0 or x1 > 1.0:
+            x1, v1 = min(max(x1, 0.0), 1.0), 0.0  # at the end of its stroke
+        x, v = x1, v1
+    return x, v
+
+
+@njit(inline="always")
+def spool_after(s, prm, u, h):
+    """The spool ``(x_v, velocity)`` ``h`` s after the state ``s`` at the command ``u`` (%),
+    by the press's valve (:data:`VALVE`): the exact first-order lag or :func:`spool`."""
+    if prm[VALVE] == SECOND_ORDER:
+        return spool(prm, s[XV], s[XV_RATE], u, h)
+    return u / 100.0 + (s[XV] - u / 100.0) * math.exp(-h / prm[TAU_V]), 0.0
 
 
 @njit(inline="always")
@@ -195,8 +380,8 @@ def update_phase(s, prm):
 def substep(s, c, prm, u, h):
     """Advance the state by ``h`` seconds at the valve opening ``u`` (%)."""
     r = prm[RATIO]
-    # valve spool: exact first-order lag toward u/100
-    s[XV] = u / 100.0 + (s[XV] - u / 100.0) * math.exp(-h / prm[TAU_V])
+    # valve spool: exact first-order lag toward u/100 (or the second-order spool)
+    s[XV], s[XV_RATE] = spool_after(s, prm, u, h)
     ph, p = s[PH], s[P]
     beta = prm[BETA]
     m = 1.0 / prm[N_POWER] - 1.0
@@ -223,20 +408,21 @@ def substep(s, c, prm, u, h):
     delta_g = math.sqrt(s[SG])
     open_frac = max(1.0 - 2.0 * delta_g / hg, 1e-3)
     r_in = prm[R_DELIVERY] * c[AT] * (1.0 - prm[GATE_SHARE] + prm[GATE_SHARE] / open_frac**3)
-    qi, dqi = ellis(r * ph - p, r_in, prm[S_DELIVERY], m)
+    qi, dqi = melt_flow(prm, r * ph - p, r_in, prm[S_DELIVERY], m)
     # advancing front
     cavity_volume = prm[LENGTH] * prm[WIDTH] * prm[THICK]
     full = full_volume(prm)
     filling = s[VF] < full
     if filling:
         vr = prm[V_RUNNER]
-        skin = math.sqrt(2.0 * prm[KAPPA_C] * c[SKIN] * s[TCAV])
-        gap = max(1.0 - 2.0 * skin / prm[THICK], 0.05)
-        r_front = c[AT] * (
-            prm[R_RUNNER_FRONT] * min(s[VF], vr) / vr
-            + prm[R_CAVITY_FRONT] * max(s[VF] - vr, 0.0) / cavity_volume / gap**3
-        )
-        qf, dqf = ellis(p, max(r_front, 1e-6), prm[S_FRONT], m)
+        if prm[FILL] == FLOW_LENGTH:
+            cavity = prm[R_CAVITY_FRONT] * flow_length_integral(s, c, prm, s[VF], s[TCAV])
+            cavity = cavity / cavity_volume
+        else:
+            gap = skin_gap(prm, c, s[TCAV])
+            cavity = prm[R_CAVITY_FRONT] * max(s[VF] - vr, 0.0) / cavity_volume / gap**3
+        r_front = c[AT] * (prm[R_RUNNER_FRONT] * min(s[VF], vr) / vr + cavity)
+        qf, dqf = melt_flow(prm, p, max(r_front, 1e-6), prm[S_FRONT], m)
         if not qf > 0:
             dqf = 0.0
         qf = max(qf, 0.0)
@@ -265,6 +451,7 @@ def substep(s, c, prm, u, h):
     dm = max(dm, -s[MC])
     s[MB] -= dm
     s[MC] += dm
+    vf0, t0 = s[VF], s[TCAV]
     if filling:
         qf_new = max(qf + dqf * d2, 0.0)
         s[VF] = min(s[VF] + qf_new * h, full, s[MC] / rho)
@@ -282,6 +469,8 @@ def substep(s, c, prm, u, h):
             s[SG] = s_eq + (s[SG] - s_eq) * math.exp(-rate * h)
         else:
             s[SG] += 2.0 * kap * h
+        if prm[FILL] == FLOW_LENGTH:
+            record_arrivals(s, prm, max(vf0, prm[V_RUNNER]), t0)
     s[T] += h
     update_phase(s, prm)
 
@@ -331,18 +520,23 @@ def rates(s, c, prm, xv, ph, mc, vf, sg, tcav, filling):
         * c[AT]
         * (1.0 - prm[GATE_SHARE] + prm[GATE_SHARE] / (open_frac * open_frac * open_frac))
     )
-    qi, dqi = ellis(r * ph - p, r_in, prm[S_DELIVERY], m)
+    qi, dqi = melt_flow(prm, r * ph - p, r_in, prm[S_DELIVERY], m)
     if s[MB] <= 0.0 and qi > 0.0:
         qi = dqi = 0.0  # the barrel is empty
     vr = prm[V_RUNNER]
     qf = dqf = dqf_dvf = 0.0
     if filling:
         cavity_volume = prm[LENGTH] * prm[WIDTH] * prm[THICK]
-        skin = math.sqrt(2.0 * prm[KAPPA_C] * c[SKIN] * tcav)
-        gap = max(1.0 - 2.0 * skin / prm[THICK], 0.05)
-        r_cav = prm[R_CAVITY_FRONT] / (cavity_volume * gap * gap * gap)
-        r_front = c[AT] * (prm[R_RUNNER_FRONT] * min(vf, vr) / vr + r_cav * max(vf - vr, 0.0))
-        qf, dqf = ellis(p, max(r_front, 1e-6), prm[S_FRONT], m)
+        if prm[FILL] == FLOW_LENGTH:
+            # the front's own channel is open: the resistance grows at the gap-free rate
+            r_cav = prm[R_CAVITY_FRONT] / cavity_volume
+            cavity = r_cav * flow_length_integral(s, c, prm, vf, tcav)
+        else:
+            gap = skin_gap(prm, c, tcav)
+            r_cav = prm[R_CAVITY_FRONT] / (cavity_volume * gap * gap * gap)
+            cavity = r_cav * max(vf - vr, 0.0)
+        r_front = c[AT] * (prm[R_RUNNER_FRONT] * min(vf, vr) / vr + cavity)
+        qf, dqf = melt_flow(prm, p, max(r_front, 1e-6), prm[S_FRONT], m)
         if not qf > 0:
             qf = dqf = 0.0
         elif r_front > 1e-6:
@@ -431,18 +625,16 @@ def trbdf2_trial(s, c, prm, u, h):
     by Newton's method on ``(p_h, m_c, V_f)`` (the stiff compressible pair, in
     mass coordinates so that melt mass moves exactly) with the gate skin and
     the check-ring flow carried along; the valve spool is exact at the stage
-    times. The rates at ``s`` come from the state when the step before left
+    times (:func:`spool_after`). The rates at ``s`` come from the state when the step before left
     them there (``F_OK``), else from :func:`rates`. Returns ``((x_v, p_h, m_c,
-    V_f, skin^2, ring mass moved), err, end)`` with ``err`` the error estimate
+    V_f, skin^2, ring mass moved, spool velocity), err, end)`` with ``err`` the error estimate
     over ``tolerance`` (1e300 when Newton's method did not converge) and
     ``end`` the rates at the end of the step and the last stage's contraction
     rate (``F_PH`` .. ``F_RING``, ``RATE`` of the next state).
     """
-    uu = u / 100.0
-    tau_v = prm[TAU_V]
     xv0 = s[XV]
-    xvg = uu + (xv0 - uu) * math.exp(-GAMMA * h / tau_v)
-    xv1 = uu + (xv0 - uu) * math.exp(-h / tau_v)
+    xvg, _ = spool_after(s, prm, u, GAMMA * h)
+    xv1, xr1 = spool_after(s, prm, u, h)
     filling = s[VF] < full_volume(prm)
     ph, mc, vf, sg, tc = s[PH], s[MC], s[VF], s[SG], s[TCAV]
     if s[F_OK] == 1.0:
@@ -479,15 +671,17 @@ def trbdf2_trial(s, c, prm, u, h):
     err = max(abs(e0), abs(e_p)) / prm[TOL]
     if not (g[11] and n[11] and err < 1e300):
         err = 1e300
-    return (xv1, n[0], n[1], n[2], n[3], n[4]), err, (n[5], n[6], n[7], n[8], n[9], n[12])
+    trial = (xv1, n[0], n[1], n[2], n[3], n[4], xr1)
+    return trial, err, (n[5], n[6], n[7], n[8], n[9], n[12])
 
 
 @njit
 def commit(s, prm, h, trial):
     """Write a :func:`trbdf2_trial` into ``s`` with the physical limits and phases."""
-    xv, ph, mc, vf, sg, dring = trial
+    xv, ph, mc, vf, sg, dring, s[XV_RATE] = trial
     rho = prm[RHO]
     full = full_volume(prm)
+    vf0, t0 = s[VF], s[TCAV]
     s[XV] = xv
     s[PH] = min(max(ph, 0.0), prm[SUPPLY])
     dm = min(mc - s[MC], s[MB])  # cannot deliver more melt than the barrel holds
@@ -502,6 +696,8 @@ def commit(s, prm, h, trial):
     s[P] = eos_pressure(s, prm)
     if s[VF] >= prm[V_RUNNER]:
         s[TCAV] += h
+        if prm[FILL] == FLOW_LENGTH:
+            record_arrivals(s, prm, max(vf0, prm[V_RUNNER]), t0)
     s[SG] = max(sg, 0.0)
     s[T] += h
     update_phase(s, prm)

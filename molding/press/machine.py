@@ -89,6 +89,8 @@ __all__ = [
     "run_cycle",
     "CYCLE_TIMES",
     "INTEGRATORS",
+    "STRUCTURES",
+    "VARIANT_FIELDS",
     "TYPICAL",
     "typical_range",
     "parameter_table_markdown",
@@ -101,6 +103,9 @@ CYCLE_SECONDS = sum(CYCLE_TIMES.values())
 PHASES = ("runner", "filling", "packing", "holding")
 #: Press integrators, in the order of the kernel's codes (``molding.press.kernel.TRBDF2``, ``EULER``).
 INTEGRATORS = ("trbdf2", "euler")
+#: The press's structural variants, ``{field: choices}`` with the reference structure's
+#: choice first (:data:`molding.press.kernel.STRUCTURES`).
+STRUCTURES = K.STRUCTURES
 
 
 #: Typical range of each physical parameter for a small reciprocating-screw
@@ -166,6 +171,14 @@ TYPICAL = {
     "drift_period": (10.0, 200.0, "heater and barrel thermal time scale in cycles"),
     "check_ring_sd": (0.0, 0.5, "cycle-to-cycle check-ring closing scatter"),
     "shot_size_sd": (0.002, 0.03, "metering repeatability 0.2-3 %"),
+    "cross_wlf_a1": (20.0, 35.0, "assumption: a Cross-WLF A1 (natural log, A2 = 51.6 K, D2 = T_g) "
+                     "that gives PS the 3-6 %/K viscosity sensitivity of 200-250 degC (its viscosity "
+                     "halves over 12-25 K; the universal WLF constants give 7 %/K at 220 degC)"),
+    "valve_frequency": (20.0, 150.0, "servo/proportional valves: the 90 degree phase lag of the data "
+                        "sheets' frequency response at 20-150 Hz"),
+    "valve_damping": (0.5, 1.0, "assumption: the damping of a second-order fit to a data sheet's "
+                      "frequency response (its amplitude ratio peaks little or not at all)"),
+    "valve_rate_limit": (20.0, 200.0, "data sheets' step response: 0-100 % of the stroke in 5-50 ms"),
 }  # fmt: skip
 
 
@@ -205,8 +218,9 @@ def parameter_table_markdown(params):
         "| parameter | value | unit | typical range | inside | source or argument |",
         "|---|---|---|---|---|---|",
     ]
+    unused = set(OPTIONAL_FIELDS) - set(params.structure_fields())
     for name, unit in MachineParams.units().items():
-        if name not in TYPICAL:
+        if name not in TYPICAL or name in unused:
             continue
         lo, hi, source = TYPICAL[name]
         x = getattr(params, name)
@@ -215,6 +229,19 @@ def parameter_table_markdown(params):
             f"{'yes' if lo <= x <= hi else '**no**'} | {source} |"
         )
     return "\n".join(lines) + "\n"
+
+
+#: The parameters of each structural variant (:data:`molding.press.kernel.STRUCTURES`):
+#: ``{(structure field, choice): fields}``, read by the press only with that choice.
+VARIANT_FIELDS = {
+    ("viscosity", "cross_wlf"): ("cross_wlf_a1",),
+    ("valve", "second_order"): ("valve_frequency", "valve_damping", "valve_rate_limit"),
+}
+#: Fields a press file may leave out (it then has the reference structure's defaults): the
+#: structure fields and the variants' parameters, which :meth:`MachineParams.to_json` writes
+#: only for a press that uses them, so a press of the reference structure reads and writes
+#: as it did before the variants existed.
+OPTIONAL_FIELDS = (*K.STRUCTURES, *(f for names in VARIANT_FIELDS.values() for f in names))
 
 
 def _p(default, unit, doc, low=0.0, high=math.inf, low_open=True):
@@ -310,6 +337,30 @@ class MachineParams:
     tolerance: float = _p(
         0.001, "MPa", "local error tolerance of a TR-BDF2 step on p_h and p (error control)"
     )
+    viscosity: str = field(
+        default="ellis",
+        metadata={"unit": "", "doc": "the melt's viscosity law: 'ellis' (reference) or "
+                  "'cross_wlf' (Cross shear thinning, Cross-WLF temperature shift)"},
+    )  # fmt: skip
+    fill: str = field(
+        default="lumped",
+        metadata={"unit": "", "doc": "the cavity fill: 'lumped' (reference: one front "
+                  "resistance, the skin of the oldest melt) or 'flow_length' (the skin along "
+                  "the flow length)"},
+    )  # fmt: skip
+    valve: str = field(
+        default="first_order",
+        metadata={"unit": "", "doc": "the servo-valve spool: 'first_order' (reference lag) or "
+                  "'second_order' (second-order spool with a rate limit)"},
+    )  # fmt: skip
+    cross_wlf_a1: float = _p(25.0, "1", "Cross-WLF A1 (natural log; with viscosity='cross_wlf')")
+    valve_frequency: float = _p(
+        25.0, "Hz", "natural frequency of the spool (with valve='second_order')"
+    )
+    valve_damping: float = _p(0.7, "1", "damping ratio of the spool (with valve='second_order')")
+    valve_rate_limit: float = _p(
+        40.0, "1/s", "largest spool speed, full strokes per s (with valve='second_order')"
+    )
     integrator: str = field(
         default="trbdf2",
         metadata={
@@ -322,8 +373,11 @@ class MachineParams:
     def __post_init__(self):
         if self.integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {INTEGRATORS}, got {self.integrator!r}")
+        for name, choices in K.STRUCTURES.items():
+            if getattr(self, name) not in choices:
+                raise ValueError(f"{name} must be one of {choices}, got {getattr(self, name)!r}")
         for f in fields(self):
-            if f.name in ("provenance", "integrator"):
+            if f.name in ("provenance", "integrator", *K.STRUCTURES):
                 continue
             meta = f.metadata
             x = v.in_range(
@@ -351,6 +405,7 @@ class MachineParams:
         str
             The JSON text.
         """
+        unused = set(OPTIONAL_FIELDS) - set(self.structure_fields())
         data = {
             "parameters": {
                 f.name: {
@@ -359,7 +414,7 @@ class MachineParams:
                     "doc": f.metadata["doc"],
                 }
                 for f in fields(self)
-                if f.name != "provenance"
+                if f.name != "provenance" and f.name not in unused
             },
             "provenance": self.provenance,
         }
@@ -399,7 +454,7 @@ class MachineParams:
         if not isinstance(params, dict):
             raise ValueError("machine parameters: missing 'parameters' object")
         units = cls.units()
-        missing = [name for name in units if name not in params]
+        missing = [name for name in units if name not in params and name not in OPTIONAL_FIELDS]
         if missing:
             raise ValueError(f"machine parameters: missing parameter(s) {missing}")
         kwargs = {}
@@ -437,6 +492,34 @@ class MachineParams:
         d = asdict(self)
         d.update(changes)
         return MachineParams(**d)
+
+    @property
+    def structure(self):
+        """The press's structure: ``{field: choice}`` of :data:`molding.press.kernel.STRUCTURES`."""
+        return {name: getattr(self, name) for name in K.STRUCTURES}
+
+    @property
+    def structure_name(self):
+        """``"reference"``, or the press's variant choices joined by ``+`` (for instance
+        ``"cross_wlf"`` or ``"flow_length+second_order"``)."""
+        chosen = [c for name, c in self.structure.items() if c != K.STRUCTURES[name][0]]
+        return "+".join(chosen) or "reference"
+
+    def structure_fields(self):
+        """The structure fields that differ from the reference and the parameters of the
+        chosen variants (:data:`VARIANT_FIELDS`): what :meth:`to_json` writes beyond the
+        reference structure's fields.
+
+        Returns
+        -------
+        list of str
+            Field names.
+        """
+        out = []
+        for name, choice in self.structure.items():
+            if choice != K.STRUCTURES[name][0]:
+                out += [name, *VARIANT_FIELDS.get((name, choice), ())]
+        return out
 
     @property
     def cavity_volume(self):
@@ -723,12 +806,24 @@ class InjectionMoldingMachine:
 
 
 def params_vector(params):
-    """The kernel's parameter vector (order of :data:`molding.press.kernel.FIELDS`)."""
-    return np.array([getattr(params, name) for name in K.FIELDS], dtype=float)
+    """The kernel's parameter vector (order of :data:`molding.press.kernel.FIELDS`; a
+    structure field as the index of its choice in :data:`molding.press.kernel.STRUCTURES`)."""
+    values = [
+        K.STRUCTURES[name].index(getattr(params, name)) if name in K.STRUCTURES
+        else getattr(params, name)
+        for name in K.FIELDS
+    ]  # fmt: skip
+    return np.array(values, dtype=float)
 
 
 def _wlf(params, temp):
+    """The zero-shear viscosity's temperature factor at ``temp`` (degC), up to a constant:
+    the WLF law ``10^(-C1 d / (C2 + d))`` with the universal constants, or with
+    ``viscosity='cross_wlf'`` Cross-WLF's ``exp(-A1 d / (A2 + d))`` (A2 = ``wlf_c2``,
+    D2 = T_g, no pressure shift D3); ``d = temp - T_g``."""
     d = temp - params.glass_transition
+    if params.viscosity == "cross_wlf":
+        return math.exp(-params.cross_wlf_a1 * d / (params.wlf_c2 + d))
     return 10.0 ** (-params.wlf_c1 * d / (params.wlf_c2 + d))
 
 
