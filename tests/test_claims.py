@@ -1,8 +1,11 @@
 import copy
+import json
 
+import numpy as np
 import pytest
 
 from molding.reporting import claims
+from molding.utils import paths
 
 
 def _results():
@@ -109,3 +112,45 @@ def test_claims_changes_and_story_follow_the_rows():
     for r in rows:
         assert f"*{r['id']}*" in story
     assert "ordering holds: False" in next(r["ours"] for r in rows if r["id"] == "C1")
+
+
+def test_eq35_verdicts_read_each_reading_on_its_own():
+    def reading(first, second):
+        return {"first_below_second_all_lambda": bool(np.all(np.less(first, second))),
+                "first_grows_with_lambda": bool(np.all(np.diff(first) > 0)),
+                "second_falls_with_lambda": bool(np.all(np.diff(second) < 0)),
+                "vn_MPa2": [*first, *second]}  # fmt: skip
+
+    ident = {"lambdas": [0.75, 0.99],
+             "apriori": reading([1, 0.5], [2, 3]), "aposteriori": reading([1, 2], [0.5, 0.4]),
+             "final_estimate": reading([1, 2], [3, 4]), "simulation": reading([1, 2], [0.5, 1])}  # fmt: skip
+    for r in list(ident):
+        if r != "lambdas":
+            ident[f"{r}_fpe"] = ident[r]
+    ident["simulation"]["vn_MPa2"][2] = None  # a missing row (unstable final models) fails
+    ident["simulation"]["first_below_second_all_lambda"] = False
+    got = {(r["claim"], r["reading"]): r["holds"] for r in claims.eq35_verdicts(ident)}
+    assert got[("C1", "apriori")] and not got[("C3", "apriori")]
+    assert got[("C3", "aposteriori")] and not got[("C1", "aposteriori")]
+    assert got[("C1", "final_estimate")] and got[("C3", "final_estimate")]
+    assert not got[("C1", "simulation")] and got[("C3", "simulation")]
+    md = claims.eq35_markdown(ident, [{"id": "C1", "verdict": claims.PARTIAL}])
+    assert "| C1 | partially | holds | fails | holds | fails* |" in md
+    # results saved before the readings existed score only what they hold
+    old = {k: ident[k] for k in ("apriori", "apriori_fpe", "simulation", "lambdas")}
+    assert {r["reading"] for r in claims.eq35_verdicts(old)} == {"apriori", "simulation"}
+
+
+def test_committed_eq35_readings_agree_with_identification():
+    ident = json.loads(paths.results("identification.json").read_text())
+    rows = claims.eq35_verdicts(ident)
+    assert {r["reading"] for r in rows} == set(claims.READING_NAMES)
+    for r in rows:
+        fpe = r["claim"] == "C2"
+        score = np.array(ident[f"{r['reading']}_fpe" if fpe else r["reading"]]
+                         ["fpe_MPa2" if fpe else "vn_MPa2"], float)  # fmt: skip
+        first, second = score[:4], score[4:]
+        if r["claim"] == "C3":
+            assert r["holds"] == bool(np.all(np.diff(first) > 0))
+        else:  # NaN (no stable final model) compares as failed
+            assert r["holds"] == bool(np.all(first < second))

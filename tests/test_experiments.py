@@ -84,7 +84,9 @@ def test_campaign_matches_single_cycles(params):
 
 def test_identification_campaign_rows(params):
     camp = ex.identification_campaign(1, lambdas=(0.75, 0.99), params=params)
-    assert camp["mean"].shape == (4, len(ex.IDENT_KEYS)) == (4, 8)
+    assert (
+        camp["mean"].shape == (4, len(ex.IDENT_KEYS)) == (4, 4 * 2 * 2)
+    )  # readings x burn x (V_N, FPE)
     assert [r["model_order"] for r in camp["rows"]] == [1, 1, 2, 2]
     assert np.all(np.isfinite(camp["mean"][:, :2]))
 
@@ -104,6 +106,46 @@ def test_burn_in_scores_drop_the_first_errors(params):
         assert row["vn_apriori"] == pytest.approx(loss_vn(e), rel=1e-12)
     with pytest.raises(ValueError, match="burn_in"):
         ex.identification_rows(rec, burn_in=-1)
+
+
+def test_every_reading_of_eq35_scores_its_own_errors(params):
+    from molding.algorithms.estimation import loss_vn
+
+    rec = ex.dynamic_open_loop(seed=0, params=params)
+    sel = rec.mask("filling")
+    y, u = rec.p[sel], rec.u[sel]
+    rows, fits = ex.identification_rows(rec, lambdas=(0.9,))
+    for row in rows:
+        fit = fits[(row["model_order"], 0.9)]
+        n0, n = max(fit.na, fit.nb), len(y)  # phi(k) = [-y(k-1) .. -y(k-na), u(k-1) .. u(k-nb)]
+        phi = np.column_stack([-y[n0 - i : n - i] for i in range(1, fit.na + 1)]
+                              + [u[n0 - j : n - j] for j in range(1, fit.nb + 1)])  # fmt: skip
+        target = y[n0:]
+        # a-posteriori: each sample predicted by the estimate updated with it
+        post = target - np.sum(phi * fit.theta_history, axis=1)
+        assert row["vn_aposteriori"] == pytest.approx(loss_vn(post), rel=1e-12)
+        # final estimate: one fixed theta_N on the whole record, Ljung's V_N(theta_N)
+        final = target - phi @ fit.theta
+        assert row["vn_final_estimate"] == pytest.approx(loss_vn(final), rel=1e-12)
+        # the estimate that has seen the sample predicts it better than the one before it
+        assert row["vn_aposteriori"] < row["vn_apriori"]
+    assert set(ex.READINGS) == {"apriori", "aposteriori", "final_estimate", "simulation"}
+
+
+def test_identification_summary_has_every_reading(params):
+    from molding.studies import summaries
+
+    camp = ex.identification_campaign(1, params=params)
+    s = summaries.identification_summary(camp)
+    for reading in ex.READINGS:
+        assert set(s[reading]) == {"first_below_second_all_lambda", "first_grows_with_lambda",
+                                   "second_falls_with_lambda", "vn_MPa2"}  # fmt: skip
+        vn = np.array(s[reading]["vn_MPa2"], float)
+        first, second = vn[:4], vn[4:]
+        assert s[reading]["first_grows_with_lambda"] == bool(np.all(np.diff(first) > 0))
+        assert s[reading]["first_below_second_all_lambda"] == bool(np.all(first < second))
+    table = summaries.table4_side_by_side(camp)
+    assert table["final_estimate_vn_MPa2"] == s["final_estimate"]["vn_MPa2"]
 
 
 def test_write_json_is_deterministic(tmp_path):

@@ -24,7 +24,7 @@ def test_the_generated_blocks_are_where_their_text_is():
     pages = {
         "docs/claims.md": {
             "results/claims.md", "results/claims_changes.md", "results/claims_why.md",
-            "results/figures.md",
+            "results/eq35_readings.md", "results/figures.md",
         },
         "docs/press.md": {"results/calibration_targets.md", "results/machine_params.md"},
         "docs/robustness.md": {"results/verdict_robustness.md"},

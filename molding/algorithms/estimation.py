@@ -22,6 +22,7 @@ __all__ = [
     "loss_vn",
     "fpe",
     "simulation_errors",
+    "one_step_errors",
     "n_over_N_from_ratio",
 ]
 
@@ -615,6 +616,58 @@ def identify_arx(y, u, na, nb, forgetting=1.0, p0=1e4, theta0=None, trace_max=No
         na=na,
         nb=nb,
     )
+
+
+def one_step_errors(y, u, na, nb, theta):
+    """One-step prediction errors ``y(k) - phi(k)^T theta`` of an ARX model on a record.
+
+    Two readings of ``y_e(k, theta)`` in eq (35) besides the a-priori errors of
+    :attr:`ArxFit.prediction_errors` and the :func:`simulation_errors`: with
+    ``theta = fit.theta_history`` (one estimate per sample), the *a-posteriori* errors
+    ``y(k) - phi(k)^T theta(k)`` of the estimate just updated with sample ``k``; with
+    ``theta = fit.theta`` (one estimate), the errors of the final estimate ``theta_N`` on
+    the whole record, whose V_N is Ljung's criterion ``V_N(theta_N)`` at the estimate.
+
+    Parameters
+    ----------
+    y, u : array_like
+        Measured output (MPa) and input (%), length N.
+    na, nb : int
+        Model orders.
+    theta : array_like
+        ``[a1..a_na, b1..b_nb]``, shape (na + nb,), or one row per error, shape
+        (N - max(na, nb), na + nb).
+
+    Returns
+    -------
+    numpy.ndarray
+        Errors for ``k = max(na, nb) .. N-1`` (MPa), aligned with
+        :attr:`ArxFit.prediction_errors`.
+
+    Raises
+    ------
+    ValueError
+        When ``y`` and ``u`` differ in length or are not finite, or ``theta`` has the wrong
+        shape.
+
+    Examples
+    --------
+    >>> u = np.ones(10)
+    >>> y = np.r_[0.0, np.cumsum(0.5 ** np.arange(9))]  # y(k) = 0.5 y(k-1) + u(k-1)
+    >>> bool(np.abs(one_step_errors(y, u, 1, 1, [-0.5, 1.0])).max() < 1e-12)
+    True
+    """
+    y = v.finite_array("y", y)
+    u = v.finite_array("u", u)
+    v.same_length(y=y, u=u)
+    na, nb = v.nonneg_int("na", na), v.nonneg_int("nb", nb)
+    phis, targets = _regressor_matrix(y, u, na, nb)
+    theta = np.asarray(theta, dtype=float)
+    if theta.shape not in ((na + nb,), phis.shape):
+        raise ValueError(f"theta must have shape ({na + nb},) or {phis.shape}, got {theta.shape}")
+    if theta.ndim == 1:
+        return targets - phis @ theta
+    return targets - np.einsum("ij,ij->i", phis, theta)
 
 
 def simulation_errors(y, u, a, b):

@@ -1,16 +1,23 @@
 """Table 4 on the press: RLS fits of both model orders at each forgetting factor, scored by
-eq (35) under two readings of y_e. Pressures in MPa, losses in MPa^2.
+eq (35) under every reading of y_e (:data:`READINGS`). Pressures in MPa, losses in MPa^2.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from molding.algorithms.estimation import fpe, identify_arx, loss_vn, simulation_errors
+from molding.algorithms.estimation import (
+    fpe,
+    identify_arx,
+    loss_vn,
+    one_step_errors,
+    simulation_errors,
+)
 from molding.experiments.openloop import dynamic_open_loop
 from molding.utils import validation as v
 
 __all__ = [
+    "READINGS",
     "ORDERS",
     "BURN_IN",
     "identification_rows",
@@ -19,6 +26,12 @@ __all__ = [
     "identification_campaign",
 ]
 
+
+#: The readings of ``y_e(k, theta)`` in eq (35) that Table 4 is scored under: the recursive
+#: a-priori prediction ``phi(k)^T theta(k-1)``, the a-posteriori one ``phi(k)^T theta(k)``,
+#: the one-step prediction of the final estimate ``phi(k)^T theta_N`` (Ljung's
+#: ``V_N(theta_N)``) and the simulation of the final model on the input.
+READINGS = ("apriori", "aposteriori", "final_estimate", "simulation")
 
 #: Model orders of Table 4: first order (eq 12) and second order (eq 9).
 ORDERS = {1: (1, 1), 2: (2, 2)}
@@ -38,10 +51,12 @@ def identification_rows(
 
     The estimator starts at the first sample in ``phases`` (the melt at the
     gate sensor) with ``theta0 = 0`` and ``P0 = p0 I``; the first error scored
-    is that of sample ``max(na, nb)`` of the record. Two readings of
-    ``y_e(k, theta)`` in eq (35) are scored:
+    is that of sample ``max(na, nb)`` of the record. Every reading of
+    ``y_e(k, theta)`` in eq (35) (:data:`READINGS`) is scored:
 
     * ``apriori``: the recursive one-step prediction ``phi^T(k) theta(k-1)``;
+    * ``aposteriori``: ``phi^T(k) theta(k)``, the estimate updated with sample ``k``;
+    * ``final_estimate``: ``phi^T(k) theta_N``, the final estimate's one-step prediction;
     * ``simulation``: the final model run open loop on the input
       (NaN when the final model is unstable);
 
@@ -65,9 +80,8 @@ def identification_rows(
     Returns
     -------
     rows : list of dict
-        ``model_order, forgetting, vn_apriori, fpe_apriori, vn_simulation,
-        fpe_simulation, vn_apriori_burn, fpe_apriori_burn, vn_simulation_burn,
-        fpe_simulation_burn, n_params, n_samples`` (MPa^2).
+        ``model_order, forgetting``, ``vn_<reading>``, ``fpe_<reading>`` and their
+        ``_burn`` versions for every reading (MPa^2), ``n_params, n_samples``.
     fits : dict
         ``{(order, lambda): ArxFit}``.
     """
@@ -84,7 +98,13 @@ def identification_rows(
             except ValueError:
                 e_sim = np.full(fit.n_samples, np.nan)
             row = {"model_order": order, "forgetting": float(lam)}
-            for name, e in (("apriori", fit.prediction_errors), ("simulation", e_sim)):
+            errors = {
+                "apriori": fit.prediction_errors,
+                "aposteriori": one_step_errors(y, u, na, nb, fit.theta_history),
+                "final_estimate": one_step_errors(y, u, na, nb, fit.theta),
+                "simulation": e_sim,
+            }
+            for name, e in errors.items():
                 for suffix, kept in (("", e), ("_burn", e[burn_in:])):
                     row[f"vn_{name}{suffix}"], row[f"fpe_{name}{suffix}"] = _scores(
                         kept, fit.n_params
@@ -123,6 +143,8 @@ def summarize(values):
     return float(x.mean()), float(x.std(ddof=1)) if len(x) > 1 else 0.0, int(len(x))
 
 
+#: The scores of one Table 4 row, in the order of a campaign's ``values`` (the readings
+#: added after the first two at the end, so the first eight columns keep their places).
 IDENT_KEYS = (
     "vn_apriori",
     "fpe_apriori",
@@ -132,7 +154,9 @@ IDENT_KEYS = (
     "fpe_apriori_burn",
     "vn_simulation_burn",
     "fpe_simulation_burn",
-)
+    *(f"{score}_{reading}{burn}" for reading in ("aposteriori", "final_estimate")
+      for burn in ("", "_burn") for score in ("vn", "fpe")),
+)  # fmt: skip
 
 
 def identification_campaign(n_cycles, seed=0, lambdas=(0.75, 0.90, 0.95, 0.99), params=None):

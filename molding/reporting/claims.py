@@ -25,6 +25,10 @@ __all__ = [
     "story_markdown",
     "why_markdown",
     "z_score",
+    "EQ35_CLAIMS",
+    "READING_NAMES",
+    "eq35_verdicts",
+    "eq35_markdown",
 ]
 
 REPRODUCED, PARTIAL, NOT = "reproduced", "partially", "not reproduced"
@@ -86,8 +90,9 @@ def _sig(mean_sd_n, sign=+1):
 
 
 def _either(res, key):
-    """The verdict of a Table 4 ordering under both readings of y_e: reproduced when both the
-    a-priori prediction and the final-model simulation show it, partially when one does."""
+    """The headline verdict of a Table 4 ordering: reproduced when both the a-priori
+    prediction and the final-model simulation show it, partially when one does (the other
+    readings of y_e: :func:`eq35_verdicts`)."""
     a, s = res["identification"]["apriori"][key], res["identification"]["simulation"][key]
     if a and s:
         return REPRODUCED, "holds for both readings of y_e"
@@ -95,6 +100,116 @@ def _either(res, key):
         which = "a-priori prediction" if a else "final-model simulation"
         return PARTIAL, f"holds only for the {which} error"
     return NOT, "fails for both readings of y_e"
+
+
+#: The Table 4 claims and the ordering each reads: ``{claim: (ordering, score)}`` with
+#: ``score`` ``"vn"`` (the reading's own object) or ``"fpe"`` (its ``<reading>_fpe``).
+EQ35_CLAIMS = {
+    "C1": ("first_below_second_all_lambda", "vn"),
+    "C2": ("first_below_second_all_lambda", "fpe"),
+    "C3": ("first_grows_with_lambda", "vn"),
+}
+#: How the claims table names each reading of y_e in eq (35)
+#: (:data:`molding.experiments.READINGS`).
+READING_NAMES = {
+    "apriori": "a-priori",
+    "aposteriori": "a-posteriori",
+    "final_estimate": "final estimate",
+    "simulation": "simulation",
+}
+
+
+def eq35_verdicts(ident):
+    """C1-C3 under every reading of y_e in eq (35), beside the headline rule.
+
+    The headline verdict (:func:`evaluate_claims`) stays the claims table's rule:
+    reproduced when the ordering holds for both the a-priori prediction (the error the
+    paper's recursive estimator computes, eq 13) and the simulation of the final model
+    (the reading that judges the model's dynamics, not its one-step fit), partially when
+    it holds for one (C2: the a-priori FPE). Readings added once the results were known
+    cannot move a verdict that way; and the two added are in-sample in a stronger sense:
+    the a-posteriori error has already seen the sample it predicts, the final estimate the
+    whole record. They are scored here, beside the headline, not in its place.
+
+    Parameters
+    ----------
+    ident : dict
+        ``results/identification.json`` (:func:`molding.studies.summaries.identification_summary`).
+
+    Returns
+    -------
+    list of dict
+        One row per claim and reading present in ``ident``: ``claim, reading, holds``
+        (bool) and ``verdict`` (:data:`REPRODUCED` when the ordering holds under that
+        reading, else :data:`NOT`).
+    """
+    rows = []
+    for cid, (ordering, score) in EQ35_CLAIMS.items():
+        for reading in READING_NAMES:
+            key = reading if score == "vn" else f"{reading}_fpe"
+            if key not in ident:
+                continue
+            holds = bool(ident[key][ordering])
+            rows.append({"claim": cid, "reading": reading, "holds": holds,
+                         "verdict": REPRODUCED if holds else NOT})  # fmt: skip
+    return rows
+
+
+def eq35_markdown(ident, rows):
+    """The table of C1-C3 under every reading of y_e (``results/eq35_readings.md``).
+
+    Parameters
+    ----------
+    ident : dict
+        ``results/identification.json``.
+    rows : list of dict
+        The claims rows (:func:`evaluate_claims`): their C1-C3 verdicts are the headline.
+
+    Returns
+    -------
+    str
+        Markdown: per claim the headline verdict and whether the ordering holds under each
+        reading, then the first-order V_N per lambda under each reading (MPa^2).
+    """
+    headline = {r["id"]: r["verdict"] for r in rows}
+    by = {(r["claim"], r["reading"]): r["holds"] for r in eq35_verdicts(ident)}
+    names = [r for r in READING_NAMES if (next(iter(EQ35_CLAIMS)), r) in by]
+    lines = [
+        "| claim | headline verdict (a-priori and simulation) | "
+        + " | ".join(READING_NAMES[r] for r in names)
+        + " |",
+        "|---|---|" + "---|" * len(names),
+    ]
+    undefined = {r for r in names
+                 if not all(x is not None and math.isfinite(x) for x in ident[r]["vn_MPa2"])}  # fmt: skip
+    for cid in EQ35_CLAIMS:
+        cells = [("holds" if by[(cid, r)] else "fails") + ("*" if r in undefined else "")
+                 for r in names]  # fmt: skip
+        lines.append(f"| {cid} | {headline.get(cid, '')} | " + " | ".join(cells) + " |")
+    if undefined:
+        lines += ["", "\\* a row of this reading has no score (NaN: under the simulation "
+                  "reading, a final model unstable on every cycle), and an ordering with a "
+                  "missing row counts as failed."]  # fmt: skip
+    lam = ident["lambdas"]
+    lines += ["", "V_N (MPa^2), mean over the cycles, per row (order, lambda):", "",
+              "| reading | " + " | ".join(f"1st, {x:g}" for x in lam)
+              + " | " + " | ".join(f"2nd, {x:g}" for x in lam) + " |",
+              "|---|" + "---|" * (2 * len(lam))]  # fmt: skip
+    for r in names:
+        lines.append(f"| {READING_NAMES[r]} | "
+                     + " | ".join("–" if x is None else f"{x:.4g}" for x in ident[r]["vn_MPa2"]) + " |")  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def _readings_text(ident, key):
+    """``"; per reading: a-priori yes, ..."`` for a C1/C3 ordering (empty for results
+    saved before the readings existed)."""
+    present = [r for r in READING_NAMES if r in ident and key in ident[r]]
+    if len(present) < len(READING_NAMES):
+        return ""
+    return "; per reading of y_e: " + ", ".join(
+        f"{READING_NAMES[r]} {'yes' if ident[r][key] else 'no'}" for r in present
+    )
 
 
 def _c1(res):
@@ -110,7 +225,8 @@ def _c1(res):
         f"(paper {ident['paper_vn_ratio_second_to_first_075']:.2g}); after the "
         f"{ident['burn_in_samples']}-sample burn-in V_N(1st, 0.75) = "
         f"{ident['vn_first_order_075_burn']:.3g} MPa^2, ordering holds: "
-        f"{ident['apriori_burn']['first_below_second_all_lambda']}",
+        f"{ident['apriori_burn']['first_below_second_all_lambda']}"
+        + _readings_text(ident, "first_below_second_all_lambda"),
         v,
         why
         + " over the whole filling record, the rule fixed before the burn-in was added"
@@ -147,7 +263,8 @@ def _c3(res):
         "Table 4",
         f"a-priori: {pa['first_grows_with_lambda']}, simulation: {sim['first_grows_with_lambda']}"
         f"; after burn-in: {ident['apriori_burn']['first_grows_with_lambda']}, "
-        f"{ident['simulation_burn']['first_grows_with_lambda']}",
+        f"{ident['simulation_burn']['first_grows_with_lambda']}"
+        + _readings_text(ident, "first_grows_with_lambda"),
         v,
         why,
     )
@@ -541,9 +658,13 @@ ERRATA = [
     (
         "eq 35",
         "V_N called 'the minimum values of the summation of square error'",
-        "defined as a mean (1/N) sum 1/2 e^2; y_e(k, theta) can be read as one-step prediction or simulation",
-        "both readings computed (notebook 02), over the whole record and after a burn-in of "
-        f"{BURN_IN} samples fixed in advance",
+        "defined as a mean (1/N) sum 1/2 e^2; y_e(k, theta) can be read as the a-priori or the "
+        "a-posteriori one-step prediction, the final estimate's one-step prediction or the "
+        "simulation of the final model",
+        "all four readings computed (notebook 02), over the whole record and after a burn-in of "
+        f"{BURN_IN} samples fixed in advance; C1-C3's verdict under each beside the headline rule "
+        "(a-priori and simulation, kept from before the other two were scored; "
+        "results/eq35_readings.md)",
     ),
     (
         "text after Table 2, text on CP-4",
@@ -706,6 +827,21 @@ def why_markdown(res, fs, met):
         )
         + "; the paper does not say which reading of y_e in eq 35 it scored."
     )
+    verdicts = eq35_verdicts(ident)
+    if {r["reading"] for r in verdicts} == set(READING_NAMES):
+
+        def holding(cid=None):
+            return [name for key, name in READING_NAMES.items()
+                    if all(r["holds"] for r in verdicts
+                           if r["reading"] == key and cid in (None, r["claim"]))]  # fmt: skip
+
+        every = holding()
+        ident_text += (
+            " Of its four readings (`results/eq35_readings.md`), C1's ordering holds under "
+            f"{', '.join(holding('C1')) or 'none'}, C2's under {', '.join(holding('C2')) or 'none'}"
+            f" and C3's trend under {', '.join(holding('C3')) or 'none'}; "
+            + (f"all three hold under {', '.join(every)}." if every else "none gives all three.")
+        )
     e = static["eq34"]
     static_text = (
         "**Static experiment (C4, C5).** Both are calibration targets, so agreement is by "

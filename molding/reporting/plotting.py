@@ -39,6 +39,7 @@ __all__ = [
     "plot_open_loop",
     "plot_theta_history",
     "plot_prediction_errors",
+    "plot_eq35_readings",
     "plot_static",
     "plot_peak_slope",
     "plot_closed_loop",
@@ -271,6 +272,47 @@ def plot_prediction_errors(t, fits, labels, burn_in=0, title=None):
     ax.legend(ncol=3, fontsize=8)
     if title:
         ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_eq35_readings(summary, paper_vn=None, names=None):
+    """V_N of eq (35) per Table 4 row under each reading of y_e: first and second order
+    against lambda, one panel per reading (log scale).
+
+    Parameters
+    ----------
+    summary : dict
+        ``results/identification.json``
+        (:func:`molding.studies.summaries.identification_summary`): per reading its
+        ``vn_MPa2`` (first order by lambda, then second order) and ``lambdas``.
+    paper_vn : sequence of float, optional
+        Table 4's printed V_N in the same order (MPa^2), drawn in each panel.
+    names : dict, optional
+        ``{reading: panel title}`` (default the readings of
+        :data:`molding.experiments.READINGS` by their key).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
+    names = names or {r: r for r in ("apriori", "aposteriori", "final_estimate", "simulation")}
+    lam = np.asarray(summary["lambdas"], float)
+    n = len(lam)
+    fig, axes = plt.subplots(1, len(names), figsize=(10, 3.2), sharey=True)
+    for ax, (key, title) in zip(np.atleast_1d(axes), names.items(), strict=True):
+        vn = np.asarray(summary[key]["vn_MPa2"], float)
+        ax.semilogy(lam, vn[:n], "o-", label="first order")
+        ax.semilogy(lam, vn[n:], "s-", label="second order")
+        if paper_vn is not None:
+            p = np.asarray(paper_vn, float)
+            ax.semilogy(lam, p[:n], "o:", color="0.5", label="paper, first")
+            ax.semilogy(lam, p[n:], "s:", color="0.7", label="paper, second")
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel("λ")
+    np.atleast_1d(axes)[0].set_ylabel("V_N (MPa²)")
+    np.atleast_1d(axes)[0].legend(fontsize=7)
     fig.tight_layout()
     return fig
 

@@ -33,6 +33,7 @@ __all__ = [
     "PAIRED",
     "COMPARISON_METRICS",
     "identification_summary",
+    "table4_side_by_side",
     "static_summary",
     "cp_runs",
     "cp_summary",
@@ -124,9 +125,10 @@ def identification_summary(camp, seed=0, lambdas=(0.75, 0.90, 0.95, 0.99)):
     Returns
     -------
     dict
-        Per reading of y_e (``apriori``, ``apriori_fpe``, ``simulation`` and
-        their ``_burn`` versions): whether first order stays below second for
-        every lambda, first order grows and second order falls with lambda;
+        Per reading of y_e (:data:`molding.experiments.READINGS`, ``apriori_fpe`` and the
+        readings' ``_burn`` versions): whether first order stays below second for
+        every lambda, first order grows and second order falls with lambda, and the mean
+        V_N (``vn_MPa2``; FPE, ``fpe_MPa2``, for ``apriori_fpe``) of every row;
         V_N of first order at lambda 0.75 (MPa^2) and the paper's, the second-
         to-first ratio, the filling record length and the paper's implied N;
         the mean a-priori V_N and FPE of every row (first order by lambda,
@@ -145,17 +147,17 @@ def identification_summary(camp, seed=0, lambdas=(0.75, 0.90, 0.95, 0.99)):
             "first_below_second_all_lambda": bool(np.all(m1 < m2)),
             "first_grows_with_lambda": bool(np.all(np.diff(m1) > 0)),
             "second_falls_with_lambda": bool(np.all(np.diff(m2) < 0)),
+            f"{key.split('_')[0]}_MPa2": [float(x) for x in mean[:, keys.index(key)]],
         }
 
+    readings = {r: ordering(f"vn_{r}") for r in experiments.READINGS}
     return {
         "n_cycles": int(vals.shape[0]),
         "seed": seed,
         "lambdas": list(lambdas),
-        "apriori": ordering("vn_apriori"),
-        "apriori_fpe": ordering("fpe_apriori"),
-        "simulation": ordering("vn_simulation"),
-        "apriori_burn": ordering("vn_apriori_burn"),
-        "simulation_burn": ordering("vn_simulation_burn"),
+        **readings,
+        **{f"{r}_fpe": ordering(f"fpe_{r}") for r in experiments.READINGS},
+        **{f"{r}_burn": ordering(f"vn_{r}_burn") for r in experiments.READINGS},
         "burn_in_samples": experiments.BURN_IN,
         "vn_first_order_075_burn": float(mean[0, 4]),
         "paper": dict.fromkeys(
@@ -176,6 +178,60 @@ def identification_summary(camp, seed=0, lambdas=(0.75, 0.90, 0.95, 0.99)):
         "apriori_vn_MPa2": mean[:, keys.index("vn_apriori")],
         "apriori_fpe_MPa2": mean[:, keys.index("fpe_apriori")],
     }
+
+
+def table4_side_by_side(camp):
+    """Table 4 beside the paper's: ``results/table4_comparison.csv``.
+
+    Parameters
+    ----------
+    camp : dict
+        An :func:`molding.experiments.identification_campaign` result on Table 4's rows.
+
+    Returns
+    -------
+    dict
+        Columns (lists, one entry per row: first order by lambda, then second order):
+        ``model_order, forgetting``, the paper's V_N and FPE and the ``n/N`` its ratio
+        implies; per reading of y_e (:data:`molding.experiments.READINGS`) the mean V_N
+        and FPE over the cycles (``<reading>_vn_MPa2``, ``<reading>_fpe_MPa2``) and after
+        the burn-in (``<reading>_vn_burn_MPa2``, ...), the a-priori V_N's sd; the burn-in,
+        the cycles whose final model is unstable, and the filling record length of cycle 0.
+    """
+    mean, sd, rows = camp["mean"], camp["sd"], camp["rows"]
+    keys = list(experiments.IDENT_KEYS)
+    t4 = paper.table4()
+
+    def col(key, stat=mean):
+        return [float(x) for x in stat[:, keys.index(key)]]
+
+    table = {
+        "model_order": [r["model_order"] for r in rows],
+        "forgetting": [r["forgetting"] for r in rows],
+        "paper_vn_MPa2": list(t4["vn_MPa2"]),
+        "paper_fpe_MPa2": list(t4["fpe_MPa2"]),
+        "paper_implied_n_over_N": [
+            n_over_N_from_ratio(f, v) for f, v in zip(t4["fpe_MPa2"], t4["vn_MPa2"], strict=True)
+        ],
+        "apriori_vn_MPa2": col("vn_apriori"),
+        "apriori_vn_sd_MPa2": col("vn_apriori", sd),
+        "apriori_fpe_MPa2": col("fpe_apriori"),
+        "simulation_vn_MPa2": col("vn_simulation"),
+        "simulation_fpe_MPa2": col("fpe_simulation"),
+        "apriori_vn_burn_MPa2": col("vn_apriori_burn"),
+        "apriori_vn_burn_sd_MPa2": col("vn_apriori_burn", sd),
+        "apriori_fpe_burn_MPa2": col("fpe_apriori_burn"),
+        "simulation_vn_burn_MPa2": col("vn_simulation_burn"),
+        "simulation_fpe_burn_MPa2": col("fpe_simulation_burn"),
+        "burn_in_samples": [experiments.BURN_IN] * len(rows),
+        "simulation_unstable_cycles": [int(x) for x in camp["unstable"]],
+        "n_samples_cycle0": [r["n_samples"] for r in rows],
+    }
+    for reading in ("aposteriori", "final_estimate"):
+        for burn in ("", "_burn"):
+            for score in ("vn", "fpe"):
+                table[f"{reading}_{score}{burn}_MPa2"] = col(f"{score}_{reading}{burn}")
+    return table
 
 
 def static_summary(res, noise):
