@@ -2,6 +2,7 @@
 (bit-identical for 1 and 2 workers, resumable, a killed worker survived), on the tiny budget
 of ``python -m molding.ensemble --quick``."""
 
+import hashlib
 import json
 import math
 import os
@@ -20,7 +21,7 @@ from molding.studies import summaries
 from molding.utils import paths
 
 Q = ensemble.QUICK
-RUN = {k: Q[k] for k in ("k", "maxiter", "popsize", "span")}
+RUN = {k: Q[k] for k in ("k", "maxiter", "popsize", "span", "variants", "around", "variant_search")}
 
 
 def test_press_results_equal_the_notebook_summaries():
@@ -74,9 +75,20 @@ def test_task_specs_reject_bad_input(kw, match):
 
 
 def test_task_specs_are_seeded_per_task():
-    specs = ensemble.task_specs(3)
+    specs = ensemble.task_specs(3, variants=())
     assert [s["seed"] for s in specs] == [1, 2, 3]
-    assert ensemble.task_specs(2) == specs[:2]  # growing K keeps the ids and seeds
+    assert ensemble.task_specs(2, variants=()) == specs[:2]  # growing K keeps the ids and seeds
+    full = ensemble.task_specs(3)
+    assert full[:3] == specs  # the variants come after the parameter ensemble
+    variants = [s for s in full if s["id"] in ensemble.VARIANTS]
+    assert [s["structure"] for s in variants] == list(ensemble.VARIANTS)
+    assert all(s["centre"] == "reference" and s["span"] is None for s in variants)
+    around = [s for s in full if s.get("centre") not in (None, "reference")]
+    assert [s["id"] for s in around[:3]] == ["cross_wlf-s01", "cross_wlf-s02", "cross_wlf-s03"]
+    assert all(s["structure"] == s["centre"] and s["span"] == ensemble.SPAN for s in around)
+    assert ensemble.structure_of("flow_length") == {"fill": "flow_length"}
+    with pytest.raises(ValueError, match="variant must be one of"):
+        ensemble.task_specs(1, variants=("carreau",))
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +116,7 @@ def two_workers(tmp_path_factory, cluster):
 
 def test_ensemble_saves_presses_with_provenance(two_workers):
     root, status, lines = two_workers
-    assert set(status) == {"reference", "s01", "s02"}
+    assert set(status) == {"reference", "s01", "s02", "second_order", "second_order-s01"}
     assert any(line.startswith("Dask dashboard: http") for line in lines)
     assert any("2/" in line and "[" in line for line in lines)  # the progress bar
     for member in ("s01", "s02"):
@@ -114,6 +126,12 @@ def test_ensemble_saves_presses_with_provenance(two_workers):
         assert set(pv["shortfalls"]) == set(calibration.SHORTFALL_SCALES)
         assert (pv["admissible"] is None) == bool(pv["not_admissible_because"])
         assert status[member] == pv["admissible"]
+    # the variant: the reference's parameters on its structure searched; one press around it
+    variant = MachineParams.from_json(root / "presses" / "second_order.json")
+    assert variant.structure_name == "second_order"
+    around = json.loads((root / "presses" / "second_order-s01.json").read_text())["provenance"]
+    digest = hashlib.sha256((root / "presses" / "second_order.json").read_bytes()).hexdigest()
+    assert around["ensemble"]["centre"] == "second_order" and around["centre_sha256"] == digest
     ev = json.loads((root / "results" / "reference.json").read_text())
     assert ev["budget"] == Q["budget"] and len(ensemble.member_claims(ev)) == 11
     assert set(ensemble.claim_numbers(ev)) == set(ensemble.CLAIM_QUANTITIES)
@@ -212,13 +230,30 @@ def test_reevaluating_a_saved_press_keeps_its_parameters_and_verdict():
     assert pv["reevaluated"]["largest_relative_change"] == 0.0  # the saved press is current
 
 
+def test_robustness_across_structures():
+    table = {"claim": ["C1"] * 4, "press": ["reference", "a", "cross_wlf", "cross_wlf-s01"],
+             "structure": ["reference", "reference", "cross_wlf", "cross_wlf"],
+             "value": [1.2, 1.3, 0.9, 1.1],
+             "verdict": ["reproduced", "reproduced", "not reproduced", "reproduced"]}  # fmt: skip
+    s = ensemble.robustness_summary(table)["C1"]
+    assert s["robust_reference_structure"] is True and s["robust"] is False
+    assert s["structures"] == {"reference": {"presses": 2, "agree": 2},
+                               "cross_wlf": {"presses": 2, "agree": 1}}  # fmt: skip
+    text = ensemble.robustness_reading({"C1": s}, {"x": (0.0, 0.01)}, 0.1)
+    assert "C1 (differs on cross_wlf)" in text and "1 structural variants (cross_wlf)" in text
+
+
 def test_near_edge_and_the_robustness_reading():
     spread = {"a": (-0.09, 0.01), "b": (-0.02, 0.03), "c": (0.0, 0.085)}
     assert ensemble.near_edge(spread, 0.1) == ["a", "c"]
+    one = {"reference": {"presses": 4, "agree": 4}}
     summary = {
-        "C1": {"robust": True, "presses": 4, "value_min": 1.0, "value_max": 2.0},
-        "C2": {"robust": False, "presses": 4, "value_min": -0.5, "value_max": 0.25},
-    }
+        "C1": {"robust": True, "presses": 4, "value_min": 1.0, "value_max": 2.0,
+               "robust_reference_structure": True, "structures": one},
+        "C2": {"robust": False, "presses": 4, "value_min": -0.5, "value_max": 0.25,
+               "robust_reference_structure": False, "structures": one},
+    }  # fmt: skip
     text = ensemble.robustness_reading(summary, spread, 0.1)
-    assert "on 4 presses" in text and "Robust (same verdict on every press): C1." in text
+    assert "on 4 presses" in text and "every press of every structure): C1." in text
+    assert "One press structure only" in text
     assert "Not robust: C2 (-0.5 .. 0.25)" in text and "2 of the 3 calibrated" in text

@@ -2,7 +2,8 @@
 (:mod:`~molding.ensemble.robustness`); ``python -m molding.ensemble``.
 
 Its settings (``K``, ``MAXITER``, ``POPSIZE``, ``SPAN``, ``QUICK``, ``PRESSES``, ``EVALUATIONS``,
-``REFERENCE_ID``, ``CLAIM_QUANTITIES``) are importable here too.
+``REFERENCE_ID``, ``CLAIM_QUANTITIES``, ``VARIANTS``, ``VARIANT_SEARCH``, ``AROUND``) are
+importable here too.
 """
 
 from __future__ import annotations
@@ -12,5 +13,5 @@ from molding.ensemble.robustness import *  # noqa: F403
 
 #: The ensemble's settings: importable from here, not exported by ``molding``.
 SETTINGS = ("K", "MAXITER", "POPSIZE", "SPAN", "QUICK", "PRESSES", "EVALUATIONS", "REFERENCE_ID",
-            "CLAIM_QUANTITIES")  # fmt: skip
+            "CLAIM_QUANTITIES", "VARIANTS", "VARIANT_SEARCH", "AROUND")  # fmt: skip
 __all__ = [name for name in robustness.__all__ if name not in SETTINGS]

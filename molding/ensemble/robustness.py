@@ -76,7 +76,12 @@ from pathlib import Path
 import numpy as np
 
 from molding.calibration import search as calibration
-from molding.press.machine import MachineParams, admissible_presses, load_machine_params
+from molding.press.machine import (
+    STRUCTURES,
+    MachineParams,
+    admissible_presses,
+    load_machine_params,
+)
 from molding.reporting import claims
 from molding.studies import summaries
 from molding.utils import paths
@@ -106,6 +111,11 @@ __all__ = [
     "robustness_summary",
     "robust_column",
     "robustness_markdown",
+    "press_table",
+    "structure_of",
+    "VARIANTS",
+    "VARIANT_SEARCH",
+    "AROUND",
     "saved_robustness",
     "parameter_spread",
     "NEAR_EDGE",
@@ -121,7 +131,8 @@ MAXITER, POPSIZE = 30, 5
 SPAN = 0.1
 #: The tiny budget of ``make test`` (``--quick``): two seeds, one generation,
 #: the notebooks' quick cycle counts.
-QUICK = {"k": 2, "maxiter": 1, "popsize": 1, "span": SPAN,
+QUICK = {"k": 2, "maxiter": 1, "popsize": 1, "span": SPAN, "variants": ("second_order",),
+         "around": 1, "variant_search": {"maxiter": 1, "popsize": 1, "span": None},
          "budget": {"n_ident": 2, "cycles_per_opening": 2, "n_closed": 3, "n_forced": 20}}  # fmt: skip
 #: The notebooks' full cycle counts (what ``results/claims.csv`` is computed with).
 FULL_BUDGET = {"n_ident": summaries.N_IDENT, "cycles_per_opening": summaries.CYCLES_PER_OPENING,
@@ -140,14 +151,60 @@ PRESSES = paths.DATA / "presses"
 EVALUATIONS = paths.output_root() / "results" / "ensemble"
 #: The member id of ``data/machine_params.json``.
 REFERENCE_ID = "reference"
+#: The structural variants of the ensemble (choices of :data:`molding.press.STRUCTURES`):
+#: each is calibrated from the reference's parameters, then :data:`AROUND` presses are
+#: searched around it.
+VARIANTS = ("cross_wlf", "flow_length", "second_order")
+#: The search of a variant's own calibration: the reference's own last search (stage 5 of
+#: ``data/machine_params.json``'s provenance: the full typical ranges, 60 generations of 12
+#: per parameter, its start in the first population), started from the reference's
+#: parameters; a new structure moves what the same parameters give by more than a box
+#: around the reference holds.
+VARIANT_SEARCH = {"maxiter": 60, "popsize": 12, "span": None}
+#: Presses searched around each variant's calibrated press (box :data:`SPAN`).
+AROUND = 3
 STRICT, AS_REFERENCE = "strict", "as good as the reference"
 
 
-def task_specs(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN):
-    """The calibration tasks of the ensemble, one per search seed 1..k.
+def structure_of(variant):
+    """The :class:`~molding.press.MachineParams` structure fields of a variant name.
+
+    Parameters
+    ----------
+    variant : str
+        A choice of :data:`molding.press.STRUCTURES` (for instance ``"cross_wlf"``), or
+        ``"reference"``.
+
+    Returns
+    -------
+    dict
+        ``{field: choice}`` to pass to :meth:`~molding.press.MachineParams.replace`.
+
+    Raises
+    ------
+    ValueError
+        For a name that is no variant.
+    """
+    if variant == REFERENCE_ID:
+        return {}
+    for name, choices in STRUCTURES.items():
+        if variant in choices[1:]:
+            return {name: variant}
+    raise ValueError(f"variant must be one of {[c for v in STRUCTURES.values() for c in v[1:]]}, "
+                     f"got {variant!r}")  # fmt: skip
+
+
+def task_specs(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, variants=VARIANTS,
+               around=AROUND, variant_search=None):  # fmt: skip
+    """The calibration tasks of the ensemble: one per search seed 1..k, then per structural
+    variant its own calibration and ``around`` searches around it.
 
     Seed 0 is not used: the reference's own searches used low seeds, and 1..k keeps the ids
-    stable when k grows.
+    stable when k grows. A variant's calibration (id the variant's name) is the search of
+    :data:`VARIANT_SEARCH` from the reference's parameters with the variant's structure;
+    the presses around it (ids ``<variant>-s01`` ..) are searched in a
+    box of ``span`` around the variant's calibrated press, as the parameter ensemble is
+    around the reference.
 
     Parameters
     ----------
@@ -157,22 +214,48 @@ def task_specs(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN):
         Differential-evolution generations and population factor of each search.
     span : float, default 0.1
         Half-width of the search box around the reference press (decades).
+    variants : sequence of str, default :data:`VARIANTS`
+        The structural variants (:func:`structure_of`).
+    around : int, default 3
+        Presses searched around each variant's calibrated press.
+    variant_search : dict, optional
+        ``{"maxiter", "popsize", "span"}`` of a variant's own calibration (default
+        :data:`VARIANT_SEARCH`).
 
     Returns
     -------
     list of dict
-        ``{"id", "seed", "variant", "maxiter", "popsize", "span"}`` per task.
+        ``{"id", "seed", "variant", "maxiter", "popsize", "span"}`` per task, and for a
+        structural variant's tasks ``"structure"`` (the variant) and ``"centre"`` (the id of
+        the press its box is centred on: ``"reference"`` or the variant's).
     """
     for name, x, lo in (("k", k, 1), ("maxiter", maxiter, 1), ("popsize", popsize, 1)):
         if not isinstance(x, (int, np.integer)) or isinstance(x, bool) or x < lo:
             raise ValueError(f"{name} must be an integer >= {lo}, got {x!r}")
     if not (isinstance(span, (int, float)) and math.isfinite(span) and 0 < span <= 3):
         raise ValueError(f"span must be in (0, 3] decades, got {span!r}")
-    return [
+    if not isinstance(around, (int, np.integer)) or isinstance(around, bool) or around < 0:
+        raise ValueError(f"around must be an integer >= 0, got {around!r}")
+    for variant in variants:
+        structure_of(variant)
+    budget = {"maxiter": int(maxiter), "popsize": int(popsize)}
+    specs = [
         {"id": f"s{seed:02d}", "seed": seed, "variant": "search around the reference",
-         "maxiter": int(maxiter), "popsize": int(popsize), "span": float(span)}
+         **budget, "span": float(span)}
         for seed in range(1, k + 1)
     ]  # fmt: skip
+    for variant in variants:
+        specs.append({"id": variant, "seed": 1, "variant": f"the {variant} structure, from "
+                      "the reference's parameters", **(variant_search or VARIANT_SEARCH),
+                      "structure": variant,
+                      "centre": REFERENCE_ID})  # fmt: skip
+        specs += [
+            {"id": f"{variant}-s{seed:02d}", "seed": seed,
+             "variant": f"search around the {variant} press", **budget, "span": float(span),
+             "structure": variant, "centre": variant}
+            for seed in range(1, around + 1)
+        ]  # fmt: skip
+    return specs
 
 
 def admissibility(shortfalls, reference):
@@ -201,8 +284,15 @@ def admissibility(shortfalls, reference):
     return (AS_REFERENCE, []) if not worse else (None, worse)
 
 
-def calibration_task(spec, reference_text):
-    """Run one calibration of :func:`task_specs` around the reference press.
+def calibration_task(spec, reference_text, centre_text=None):
+    """Run one calibration of :func:`task_specs` around the reference press (or around the
+    spec's ``centre``).
+
+    A structural variant's own calibration starts from the reference's parameters (they
+    join the first population: when they already meet the targets as well as the reference
+    does on the variant's structure, the search stops there); every other search draws its
+    own population in its box. The same targets, the same typical ranges, the same
+    admissibility rule (against the reference's shortfalls) for all.
 
     Parameters
     ----------
@@ -210,22 +300,31 @@ def calibration_task(spec, reference_text):
         One task of :func:`task_specs`.
     reference_text : str
         The reference press as JSON text (:meth:`MachineParams.to_json`).
+    centre_text : str, optional
+        The press of the spec's ``centre`` as JSON text, when that is not the reference.
 
     Returns
     -------
     str
-        The calibrated press as JSON text, with the spec, the reference's hash, the shortfalls
-        and the admissibility in its provenance.
+        The calibrated press as JSON text, with the spec, the reference's (and the centre's)
+        hash, the shortfalls and the admissibility in its provenance.
     """
     ref = MachineParams.from_json(reference_text)
     allowed = calibration.shortfalls(ref.provenance["residuals"])
+    own_centre = spec.get("centre", REFERENCE_ID) != REFERENCE_ID
+    if own_centre and centre_text is None:
+        raise ValueError(f"centre_text: the task {spec['id']!r} needs its centre press")
+    centre = MachineParams.from_json(centre_text) if own_centre else ref
+    centre = centre.replace(**structure_of(spec.get("structure", REFERENCE_ID)))
     press = calibration.calibrate(
-        seed=spec["seed"], maxiter=spec["maxiter"], popsize=spec["popsize"], base=ref,
-        workers=1, log=None, start=ref, span=spec["span"], include_start=False, allowed=allowed,
-        stop_at=0.0,
+        seed=spec["seed"], maxiter=spec["maxiter"], popsize=spec["popsize"], base=centre,
+        workers=1, log=None, start=centre, span=spec["span"],
+        include_start="structure" in spec and not own_centre, allowed=allowed, stop_at=0.0,
     )  # fmt: skip
     press.provenance.pop("seconds")  # wall time varies; outputs stay bit-identical
     press.provenance.update(command="python -m molding.ensemble", ensemble=spec)
+    if own_centre:
+        press.provenance["centre_sha256"] = _digest(centre_text)
     return _judged(press, allowed, reference_text)
 
 
@@ -373,13 +472,15 @@ def _client(workers, scheduler):
 
 
 def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=None, results=None,
-        budget=None, workers=None, scheduler=None, client=None, log=print, reference=None):  # fmt: skip
+        budget=None, workers=None, scheduler=None, client=None, log=print, reference=None,
+        variants=VARIANTS, around=AROUND, variant_search=None):  # fmt: skip
     """Run (or resume) the ensemble; return ``{id: admissibility}`` of every press.
 
     Parameters
     ----------
-    k, maxiter, popsize, span
-        The calibration tasks (:func:`task_specs`).
+    k, maxiter, popsize, span, variants, around, variant_search
+        The calibration tasks (:func:`task_specs`); a search around a variant's press
+        starts when that press is saved.
     presses, results : path
         Folders of the presses (default ``data/presses`` below
         :func:`molding.utils.paths.user_data`: the checkout's own in a source checkout) and of
@@ -406,7 +507,7 @@ def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=None, results=
     """
     from distributed import as_completed
 
-    specs = task_specs(k, maxiter, popsize, span)
+    specs = task_specs(k, maxiter, popsize, span, variants, around, variant_search)
     presses = _writable(presses)
     results = Path(EVALUATIONS if results is None else results)
     ref_text = load_machine_params(reference).to_json()
@@ -418,22 +519,34 @@ def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=None, results=
         log(f"Dask dashboard: {client.dashboard_link}")
         status = {REFERENCE_ID: AS_REFERENCE}
         texts = {REFERENCE_ID: ref_text}
-        todo = []
+        todo, waiting = [], {}  # waiting: {centre id: specs searched around it}
         for s in specs:
+            centre = s.get("centre", REFERENCE_ID)
+            if centre != REFERENCE_ID and centre not in texts:  # its centre is recalibrated
+                waiting.setdefault(centre, []).append(s)
+                continue
             saved = _read(presses / f"{s['id']}.json")
             pv = {} if saved is None else saved["provenance"]
-            if pv.get("ensemble") == s and pv.get("reference_sha256") == _digest(ref_text):
+            valid = pv.get("ensemble") == s and pv.get("reference_sha256") == _digest(ref_text)
+            if centre != REFERENCE_ID:
+                valid = valid and pv.get("centre_sha256") == _digest(texts[centre])
+            if valid:
                 status[s["id"]] = pv["admissible"]
                 texts[s["id"]] = (presses / f"{s['id']}.json").read_text(encoding="utf-8")
             else:
                 todo.append(s)
         evals = [m for m in texts if status[m] and not _evaluated(results, m, texts[m], budget)]
-        bar = _Bar(len(todo) + len(evals), log)
+        bar = _Bar(len(todo) + sum(map(len, waiting.values())) + len(evals), log)
         futures = as_completed()
+
+        def calibrate(s):
+            centre = s.get("centre", REFERENCE_ID)
+            centre_text = None if centre == REFERENCE_ID else texts[centre]
+            futures.add(client.submit(calibration_task, s, ref_text, centre_text,
+                                      key=_key("calibrate", s["id"])))  # fmt: skip
+
         for s in todo:
-            futures.add(
-                client.submit(calibration_task, s, ref_text, key=_key("calibrate", s["id"]))
-            )
+            calibrate(s)
         for m in evals:
             futures.add(_submit_eval(client, m, texts[m], budget))
         for fut in futures:
@@ -447,6 +560,8 @@ def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=None, results=
                 if pv["admissible"]:
                     bar.total += 1
                     futures.add(_submit_eval(client, member, out, budget))
+                for s in waiting.pop(member, []):
+                    calibrate(s)
             else:
                 paths.atomic_write_text(results / f"{out['id']}.json", paths.json_text(out))
                 bar.step(f"{out['id']}: claims evaluated")
@@ -493,7 +608,8 @@ def load_members(presses=None, results=None):
     -------
     tuple of dict
         ``(presses, evaluations)``: ``presses`` is ``{id: {"ensemble", "admissible",
-        "not_admissible_because", "shortfalls"}}`` from each press's provenance, sorted by id;
+        "not_admissible_because", "shortfalls", "structure"}}`` from each press's provenance
+        (``structure``: :attr:`~molding.press.MachineParams.structure_name`), sorted by id;
         ``evaluations`` is ``{id: evaluation}`` of the reference and of the admissible presses
         whose evaluation names the saved press's hash (a stale or orphaned evaluation is left
         out).
@@ -507,6 +623,7 @@ def load_members(presses=None, results=None):
         pv = json.loads(text)["provenance"]
         out_p[f.stem] = {k: pv.get(k) for k in ("ensemble", "admissible",
                                                  "not_admissible_because", "shortfalls")}  # fmt: skip
+        out_p[f.stem]["structure"] = MachineParams.from_json(text).structure_name
         if pv.get("admissible"):
             texts[f.stem] = text
     ev = {}
@@ -596,30 +713,36 @@ def claim_numbers(evaluation):
     return {k: float(out[k]) for k in CLAIM_QUANTITIES}
 
 
-def verdict_table(evaluations):
+def verdict_table(evaluations, structures=None):
     """The claim x press table of ``results/verdict_robustness.csv``.
 
     Parameters
     ----------
     evaluations : dict
         ``{press id: evaluation}`` (:func:`load_members`).
+    structures : dict, optional
+        ``{press id: structure name}`` (:func:`load_members`' ``structure``; default
+        ``"reference"`` for every press).
 
     Returns
     -------
     dict
-        Columns ``claim, press, quantity, value, rule, paper_value, verdict`` (lists), one row
-        per claim and press; ``paper_value`` is NaN where the paper prints none.
+        Columns ``claim, press, structure, quantity, value, rule, paper_value, verdict``
+        (lists), one row per claim and press; ``paper_value`` is NaN where the paper prints
+        none.
     """
     paper_q = paper_quantities()
-    cols = {k: [] for k in ("claim", "press", "quantity", "value", "rule", "paper_value",
-                            "verdict")}  # fmt: skip
+    structures = structures or {}
+    cols = {k: [] for k in ("claim", "press", "structure", "quantity", "value", "rule",
+                            "paper_value", "verdict")}  # fmt: skip
     verdicts = {m: {r["id"]: r["verdict"] for r in member_claims(ev)}
                 for m, ev in evaluations.items()}  # fmt: skip
     numbers = {m: claim_numbers(ev) for m, ev in evaluations.items()}
     for cid, (quantity, rule, _) in CLAIM_QUANTITIES.items():
         for member in evaluations:
-            row = (cid, member, quantity, numbers[member][cid], rule,
-                   paper_q.get(cid, math.nan), verdicts[member][cid])  # fmt: skip
+            row = (cid, member, structures.get(member, REFERENCE_ID), quantity,
+                   numbers[member][cid], rule, paper_q.get(cid, math.nan),
+                   verdicts[member][cid])  # fmt: skip
             for col, x in zip(cols, row, strict=True):
                 cols[col].append(x)
     return cols
@@ -639,14 +762,25 @@ def robustness_summary(table, reference=REFERENCE_ID):
     -------
     dict
         ``{claim id: {"reference_verdict", "presses", <count per verdict>, "value_min",
-        "value_max", "robust"}}``; ``robust`` when every press gives the reference's verdict.
+        "value_max", "robust", "robust_reference_structure", "structures"}}``; ``robust``
+        when every press of every structure gives the reference's verdict,
+        ``robust_reference_structure`` when every press of the reference's structure does
+        (the ensemble before structures were added), ``structures`` ``{structure: {"presses",
+        "agree"}}`` (how many presses of each structure give the reference's verdict).
     """
     out = {}
+    structure = table.get("structure", [REFERENCE_ID] * len(table["claim"]))
     for cid in dict.fromkeys(table["claim"]):
         idx = [i for i, c in enumerate(table["claim"]) if c == cid]
         verdicts = [table["verdict"][i] for i in idx]
         values = np.array([table["value"][i] for i in idx], float)
         ref = next(table["verdict"][i] for i in idx if table["press"][i] == reference)
+        by = {}
+        for i in idx:
+            b = by.setdefault(structure[i], {"presses": 0, "agree": 0})
+            b["presses"] += 1
+            b["agree"] += table["verdict"][i] == ref
+        own = by.get(REFERENCE_ID, {"presses": 0, "agree": 0})
         out[cid] = {
             "reference_verdict": ref,
             "presses": len(idx),
@@ -654,11 +788,49 @@ def robustness_summary(table, reference=REFERENCE_ID):
             "value_min": float(np.nanmin(values)) if np.any(np.isfinite(values)) else math.nan,
             "value_max": float(np.nanmax(values)) if np.any(np.isfinite(values)) else math.nan,
             "robust": all(v == ref for v in verdicts),
+            "robust_reference_structure": own["agree"] == own["presses"],
+            "structures": by,
         }
     return out
 
 
-def robustness_markdown(summary, presses):
+def press_table(presses, evaluations):
+    """Per press: its structure, admissibility, CP-4's saturated fraction and Table 1's
+    filling record length (the two facts C9 and Table 4 turn on).
+
+    Parameters
+    ----------
+    presses : dict
+        The presses of :func:`load_members`.
+    evaluations : dict
+        ``{press id: evaluation}`` (:func:`load_members`).
+
+    Returns
+    -------
+    dict
+        Columns ``press, structure, admissible, cp4_saturated_fraction,
+        table1_filling_samples`` (lists), the reference first; the two facts are NaN for a
+        press without an evaluation.
+    """
+    ids = [REFERENCE_ID, *presses]
+    cols = {k: [] for k in ("press", "structure", "admissible", "cp4_saturated_fraction",
+                            "table1_filling_samples")}  # fmt: skip
+    for m in ids:
+        ev = evaluations.get(m)
+        res = None if ev is None else ev["results"]
+        cols["press"].append(m)
+        cols["structure"].append(REFERENCE_ID if m == REFERENCE_ID else presses[m]["structure"])
+        cols["admissible"].append(AS_REFERENCE if m == REFERENCE_ID else presses[m]["admissible"])
+        cols["cp4_saturated_fraction"].append(
+            math.nan if res is None else float(res["cp_runs"]["CP-4"]["saturated"])
+        )
+        cols["table1_filling_samples"].append(
+            math.nan if res is None else int(res["identification"]["n_samples_filling_cycle0"])
+        )
+    return cols
+
+
+def robustness_markdown(summary, presses, evaluations=None):
     """The robustness table of ``results/verdict_robustness.md``.
 
     Parameters
@@ -667,35 +839,57 @@ def robustness_markdown(summary, presses):
         :func:`robustness_summary`.
     presses : dict
         The presses of :func:`load_members`.
+    evaluations : dict, optional
+        The evaluations of :func:`load_members`: with them, the table of :func:`press_table`.
 
     Returns
     -------
     str
         Markdown: per claim the reference's verdict, the verdict counts over the admissible
-        presses, the range of the claim's quantity and whether the verdict is robust; then one
-        line per rejected press with the targets it misses.
+        presses, the range of the claim's quantity and whether the verdict is robust over the
+        reference's structure and over every structure; the presses per structure; one line
+        per rejected press with the targets it misses; the per-press facts.
     """
     n_adm = sum(1 for p in presses.values() if p["admissible"])
+    structures = dict.fromkeys([REFERENCE_ID, *(p["structure"] for p in presses.values())])
     lines = [
         f"{len(presses)} calibrations, {n_adm} admissible "
-        f"({sum(1 for p in presses.values() if p['admissible'] == STRICT)} strictly); "
-        f"verdicts on the reference and the admissible ones.",
+        f"({sum(1 for p in presses.values() if p['admissible'] == STRICT)} strictly), over "
+        f"{len(structures)} press structures; verdicts on the reference and the admissible ones.",
         "",
         "| claim | quantity | rule | reference verdict | reproduced | partially | not | "
-        "quantity across presses | robust |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "quantity across presses | robust, reference structure | robust, every structure |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for cid, s in summary.items():
         quantity, rule, _ = CLAIM_QUANTITIES[cid]
         lines.append(
             f"| {cid} | {quantity} | {rule} | {s['reference_verdict']} | "
             f"{s[claims.REPRODUCED]} | {s[claims.PARTIAL]} | {s[claims.NOT]} | "
-            f"{s['value_min']:.3g} .. {s['value_max']:.3g} | {'yes' if s['robust'] else '**no**'} |"
+            f"{s['value_min']:.3g} .. {s['value_max']:.3g} | "
+            f"{'yes' if s['robust_reference_structure'] else '**no**'} | "
+            f"{'yes' if s['robust'] else '**no**'} |"
         )
+    first = next(iter(summary.values()))["structures"]
+    lines += ["", "Presses whose claims are evaluated, per structure (the reference and the "
+              "admissible ones): " + ", ".join(f"{k} {v['presses']}" for k, v in first.items())
+              + "."]  # fmt: skip
     rejected = {m: p for m, p in presses.items() if not p["admissible"]}
     if rejected:
         lines += ["", "Not admissible (targets missed by more than the reference misses them):", ""]
         lines += [f"- {m}: {'; '.join(p['not_admissible_because'])}" for m, p in rejected.items()]
+    if evaluations is not None:
+        t = press_table(presses, evaluations)
+        lines += ["", "Per press: CP-4's saturated fraction of the closed-loop fill (C9 needs the "
+                  "valve at its bounds) and the Table 1 filling record (samples, cycle 0; Table "
+                  "4 implies about 100):", "",
+                  "| press | structure | admissible | CP-4 saturated | Table 1 record |",
+                  "|---|---|---|---|---|"]  # fmt: skip
+        for i, m in enumerate(t["press"]):
+            sat, n = t["cp4_saturated_fraction"][i], t["table1_filling_samples"][i]
+            lines.append(f"| {m} | {t['structure'][i]} | {t['admissible'][i] or 'no'} | "
+                         + ("–" if math.isnan(sat) else f"{100 * sat:.1f} %") + " | "
+                         + ("–" if isinstance(n, float) else f"{n}") + " |")  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
@@ -719,12 +913,13 @@ def saved_robustness(presses=None, results=None):
     members, evaluations = load_members(presses, results)
     if not evaluations:
         return members, None, None
-    table = verdict_table(evaluations)
+    table = verdict_table(evaluations, {m: p["structure"] for m, p in members.items()})
     return members, table, robustness_summary(table)
 
 
 def parameter_spread(presses=None, reference=None):
-    """How far the admissible presses lie from the reference, per calibrated parameter.
+    """How far the admissible presses of the reference's structure lie from the reference, per
+    calibrated parameter.
 
     Parameters
     ----------
@@ -742,7 +937,7 @@ def parameter_spread(presses=None, reference=None):
     ref = load_machine_params(reference)
     rows = [
         [math.log10(getattr(p, k) / getattr(ref, k)) for k in calibration.CALIBRATED]
-        for _, p in admissible_presses(PRESSES if presses is None else presses)
+        for _, p in admissible_presses(PRESSES if presses is None else presses, REFERENCE_ID)
     ]
     if not rows:
         return {}
@@ -784,15 +979,16 @@ def robustness_reading(summary, spread, span):
     summary : dict
         :func:`robustness_summary`.
     spread : dict
-        :func:`parameter_spread`.
+        :func:`parameter_spread` (the presses of the reference's structure).
     span : float
         Half-width of the search box (decades).
 
     Returns
     -------
     str
-        Markdown: the claims robust over the ensemble, the rest with their value ranges, and
-        what the box around the reference leaves out.
+        Markdown: the claims robust over the ensemble, the rest with their value ranges, the
+        verdicts whose robustness the structural variants changed, and what the ensemble
+        leaves out.
     """
     robust = [c for c, s in summary.items() if s["robust"]]
     fragile = [
@@ -800,19 +996,43 @@ def robustness_reading(summary, spread, span):
         for c, s in summary.items()
         if not s["robust"]
     ]
-    n = summary[next(iter(summary))]["presses"]
+    first = next(iter(summary.values()))
+    n = first["presses"]
+    variants = [k for k in first["structures"] if k != REFERENCE_ID]
+    changed = [c for c, s in summary.items() if s["robust_reference_structure"] != s["robust"]]
+    lost = {
+        c: [k for k, b in s["structures"].items() if b["agree"] < b["presses"]]
+        for c, s in summary.items()
+        if c in changed
+    }
+    structures_text = (
+        f"* Across structures: {len(variants)} structural variants ({', '.join(variants)}) "
+        "beside the reference's. "
+        + (
+            "Robust over the reference's structure but not over every structure: "
+            + "; ".join(f"{c} (differs on {', '.join(k)})" for c, k in lost.items())
+            + "."
+            if changed
+            else "No verdict changed its robustness when the variants were added."
+        )
+        + "\n"
+        if variants
+        else "* One press structure only: no structural variant is saved.\n"
+    )
     return (
         f"* Claims evaluated on {n} presses (the reference and the admissible ones).\n"
-        f"* Robust (same verdict on every press): {', '.join(robust) or 'none'}.\n"
+        f"* Robust (same verdict on every press of every structure): {', '.join(robust) or 'none'}.\n"
         f"* Not robust: {', '.join(fragile) or 'none'} — the verdict of these "
         "depends on which admissible press stands for the real one; the claims table marks them "
         "in its `robust` column.\n"
-        "* A robust verdict is robust only over this ensemble: searches in a box around the "
-        "reference, judged by how well they meet the paper's static facts. Presses of another "
-        "structure, or far from the reference, are not in it. "
+        + structures_text
+        + "* A robust verdict is robust only over this ensemble: searches around the reference "
+        "and around each variant's calibrated press, judged by how well they meet the paper's "
+        "static facts. Other structures, or presses far from these, are not in it. "
         f"{len(near_edge(spread, span))} of the {len(spread)} "
-        "calibrated parameters reach near an edge of the box on some admissible press, so the "
-        "admissible set is larger than the box: a wider search could only add disagreement."
+        "calibrated parameters reach near an edge of the box on some admissible press of the "
+        "reference's structure, so the admissible set is larger than the box: a wider search "
+        "could only add disagreement."
     )
 
 
@@ -853,6 +1073,14 @@ def main(argv=None):
     ap.add_argument("--maxiter", type=int, default=MAXITER)
     ap.add_argument("--popsize", type=int, default=POPSIZE)
     ap.add_argument("--span", type=float, default=SPAN, help="decades around the reference")
+    ap.add_argument(
+        "--variants",
+        nargs="*",
+        default=list(VARIANTS),
+        help=f"structural variants (default {' '.join(VARIANTS)}; none: no variant)",
+    )
+    ap.add_argument("--around", type=int, default=AROUND,
+                    help=f"presses searched around each variant (default {AROUND})")  # fmt: skip
     ap.add_argument("--workers", type=int, help="LocalCluster worker processes (default: cores)")
     ap.add_argument("--scheduler", help="an existing Dask scheduler, tcp://host:port")
     ap.add_argument("--presses", default=None, help="default data/presses (the checkout's)")
@@ -863,10 +1091,12 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if a.reevaluate:
         reevaluate(a.presses)
-    kw = dict(k=a.k, maxiter=a.maxiter, popsize=a.popsize, span=a.span)
+    kw = dict(k=a.k, maxiter=a.maxiter, popsize=a.popsize, span=a.span,
+              variants=tuple(a.variants), around=a.around)  # fmt: skip
     budget = None
     if a.quick:
-        kw = {k: QUICK[k] for k in ("k", "maxiter", "popsize", "span")}
+        kw = {k: QUICK[k] for k in ("k", "maxiter", "popsize", "span", "variants", "around",
+                                    "variant_search")}  # fmt: skip
         budget = QUICK["budget"]
     status = run(**kw, presses=a.presses, results=a.results, budget=budget, workers=a.workers,
                  scheduler=a.scheduler)  # fmt: skip

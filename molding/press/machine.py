@@ -961,7 +961,7 @@ def _policy_fn(policy, n):
     return lambda k, t, y: arr[k]
 
 
-def admissible_presses(folder=None):
+def admissible_presses(folder=None, structure=None):
     """The saved presses of the ensemble that its calibration judged admissible.
 
     Parameters
@@ -969,6 +969,9 @@ def admissible_presses(folder=None):
     folder : str or pathlib.Path, optional
         A folder of press files (default the bundled ``data/presses``, written by
         ``make ensemble``).
+    structure : str, optional
+        Only the presses of this :attr:`MachineParams.structure_name` (for instance
+        ``"reference"``); default every structure.
 
     Returns
     -------
@@ -980,7 +983,7 @@ def admissible_presses(folder=None):
     out = []
     for f in sorted(folder.glob("*.json")):
         press = MachineParams.from_json(f)
-        if press.provenance.get("admissible"):
+        if press.provenance.get("admissible") and structure in (None, press.structure_name):
             out.append((f.stem, press))
     return out
 
