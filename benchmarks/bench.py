@@ -19,7 +19,7 @@ one run, best of several repeats after a warm-up (numba compiles on first use):
 * the wall time of ``python -m molding.calibration`` (the search it runs by
   default) and of a full ``make reproduce`` (both into temporary folders, so
   the committed outputs are untouched);
-* the accuracy of the integrations (:func:`molding.studies.accuracy.integrator_accuracy`);
+* the accuracy of the integrations on every press structure (:func:`molding.studies.accuracy.structures_accuracy`);
 * what a looser error tolerance of the default scheme would buy (:data:`LOOSER`): the
   batch throughput and the accuracy table at 10 and 100 times the tolerance;
 * the ensemble engine (:func:`molding.ensemble.run`): the same task set (4
@@ -28,8 +28,8 @@ one run, best of several repeats after a warm-up (numba compiles on first use):
   of 1 and of 2 workers, side by side, and whether the outputs are identical;
 * ``make test`` on a fresh ``git clone`` of HEAD, venv bootstrap included.
 
-``python benchmarks/bench.py NAME`` with NAME ``ensemble``, ``fresh-clone`` or
-``calibration`` runs only that benchmark and updates its rows in
+``python benchmarks/bench.py NAME`` with NAME ``ensemble``, ``fresh-clone``,
+``calibration`` or ``accuracy`` runs only that benchmark and updates its rows in
 ``results/bench.json`` / ``bench.md``, keeping the others.
 """
 
@@ -51,7 +51,7 @@ from press_speed import best_of
 
 from molding.algorithms.estimation import identify_arx
 from molding.press.machine import load_machine_params
-from molding.studies.accuracy import integrator_accuracy, write_accuracy
+from molding.studies.accuracy import integrator_accuracy, structures_accuracy, write_accuracy
 from molding.utils import jit as _jit
 from molding.utils import paths
 
@@ -249,11 +249,28 @@ def fresh_clone_test(record):
            f"git clone of HEAD, venv bootstrap included, {browser} the browser test: {status}")  # fmt: skip
 
 
+def accuracy_table(record):
+    """The integrator-accuracy table on every press structure, written to
+    ``results/integrator_accuracy.*``, and how many of its rows are within tolerance."""
+    t0 = time.perf_counter()
+    table = structures_accuracy(load_machine_params())
+    write_accuracy(
+        table, paths.results("integrator_accuracy.csv"), paths.results("integrator_accuracy.md")
+    )
+    within = sum(r["new_within"] for r in table)
+    record(
+        "integrator_accuracy", within, "rows within", f"{len(table)} of {len(table)}",
+        f"results/integrator_accuracy.md, {len({r['structure'] for r in table})} structures "
+        f"({time.perf_counter() - t0:.0f} s)",
+    )  # fmt: skip
+
+
 #: The benchmarks ``python benchmarks/bench.py NAME`` reruns alone.
 ALONE = {
     "ensemble": ensemble_speed,
     "fresh-clone": fresh_clone_test,
     "calibration": calibration_wall,
+    "accuracy": accuracy_table,
 }
 
 
@@ -350,16 +367,7 @@ def main():
     calibration_wall(record)
     reproduce_profile(record, dict(os.environ, MPLBACKEND="Agg"))
 
-    t0 = time.perf_counter()
-    table = integrator_accuracy(params)
-    write_accuracy(
-        table, paths.results("integrator_accuracy.csv"), paths.results("integrator_accuracy.md")
-    )
-    within = sum(r["new_within"] for r in table)
-    record(
-        "integrator_accuracy", within, "rows within", f"{len(table)} of {len(table)}",
-        f"results/integrator_accuracy.md ({time.perf_counter() - t0:.0f} s)",
-    )  # fmt: skip
+    accuracy_table(record)
 
     looser_tolerance(record, params, speeds["trbdf2"]["batch_throughput"])
     ensemble_speed(record)

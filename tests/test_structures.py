@@ -147,3 +147,38 @@ def test_reference_structure_is_written_as_before(params):
 def test_bad_structure_raises_value_error(params, change, match):
     with pytest.raises(ValueError, match=match):
         params.replace(**change)
+
+
+#: Rows of the committed integrator-accuracy table that miss their tolerance, with the
+#: largest error they may reach (a ratchet: a change that makes them worse fails) and why.
+ACCURACY_MISSES = {
+    ("second_order", "dynamic (Table 1)", "dynamic_p_true"): (
+        0.25,
+        "the switch-over sample of the square-wave experiment: TR-BDF2 at its default "
+        "tolerance ends filling a fraction of a millisecond late (the filled volume is not "
+        "error-controlled) where the pressure rises by several MPa per sample; at a 64x "
+        "smaller tolerance it agrees with the Euler reference within 0.01 MPa",
+    ),
+}
+
+
+def test_committed_accuracy_covers_every_structure():
+    import csv
+
+    from molding.utils import paths
+
+    with open(paths.results("integrator_accuracy.csv"), encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    by = {}
+    for r in rows:
+        by.setdefault(r["structure"], []).append((r["experiment"], r["quantity"]))
+    names = {"reference", *(c for _, choices in STRUCTURES.items() for c in choices[1:])}
+    assert set(by) == names
+    assert all(v == by["reference"] for v in by.values())  # the same rows on every structure
+    for r in rows:
+        key = (r["structure"], r["experiment"], r["quantity"])
+        if key in ACCURACY_MISSES:
+            assert float(r["new_default"]) <= ACCURACY_MISSES[key][0], key
+            assert float(r["new_fine"]) <= float(r["tolerance"]), key
+        else:
+            assert r["new_within"] == "True", key

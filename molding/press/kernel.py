@@ -273,7 +273,9 @@ def spool(prm, x, v, u, h):
     response), the spool's speed limited to ``valve_rate_limit`` full strokes per second
     (the slew limit of the pilot stage, the data sheet's step response) and its position to
     the stroke, 0-1. The trapezoidal rule (A-stable, exact for the oscillator's energy) at
-    :data:`SPOOL_STEPS` steps per period, the speed clipped after each.
+    :data:`SPOOL_STEPS` steps per period; a step whose speed would pass the limit is held at
+    it from the instant the speed reaches it (linear in the step), so the ramp does not lag
+    by half a step.
     """
     w = 2.0 * math.pi * prm[F_VALVE]
     z = prm[ZETA_VALVE]
@@ -291,8 +293,11 @@ def spool(prm, x, v, u, h):
         x1 = (r1 * a22 - a12 * r2) / det
         v1 = (a11 * r2 - a21 * r1) / det
         if abs(v1) > vmax:
-            v1 = math.copysign(vmax, v1)
-            x1 = x + 0.5 * d * (v + v1)
+            # the speed reaches its limit after the share phi of the step (v linear in it)
+            vc = math.copysign(vmax, v1)
+            phi = (vc - v) / (v1 - v)
+            x1 = x + d * (phi * 0.5 * (v + vc) + (1.0 - phi) * vc)
+            v1 = vc
         if x1 < 0.0 or x1 > 1.0:
             x1, v1 = min(max(x1, 0.0), 1.0), 0.0  # at the end of its stroke
         x, v = x1, v1

@@ -91,6 +91,7 @@ __all__ = [
     "INTEGRATORS",
     "STRUCTURES",
     "VARIANT_FIELDS",
+    "structures_markdown",
     "TYPICAL",
     "typical_range",
     "parameter_table_markdown",
@@ -173,7 +174,7 @@ TYPICAL = {
     "shot_size_sd": (0.002, 0.03, "metering repeatability 0.2-3 %"),
     "cross_wlf_a1": (20.0, 35.0, "assumption: a Cross-WLF A1 (natural log, A2 = 51.6 K, D2 = T_g) "
                      "that gives PS the 3-6 %/K viscosity sensitivity of 200-250 degC (its viscosity "
-                     "halves over 12-25 K; the universal WLF constants give 7 %/K at 220 degC)"),
+                     "halves over 12-20 K; the universal WLF constants give 7 %/K at 220 degC)"),
     "valve_frequency": (20.0, 150.0, "servo/proportional valves: the 90 degree phase lag of the data "
                         "sheets' frequency response at 20-150 Hz"),
     "valve_damping": (0.5, 1.0, "assumption: the damping of a second-order fit to a data sheet's "
@@ -242,6 +243,30 @@ VARIANT_FIELDS = {
 #: only for a press that uses them, so a press of the reference structure reads and writes
 #: as it did before the variants existed.
 OPTIONAL_FIELDS = (*K.STRUCTURES, *(f for names in VARIANT_FIELDS.values() for f in names))
+
+
+def structures_markdown():
+    """The structural variants of the press and their parameters (``results/structures.md``).
+
+    Returns
+    -------
+    str
+        Markdown: per structure field its choices (the reference first) and what each means;
+        then per variant parameter its default, unit, typical range and source (:data:`TYPICAL`).
+    """
+    meta = {f.name: f for f in fields(MachineParams)}
+    lines = ["| field | reference | variants | meaning |", "|---|---|---|---|"]
+    for name, choices in K.STRUCTURES.items():
+        lines.append(f"| {name} | {choices[0]} | {', '.join(choices[1:])} | "
+                     f"{meta[name].metadata['doc']} |")  # fmt: skip
+    lines += ["", "| variant | parameter | default | unit | typical range | source or argument |",
+              "|---|---|---|---|---|---|"]  # fmt: skip
+    for (name, choice), names in VARIANT_FIELDS.items():
+        for f in names:
+            lo, hi, src = TYPICAL[f]
+            lines.append(f"| {name}={choice} | {f} | {meta[f].default:g} | "
+                         f"{meta[f].metadata['unit']} | {lo:g} - {hi:g} | {src} |")  # fmt: skip
+    return "\n".join(lines) + "\n"
 
 
 def _p(default, unit, doc, low=0.0, high=math.inf, low_open=True):

@@ -49,12 +49,13 @@ import numpy as np
 from molding import experiments as ex
 from molding.algorithms.controllers import pole_from_time_constant
 from molding.experiments.batch import run_closed_loop_batch
-from molding.press.machine import load_machine_params
+from molding.press.machine import STRUCTURES, load_machine_params
 from molding.utils.paths import atomic_write_text
 
 __all__ = [
     "integrator_configs",
     "integrator_accuracy",
+    "structures_accuracy",
     "accuracy_markdown",
     "write_accuracy",
     "TOLERANCES",
@@ -248,9 +249,36 @@ def integrator_accuracy(params=None, seed=0, n_cycles=20, openings=ex.TEXT_OPENI
     return table
 
 
+def structures_accuracy(params=None, seed=0, n_cycles=20, openings=ex.TEXT_OPENINGS):
+    """:func:`integrator_accuracy` on the press's own structure and on every structural
+    variant (:data:`molding.press.STRUCTURES`) with the same parameters.
+
+    Parameters
+    ----------
+    params : MachineParams, optional
+        The press (default the calibrated one).
+    seed, n_cycles, openings
+        As :func:`integrator_accuracy`.
+
+    Returns
+    -------
+    list of dict
+        The rows of :func:`integrator_accuracy` per structure, each with ``structure`` (its
+        :attr:`~molding.press.MachineParams.structure_name`), the press's own first.
+    """
+    params = load_machine_params() if params is None else params
+    presses = [params] + [params.replace(**{name: choice})
+                          for name, choices in STRUCTURES.items() for choice in choices[1:]]  # fmt: skip
+    return [
+        {"structure": p.structure_name, **row}
+        for p in presses
+        for row in integrator_accuracy(p, seed, n_cycles, openings)
+    ]
+
+
 #: Columns of ``results/integrator_accuracy.csv``.
 COLUMNS = (
-    "experiment", "quantity", "unit", "tolerance", "reference",
+    "structure", "experiment", "quantity", "unit", "tolerance", "reference",
     "old_default", "new_default", "new_fine", "new_default_vs_fine", "new_within",
 )  # fmt: skip
 
@@ -269,12 +297,13 @@ def accuracy_markdown(table):
         The Markdown table.
     """
     head = (
-        "| experiment | quantity | unit | tolerance | old default (Euler 0.25 ms) "
+        "| structure | experiment | quantity | unit | tolerance | old default (Euler 0.25 ms) "
         "| new default (TR-BDF2) | new, 4x finer | new vs 4x finer | within |"
     )
-    lines = [head, "|---|---|---|---|---|---|---|---|---|"]
+    lines = [head, "|---|---|---|---|---|---|---|---|---|---|"]
     for r in table:
-        cells = [r["experiment"], r["quantity"], r["unit"], f"{r['tolerance']:g}"]
+        cells = [r.get("structure", "reference"), r["experiment"], r["quantity"], r["unit"],
+                 f"{r['tolerance']:g}"]  # fmt: skip
         cells += [f"{r[k]:.2g}" for k in ("old_default", "new_default", "new_fine")]
         cells += [f"{r['new_default_vs_fine']:.2g}", "yes" if r["new_within"] else "**no**"]
         lines.append("| " + " | ".join(cells) + " |")
@@ -293,6 +322,7 @@ def write_accuracy(table, csv_path, md_path):
     """
     lines = [",".join(COLUMNS)]
     for r in table:
+        r = {"structure": "reference", **r}
         lines.append(
             ",".join(str(r[k]) if isinstance(r[k], str | bool) else f"{r[k]:.6g}" for k in COLUMNS)
         )
