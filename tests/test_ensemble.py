@@ -257,3 +257,19 @@ def test_near_edge_and_the_robustness_reading():
     assert "on 4 presses" in text and "every press of every structure): C1." in text
     assert "One press structure only" in text
     assert "Not robust: C2 (-0.5 .. 0.25)" in text and "2 of the 3 calibrated" in text
+
+
+def test_press_table_gives_each_press_its_structure_and_facts():
+    def ev(sat, n):
+        return {"results": {"cp_runs": {"CP-4": {"saturated": sat}},
+                            "identification": {"n_samples_filling_cycle0": n}}}  # fmt: skip
+
+    presses = {"s01": {"structure": "reference", "admissible": ensemble.AS_REFERENCE},
+               "cross_wlf": {"structure": "cross_wlf", "admissible": None}}  # fmt: skip
+    t = ensemble.press_table(presses, {"reference": ev(0.0, 78), "s01": ev(0.125, 80)})
+    assert t["press"] == ["reference", "s01", "cross_wlf"]
+    assert t["structure"] == ["reference", "reference", "cross_wlf"]
+    assert t["cp4_saturated_fraction"][:2] == [0.0, 0.125] and math.isnan(
+        t["cp4_saturated_fraction"][2]
+    )
+    assert t["table1_filling_samples"][:2] == [78, 80]

@@ -3,6 +3,7 @@
 Usage::
 
     python -m molding.ensemble [--k 12] [--maxiter N] [--popsize N] [--span DECADES]
+                               [--variants cross_wlf flow_length second_order] [--around 3]
                                [--workers N | --scheduler tcp://host:port]
                                [--presses data/presses] [--results results/ensemble]
                                [--quick]    # the tiny ensemble of the tests
@@ -26,9 +27,12 @@ module asks whether a verdict survives a change of press:
    set below, and it stops at the first generation that reaches zero (the
    hinge cost of ``python -m molding.calibration`` trades one target against
    another, and a press that meets the slope range but misses the eq 34
-   coefficient is no better than the reference). The press offers one structure (no
-   structural variants), so the search seed is the only thing that differs
-   between tasks. Each press is saved at once, atomically, as
+   coefficient is no better than the reference). Then the structural variants
+   (:data:`VARIANTS`, :data:`molding.press.STRUCTURES`): each calibrated by the reference's
+   own last search (:data:`VARIANT_SEARCH`) from the reference's parameters on the
+   variant's structure, and :data:`AROUND` presses searched around it as the parameter
+   ensemble is around the reference (they start when their centre is saved). Each press is
+   saved at once, atomically, as
    ``data/presses/<id>.json`` with its provenance (seed, variant, command,
    every target's value, :func:`molding.calibration.shortfalls`, the
    admissibility verdict).
