@@ -845,18 +845,20 @@ def held_out_presses(folder=None, seed=0):
     list of tuple
         ``(name, params, seed)``: the reference press on ``seed`` and on each other seed of
         :data:`HELD_OUT_SEEDS`, then on ``seed`` every admissible press of the ensemble of the
-        reference's structure and each structural variant's own calibrated press (searched
-        from the reference, not around the variant) when admissible, by file name.
+        reference's structure and, per structural variant, its first admissible press by file
+        name (the variant's own calibration when that is admissible, else the first admissible
+        press searched around it), by file name.
     """
     ref = load_machine_params()
     out = [("reference", ref, seed)]
     out += [(f"reference seed {s}", ref, s) for s in HELD_OUT_SEEDS if s != seed]
-    return out + [
-        (name, press, seed)
-        for name, press in admissible_presses(folder)
-        if press.structure_name == "reference"
-        or press.provenance.get("ensemble", {}).get("centre") == "reference"
-    ]
+    seen = set()
+    for name, press in admissible_presses(folder):
+        structure = press.structure_name
+        if structure == "reference" or structure not in seen:
+            out.append((name, press, seed))
+            seen.add(structure)
+    return out
 
 
 def supervision_presses(
