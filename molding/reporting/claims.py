@@ -95,11 +95,11 @@ def _either(res, key):
     readings of y_e: :func:`eq35_verdicts`)."""
     a, s = res["identification"]["apriori"][key], res["identification"]["simulation"][key]
     if a and s:
-        return REPRODUCED, "holds for both readings of y_e"
+        return REPRODUCED, "holds for both headline readings of y_e (a-priori and simulation)"
     if a or s:
         which = "a-priori prediction" if a else "final-model simulation"
         return PARTIAL, f"holds only for the {which} error"
-    return NOT, "fails for both readings of y_e"
+    return NOT, "fails for both headline readings of y_e (a-priori and simulation)"
 
 
 #: The Table 4 claims and the ordering each reads: ``{claim: (ordering, score)}`` with
@@ -418,8 +418,9 @@ def evaluate_claims(res=None):
     """One row per claim C1-C10 with our figure and a verdict.
 
     Verdict rules are stated in each row's ``reason``; "partially" marks a
-    claim whose direction holds but not all of it, or holds under one of the
-    two readings the paper allows. Each claim is one rule of :data:`CLAIM_RULES`.
+    claim whose direction holds but not all of it, or (C1, C3) holds under one of the
+    two headline readings of y_e, the a-priori prediction and the simulation (every reading:
+    :func:`eq35_verdicts`). Each claim is one rule of :data:`CLAIM_RULES`.
 
     Parameters
     ----------
