@@ -265,11 +265,12 @@ def test_press_table_gives_each_press_its_structure_and_facts():
                             "identification": {"n_samples_filling_cycle0": n}}}  # fmt: skip
 
     presses = {"s01": {"structure": "reference", "admissible": ensemble.AS_REFERENCE},
-               "cross_wlf": {"structure": "cross_wlf", "admissible": None}}  # fmt: skip
+               "cross_wlf": {"structure": "cross_wlf", "admissible": None,
+                             "filling_samples": 69}}  # fmt: skip
     t = ensemble.press_table(presses, {"reference": ev(0.0, 78), "s01": ev(0.125, 80)})
     assert t["press"] == ["reference", "s01", "cross_wlf"]
     assert t["structure"] == ["reference", "reference", "cross_wlf"]
     assert t["cp4_saturated_fraction"][:2] == [0.0, 0.125] and math.isnan(
         t["cp4_saturated_fraction"][2]
     )
-    assert t["table1_filling_samples"][:2] == [78, 80]
+    assert t["table1_filling_samples"] == [78, 80, 69]  # the last from its calibration report

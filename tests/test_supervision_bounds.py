@@ -122,3 +122,23 @@ def test_paired_comparison_flags_a_worse_supervisor():
     assert R.paired_comparison(un, same)[("x", "plain")]["never_worse"]
     out = R.paired_comparison(un, worse)[("x", "plain")]
     assert out["worse_cycles"] == pytest.approx(0.1) and not out["never_worse"]
+
+
+def test_held_out_presses_take_each_variants_own_calibration_first(tmp_path):
+    from molding.press.machine import load_machine_params
+
+    ref = load_machine_params()
+
+    def save(name, centre, admissible="as good as the reference", **structure):
+        p = ref.replace(**structure)
+        p.provenance = {"admissible": admissible, "ensemble": {"centre": centre}}
+        p.to_json(tmp_path / f"{name}.json")
+
+    save("s01", None)
+    save("s02", None, admissible=None)
+    save("cross_wlf-s01", "cross_wlf", viscosity="cross_wlf")
+    save("cross_wlf", "reference", viscosity="cross_wlf")
+    save("second_order-s01", "second_order", valve="second_order")
+    save("second_order-s02", "second_order", valve="second_order")
+    names = [n for n, _, _ in R.held_out_presses(tmp_path)]
+    assert names[3:] == ["s01", "cross_wlf", "second_order-s01"]

@@ -612,8 +612,10 @@ def load_members(presses=None, results=None):
     -------
     tuple of dict
         ``(presses, evaluations)``: ``presses`` is ``{id: {"ensemble", "admissible",
-        "not_admissible_because", "shortfalls", "structure"}}`` from each press's provenance
-        (``structure``: :attr:`~molding.press.MachineParams.structure_name`), sorted by id;
+        "not_admissible_because", "shortfalls", "structure", "filling_samples"}}`` from each
+        press's provenance (``structure``: :attr:`~molding.press.MachineParams.structure_name`;
+        ``filling_samples``: its Table 1 record on seed 0, from its calibration report), sorted
+        by id;
         ``evaluations`` is ``{id: evaluation}`` of the reference and of the admissible presses
         whose evaluation names the saved press's hash (a stale or orphaned evaluation is left
         out).
@@ -628,6 +630,7 @@ def load_members(presses=None, results=None):
         out_p[f.stem] = {k: pv.get(k) for k in ("ensemble", "admissible",
                                                  "not_admissible_because", "shortfalls")}  # fmt: skip
         out_p[f.stem]["structure"] = MachineParams.from_json(text).structure_name
+        out_p[f.stem]["filling_samples"] = pv["residuals"]["per_seed"]["0"]["filling_samples"]
         if pv.get("admissible"):
             texts[f.stem] = text
     ev = {}
@@ -813,8 +816,10 @@ def press_table(presses, evaluations):
     -------
     dict
         Columns ``press, structure, admissible, cp4_saturated_fraction,
-        table1_filling_samples`` (lists), the reference first; the two facts are NaN for a
-        press without an evaluation.
+        table1_filling_samples`` (lists), the reference first; the saturated fraction is NaN
+        for a press without an evaluation (one not admissible), the record length comes from
+        the evaluation or else from the press's calibration report (the same run: seed 0,
+        cycle 0).
     """
     ids = [REFERENCE_ID, *presses]
     cols = {k: [] for k in ("press", "structure", "admissible", "cp4_saturated_fraction",
@@ -829,8 +834,8 @@ def press_table(presses, evaluations):
             math.nan if res is None else float(res["cp_runs"]["CP-4"]["saturated"])
         )
         cols["table1_filling_samples"].append(
-            math.nan if res is None else int(res["identification"]["n_samples_filling_cycle0"])
-        )
+            int(res["identification"]["n_samples_filling_cycle0"]) if res is not None
+            else presses.get(m, {}).get("filling_samples", math.nan))  # fmt: skip
     return cols
 
 

@@ -852,13 +852,16 @@ def held_out_presses(folder=None, seed=0):
     ref = load_machine_params()
     out = [("reference", ref, seed)]
     out += [(f"reference seed {s}", ref, s) for s in HELD_OUT_SEEDS if s != seed]
-    seen = set()
-    for name, press in admissible_presses(folder):
-        structure = press.structure_name
-        if structure == "reference" or structure not in seen:
-            out.append((name, press, seed))
-            seen.add(structure)
-    return out
+    presses = admissible_presses(folder)
+    out += [(name, press, seed) for name, press in presses if press.structure_name == "reference"]
+    variants = {}
+    for name, press in presses:
+        if press.structure_name == "reference":
+            continue
+        own = press.provenance.get("ensemble", {}).get("centre") == "reference"
+        if own or press.structure_name not in variants:  # its own calibration comes first
+            variants[press.structure_name] = (name, press)
+    return out + [(name, press, seed) for name, press in sorted(variants.values())]
 
 
 def supervision_presses(
