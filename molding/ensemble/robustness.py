@@ -539,7 +539,8 @@ def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=None, results=
                 texts[s["id"]] = (presses / f"{s['id']}.json").read_text(encoding="utf-8")
             else:
                 todo.append(s)
-        evals = [m for m in texts if status[m] and not _evaluated(results, m, texts[m], budget)]
+        evals = [m for m in texts
+                 if _scored(status[m], texts[m]) and not _evaluated(results, m, texts[m], budget)]  # fmt: skip
         bar = _Bar(len(todo) + sum(map(len, waiting.values())) + len(evals), log)
         futures = as_completed()
 
@@ -561,7 +562,7 @@ def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=None, results=
                 paths.atomic_write_text(presses / f"{member}.json", out)
                 status[member], texts[member] = pv["admissible"], out
                 bar.step(f"{member}: {pv['admissible'] or 'not admissible'}")
-                if pv["admissible"]:
+                if _scored(pv["admissible"], out):
                     bar.total += 1
                     futures.add(_submit_eval(client, member, out, budget))
                 for s in waiting.pop(member, []):
@@ -575,6 +576,15 @@ def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=None, results=
             client.close()
             if cluster is not None:
                 cluster.close()
+
+
+def _scored(admissible, press_text):
+    """Whether a press's claims are evaluated: an admissible press, and every press of a
+    structural variant (admissible or not: its verdicts are shown beside the robustness,
+    not counted in it)."""
+    return bool(admissible) or "structure" in json.loads(press_text)["provenance"].get(
+        "ensemble", {}
+    )
 
 
 def _key(kind, member):
@@ -616,9 +626,9 @@ def load_members(presses=None, results=None):
         press's provenance (``structure``: :attr:`~molding.press.MachineParams.structure_name`;
         ``filling_samples``: its Table 1 record on seed 0, from its calibration report), sorted
         by id;
-        ``evaluations`` is ``{id: evaluation}`` of the reference and of the admissible presses
-        whose evaluation names the saved press's hash (a stale or orphaned evaluation is left
-        out).
+        ``evaluations`` is ``{id: evaluation}`` of the reference, of the admissible presses and
+        of every structural variant's press, whose evaluation names the saved press's hash (a
+        stale or orphaned evaluation is left out).
     """
     presses = PRESSES if presses is None else presses
     results = Path(EVALUATIONS if results is None else results)
@@ -631,7 +641,7 @@ def load_members(presses=None, results=None):
                                                  "not_admissible_because", "shortfalls")}  # fmt: skip
         out_p[f.stem]["structure"] = MachineParams.from_json(text).structure_name
         out_p[f.stem]["filling_samples"] = pv["residuals"]["per_seed"]["0"]["filling_samples"]
-        if pv.get("admissible"):
+        if _scored(pv.get("admissible"), text):
             texts[f.stem] = text
     ev = {}
     for member, text in texts.items():
@@ -887,6 +897,18 @@ def robustness_markdown(summary, presses, evaluations=None):
     if rejected:
         lines += ["", "Not admissible (targets missed by more than the reference misses them):", ""]
         lines += [f"- {m}: {'; '.join(p['not_admissible_because'])}" for m, p in rejected.items()]
+    shown = [m for m in (evaluations or {}) if m != REFERENCE_ID and not presses[m]["admissible"]]
+    if shown:
+        short = {"reproduced": "yes", "partially": "part", "not reproduced": "no"}
+        verdicts = {m: {r["id"]: r["verdict"] for r in member_claims(evaluations[m])}
+                    for m in (REFERENCE_ID, *shown)}  # fmt: skip
+        lines += ["", "Verdicts on the structural variants' presses that are not admissible (for "
+                  "information, not counted above; yes = reproduced, part = partially, no = not "
+                  "reproduced):", "", "| claim | reference | " + " | ".join(shown) + " |",
+                  "|---|---|" + "---|" * len(shown)]  # fmt: skip
+        for cid in CLAIM_QUANTITIES:
+            cells = [short[verdicts[m][cid]] for m in (REFERENCE_ID, *shown)]
+            lines.append(f"| {cid} | " + " | ".join(cells) + " |")
     if evaluations is not None:
         t = press_table(presses, evaluations)
         lines += ["", "Per press: CP-4's saturated fraction of the closed-loop fill (C9 needs the "
@@ -916,13 +938,16 @@ def saved_robustness(presses=None, results=None):
     -------
     tuple
         ``(presses, table, summary)`` of :func:`load_members`, :func:`verdict_table` and
-        :func:`robustness_summary`; ``table`` and ``summary`` are None when no evaluation is
-        saved.
+        :func:`robustness_summary` over the reference and the admissible presses (a variant's
+        press that is not admissible is evaluated but not counted); ``table`` and ``summary``
+        are None when no evaluation is saved.
     """
     members, evaluations = load_members(presses, results)
-    if not evaluations:
+    counted = {m: e for m, e in evaluations.items()
+               if m == REFERENCE_ID or members[m]["admissible"]}  # fmt: skip
+    if not counted:
         return members, None, None
-    table = verdict_table(evaluations, {m: p["structure"] for m, p in members.items()})
+    table = verdict_table(counted, {m: p["structure"] for m, p in members.items()})
     return members, table, robustness_summary(table)
 
 
