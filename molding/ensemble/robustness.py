@@ -1137,7 +1137,7 @@ def main(argv=None):
     ok = [m for m, s in status.items() if s]
     print(f"{len(ok)} of {len(status)} presses admissible (reference included): "
           f"{sum(1 for s in status.values() if s == STRICT)} strictly")  # fmt: skip
-    for f in sorted(Path(a.presses).glob("*.json")):
+    for f in sorted(_writable(a.presses).glob("*.json")):
         pv = json.loads(f.read_text(encoding="utf-8"))["provenance"]
         if not pv.get("admissible"):
             print(f"  {f.stem} not admissible: {'; '.join(pv.get('not_admissible_because', []))}")
