@@ -240,7 +240,10 @@ def test_robustness_across_structures():
     assert s["structures"] == {"reference": {"presses": 2, "agree": 2},
                                "cross_wlf": {"presses": 2, "agree": 1}}  # fmt: skip
     text = ensemble.robustness_reading({"C1": s}, {"x": (0.0, 0.01)}, 0.1)
-    assert "C1 (differs on cross_wlf)" in text and "1 structural variants (cross_wlf)" in text
+    assert "C1 (differs on cross_wlf)" in text and "with an admissible press (cross_wlf)" in text
+    saved = {"x": {"structure": "flow_length"}, "y": {"structure": "cross_wlf"}}
+    text = ensemble.robustness_reading({"C1": s}, {"x": (0.0, 0.01)}, 0.1, saved)
+    assert "none of flow_length has one" in text
 
 
 def test_near_edge_and_the_robustness_reading():

@@ -21,20 +21,21 @@ from molding.studies import reliability as R
 from molding.utils import paths
 
 #: (scenario, form) -> (presses within RMS_BOUND, presses never worse), as committed, for the
-#: rows that miss a bound on some press (of 12). Why: drift, the supervisor cannot tell a
-#: drifting reading from a changed melt path by the two pressures, so it records the drift and
-#: leaves the loop alone (the error is the unsupervised one); lost excitation, the set-point
-#: itself is frozen and resumes with a step no loop can follow; spikes (observer), unsupervised
-#: already beyond the bound on some presses, and left to the adaptation; dropout (observer), the
-#: virtual reading is worse than holding the output in a few cycles of some presses while far
-#: better on average.
+#: rows that miss a bound on some press (of 13: the reference on three seeds, the nine
+#: admissible presses of its structure and the second-order valve's first admissible press).
+#: Why: drift, the supervisor cannot tell a drifting reading from a changed melt path by the
+#: two pressures, so it records the drift and leaves the loop alone (the error is the
+#: unsupervised one); lost excitation, the set-point itself is frozen and resumes with a step
+#: no loop can follow; spikes (observer), unsupervised already beyond the bound on some
+#: presses, and left to the adaptation; dropout (observer), the virtual reading is worse than
+#: holding the output in a few cycles of some presses while far better on average.
 SHORT = {
-    ("dropout", "observer"): (12, 11),
-    ("spikes", "observer"): (10, 12),
-    ("drift", "plain"): (0, 12),
-    ("drift", "observer"): (0, 12),
-    ("lost_excitation", "plain"): (3, 12),
-    ("lost_excitation", "observer"): (8, 12),
+    ("dropout", "observer"): (13, 12),
+    ("spikes", "observer"): (11, 13),
+    ("drift", "plain"): (0, 13),
+    ("drift", "observer"): (0, 13),
+    ("lost_excitation", "plain"): (4, 13),
+    ("lost_excitation", "observer"): (8, 13),
 }
 #: (press, form) whose false-alarm rate exceeds the budget, as committed.
 FALSE_ALARMS_OVER = set()

@@ -1005,7 +1005,7 @@ def near_edge(spread, span, fraction=NEAR_EDGE):
     return [k for k, (lo, hi) in spread.items() if max(-lo, hi) >= fraction * span]
 
 
-def robustness_reading(summary, spread, span):
+def robustness_reading(summary, spread, span, presses=None):
     """The reading of the robustness summary, as notebook 12 prints it.
 
     Parameters
@@ -1016,6 +1016,9 @@ def robustness_reading(summary, spread, span):
         :func:`parameter_spread` (the presses of the reference's structure).
     span : float
         Half-width of the search box (decades).
+    presses : dict, optional
+        The presses of :func:`load_members`: with them, the structures saved without an
+        admissible press are named.
 
     Returns
     -------
@@ -1039,9 +1042,18 @@ def robustness_reading(summary, spread, span):
         for c, s in summary.items()
         if c in changed
     }
+    saved = dict.fromkeys(p["structure"] for p in (presses or {}).values())
+    missing = [k for k in saved if k != REFERENCE_ID and k not in first["structures"]]
     structures_text = (
-        f"* Across structures: {len(variants)} structural variants ({', '.join(variants)}) "
-        "beside the reference's. "
+        f"* Across structures: the structural variants with an admissible press "
+        f"({', '.join(variants)}) beside the reference's"
+        + (
+            f"; none of {', '.join(missing)} has one (their presses' verdicts are listed "
+            "beside the table, not counted)"
+            if missing
+            else ""
+        )
+        + ". "
         + (
             "Robust over the reference's structure but not over every structure: "
             + "; ".join(f"{c} (differs on {', '.join(k)})" for c, k in lost.items())
