@@ -825,8 +825,8 @@ def press_table(presses, evaluations):
     Returns
     -------
     dict
-        Columns ``press, structure, admissible, cp4_saturated_fraction,
-        table1_filling_samples`` (lists), the reference first; the saturated fraction is NaN
+        Columns ``press, structure, admissible`` (the rule, or ``"no"``),
+        ``cp4_saturated_fraction, table1_filling_samples`` (lists), the reference first; the saturated fraction is NaN
         for a press without an evaluation (one not admissible), the record length comes from
         the evaluation or else from the press's calibration report (the same run: seed 0,
         cycle 0).
@@ -839,7 +839,9 @@ def press_table(presses, evaluations):
         res = None if ev is None else ev["results"]
         cols["press"].append(m)
         cols["structure"].append(REFERENCE_ID if m == REFERENCE_ID else presses[m]["structure"])
-        cols["admissible"].append(AS_REFERENCE if m == REFERENCE_ID else presses[m]["admissible"])
+        cols["admissible"].append(
+            AS_REFERENCE if m == REFERENCE_ID else presses[m]["admissible"] or "no"
+        )
         cols["cp4_saturated_fraction"].append(
             math.nan if res is None else float(res["cp_runs"]["CP-4"]["saturated"])
         )
@@ -918,7 +920,7 @@ def robustness_markdown(summary, presses, evaluations=None):
                   "|---|---|---|---|---|"]  # fmt: skip
         for i, m in enumerate(t["press"]):
             sat, n = t["cp4_saturated_fraction"][i], t["table1_filling_samples"][i]
-            lines.append(f"| {m} | {t['structure'][i]} | {t['admissible'][i] or 'no'} | "
+            lines.append(f"| {m} | {t['structure'][i]} | {t['admissible'][i]} | "
                          + ("–" if math.isnan(sat) else f"{100 * sat:.1f} %") + " | "
                          + ("–" if isinstance(n, float) else f"{n}") + " |")  # fmt: skip
     return "\n".join(lines) + "\n"

@@ -178,7 +178,6 @@ def cross(dp, r0, pstar, n):
     e = 1.0 - n
     la = math.log(a)
     y = la if la < 0.0 else la / n  # the Newtonian or the power-law asymptote
-    slope = 1.0
     for _ in range(CROSS_ITERATIONS):
         w = math.exp(e * y)
         f = y - math.log1p(w) - la
