@@ -219,7 +219,7 @@ def parameter_table_markdown(params):
         "| parameter | value | unit | typical range | inside | source or argument |",
         "|---|---|---|---|---|---|",
     ]
-    unused = set(OPTIONAL_FIELDS) - set(params.structure_fields())
+    unused = params.unused_fields()
     for name, unit in MachineParams.units().items():
         if name not in TYPICAL or name in unused:
             continue
@@ -430,7 +430,7 @@ class MachineParams:
         str
             The JSON text.
         """
-        unused = set(OPTIONAL_FIELDS) - set(self.structure_fields())
+        unused = self.unused_fields()
         data = {
             "parameters": {
                 f.name: {
@@ -530,21 +530,21 @@ class MachineParams:
         chosen = [c for name, c in self.structure.items() if c != K.STRUCTURES[name][0]]
         return "+".join(chosen) or "reference"
 
-    def structure_fields(self):
-        """The structure fields that differ from the reference and the parameters of the
-        chosen variants (:data:`VARIANT_FIELDS`): what :meth:`to_json` writes beyond the
-        reference structure's fields.
+    def unused_fields(self):
+        """The fields of :data:`OPTIONAL_FIELDS` this press does not use: a structure field at
+        the reference's choice, a variant's parameters when that variant is not chosen
+        (:data:`VARIANT_FIELDS`). :meth:`to_json` leaves them out.
 
         Returns
         -------
-        list of str
+        set of str
             Field names.
         """
-        out = []
+        used = set()
         for name, choice in self.structure.items():
             if choice != K.STRUCTURES[name][0]:
-                out += [name, *VARIANT_FIELDS.get((name, choice), ())]
-        return out
+                used |= {name, *VARIANT_FIELDS.get((name, choice), ())}
+        return set(OPTIONAL_FIELDS) - used
 
     @property
     def cavity_volume(self):

@@ -201,14 +201,14 @@ def eq35_markdown(ident, rows):
     return "\n".join(lines) + "\n"
 
 
-def _readings_text(ident, key):
-    """``"; per reading: a-priori yes, ..."`` for a C1/C3 ordering (empty for results
-    saved before the readings existed)."""
-    present = [r for r in READING_NAMES if r in ident and key in ident[r]]
-    if len(present) < len(READING_NAMES):
+def _readings_text(ident, cid):
+    """``"; per reading of y_e: a-priori yes, ..."`` for claim ``cid`` (:func:`eq35_verdicts`;
+    empty for results saved before every reading existed)."""
+    rows = [r for r in eq35_verdicts(ident) if r["claim"] == cid]
+    if len(rows) < len(READING_NAMES):
         return ""
     return "; per reading of y_e: " + ", ".join(
-        f"{READING_NAMES[r]} {'yes' if ident[r][key] else 'no'}" for r in present
+        f"{READING_NAMES[r['reading']]} {'yes' if r['holds'] else 'no'}" for r in rows
     )
 
 
@@ -225,8 +225,7 @@ def _c1(res):
         f"(paper {ident['paper_vn_ratio_second_to_first_075']:.2g}); after the "
         f"{ident['burn_in_samples']}-sample burn-in V_N(1st, 0.75) = "
         f"{ident['vn_first_order_075_burn']:.3g} MPa^2, ordering holds: "
-        f"{ident['apriori_burn']['first_below_second_all_lambda']}"
-        + _readings_text(ident, "first_below_second_all_lambda"),
+        f"{ident['apriori_burn']['first_below_second_all_lambda']}" + _readings_text(ident, "C1"),
         v,
         why
         + " over the whole filling record, the rule fixed before the burn-in was added"
@@ -263,8 +262,7 @@ def _c3(res):
         "Table 4",
         f"a-priori: {pa['first_grows_with_lambda']}, simulation: {sim['first_grows_with_lambda']}"
         f"; after burn-in: {ident['apriori_burn']['first_grows_with_lambda']}, "
-        f"{ident['simulation_burn']['first_grows_with_lambda']}"
-        + _readings_text(ident, "first_grows_with_lambda"),
+        f"{ident['simulation_burn']['first_grows_with_lambda']}" + _readings_text(ident, "C3"),
         v,
         why,
     )

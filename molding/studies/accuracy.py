@@ -213,7 +213,8 @@ def integrator_accuracy(params=None, seed=0, n_cycles=20, openings=ex.TEXT_OPENI
     Returns
     -------
     list of dict
-        One row per experiment and quantity: ``experiment``, ``quantity``,
+        One row per experiment and quantity: ``structure`` (the press's
+        :attr:`~molding.press.MachineParams.structure_name`), ``experiment``, ``quantity``,
         ``unit``, ``tolerance``, ``reference`` (its value, NaN for
         trajectories), then the error of ``old_default``, ``new_default`` and
         ``new_fine`` against it (absolute, relative or in standard errors, see
@@ -230,6 +231,7 @@ def integrator_accuracy(params=None, seed=0, n_cycles=20, openings=ex.TEXT_OPENI
         for quantity, value in ref.items():
             tol, unit, kind = TOLERANCES[quantity]
             row = {
+                "structure": cfg["new_default"].structure_name,
                 "experiment": experiment,
                 "quantity": quantity,
                 "unit": unit if kind != "rel" else "relative",
@@ -263,17 +265,12 @@ def structures_accuracy(params=None, seed=0, n_cycles=20, openings=ex.TEXT_OPENI
     Returns
     -------
     list of dict
-        The rows of :func:`integrator_accuracy` per structure, each with ``structure`` (its
-        :attr:`~molding.press.MachineParams.structure_name`), the press's own first.
+        The rows of :func:`integrator_accuracy` per structure, the press's own first.
     """
     params = load_machine_params() if params is None else params
     presses = [params] + [params.replace(**{name: choice})
                           for name, choices in STRUCTURES.items() for choice in choices[1:]]  # fmt: skip
-    return [
-        {"structure": p.structure_name, **row}
-        for p in presses
-        for row in integrator_accuracy(p, seed, n_cycles, openings)
-    ]
+    return [row for p in presses for row in integrator_accuracy(p, seed, n_cycles, openings)]
 
 
 #: Columns of ``results/integrator_accuracy.csv``.
@@ -302,7 +299,7 @@ def accuracy_markdown(table):
     )
     lines = [head, "|---|---|---|---|---|---|---|---|---|---|"]
     for r in table:
-        cells = [r.get("structure", "reference"), r["experiment"], r["quantity"], r["unit"],
+        cells = [r["structure"], r["experiment"], r["quantity"], r["unit"],
                  f"{r['tolerance']:g}"]  # fmt: skip
         cells += [f"{r[k]:.2g}" for k in ("old_default", "new_default", "new_fine")]
         cells += [f"{r['new_default_vs_fine']:.2g}", "yes" if r["new_within"] else "**no**"]
@@ -322,7 +319,6 @@ def write_accuracy(table, csv_path, md_path):
     """
     lines = [",".join(COLUMNS)]
     for r in table:
-        r = {"structure": "reference", **r}
         lines.append(
             ",".join(str(r[k]) if isinstance(r[k], str | bool) else f"{r[k]:.6g}" for k in COLUMNS)
         )
