@@ -69,12 +69,12 @@ def test_cycle_i_matches_the_one_at_a_time_run(batched, theta0, i):
         ("p_true", ref.record.p_true, batched.p_true[i]),
         ("p_end", ref.record.p, batched.p_end[i]),
     ]:
-        np.testing.assert_allclose(b, a, rtol=0, atol=1e-9, err_msg=name)
+        np.testing.assert_array_equal(b, a, err_msg=name)  # the same compiled cycle
     np.testing.assert_array_equal(batched.active[i], ref.active)
     res = batched.result(i)
     np.testing.assert_array_equal(res.phase, ref.phase)
     for key in batch.METRICS:
-        assert batched.metrics[key][i] == pytest.approx(ref.metrics[key], abs=1e-9, nan_ok=True)
+        np.testing.assert_array_equal(batched.metrics[key][i], ref.metrics[key], err_msg=key)
 
 
 def test_grid_broadcasting_and_shapes(theta0):
@@ -127,6 +127,27 @@ def test_pure_python_batch_path_gives_the_same_cycle(tmp_path):
     assert not out["0"]["numba"] and out["1"]["numba"]
     for key in ("p", "u", "th"):
         np.testing.assert_allclose(out["1"][key], out["0"][key], rtol=0, atol=1e-9)
+
+
+def test_every_engine_shares_one_compiled_cycle():
+    """The batch, closed_loop_cycle, a supervised fault cycle and a fixed RST controller run
+    one compiled specialization of the cycle: a second one would cost a fresh clone another
+    cold compile of the whole loop (about half a minute)."""
+    code = (
+        "import numpy as np; from molding import experiments as E; from molding.experiments import batch, compiled;"
+        "from molding.algorithms.rst import RSTController, pi_design;"
+        "from molding.algorithms.supervision import Thresholds; from molding.studies import reliability as R;"
+        "batch.run_closed_loop_batch(3, 0.75, 0.7, 0.5, 90.0, 3.1, duration=0.5, progress=False);"
+        "E.closed_loop_cycle(**E.table3_settings('CP-2'), duration=0.5);"
+        "th = E.default_theta0(0);"
+        "R.fault_cycle('spikes', 0.6, 0, 0, th, duration=2.0, thresholds=Thresholds());"
+        "d = pi_design(th[0], th[1], 0.02, 0.7);"
+        "E.closed_loop_cycle(**E.table3_settings('CP-2'), duration=0.5,"
+        " controller=RSTController(d['f'], d['g'], d['h'], 0.5, 90.0));"
+        "print(len(compiled.fault_cycle.signatures), len(compiled.run_cycles.signatures))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+    assert out.stdout.split() == ["1", "1"], out.stdout
 
 
 # -- the scalar kernels equal the general algorithms ---------------------------------------------

@@ -1,5 +1,6 @@
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -178,9 +179,11 @@ def test_numba_cache_is_keyed_by_every_kernel_module():
 
     pkg = Path(_jit.__file__).parents[1]
     with_kernels = {
-        p.relative_to(pkg).as_posix() for p in pkg.rglob("*.py") if "@njit" in p.read_text()
+        p.relative_to(pkg).as_posix()
+        for p in pkg.rglob("*.py")
+        if re.search(r"^\s*@(numba\.)?njit", p.read_text(), re.MULTILINE)
     }
-    assert with_kernels <= set(_jit.KERNEL_SOURCES)
+    assert with_kernels == set(_jit.KERNEL_SOURCES)  # and no module without kernels
 
 
 def test_json_round_trip_and_units(tmp_path, params):

@@ -3,29 +3,30 @@
 :func:`run_closed_loop_batch` replays :func:`molding.experiments.closed_loop_cycle`
 for many cycles, with the tuning (lambda, t1, alpha_o, valve bounds, slope)
 given per cycle, so that tuning maps and Monte Carlo studies take seconds.
-The cycles are independent; a numba kernel runs them in parallel over the
-cores (``prange``), on the same scalar press kernel as the one-at-a-time
-machine (:mod:`molding.press.kernel`) and on scalar forms of the RLS/STR
-arithmetic (:mod:`molding.algorithms.kernels`). Without numba (or with
-``MOLDING_NUMBA=0``) the same kernel runs as plain Python: the pure-NumPy
-path, identical in results and much slower.
-
-Cycle ``i`` agrees with ``closed_loop_cycle(seed=seed, cycle=cycles[i], ...)``
-to 1e-9 (``tests/test_batch.py``). Pressures in MPa, time in s, opening in %.
+Each cycle is the compiled closed-loop cycle itself
+(:func:`molding.experiments.compiled.fault_cycle`, without faults or supervisor), run by
+:func:`~molding.experiments.compiled.run_cycles` one after the other in each of
+:func:`molding.utils.jit.threads` threads (the kernels release the GIL): cycle ``i`` is
+``closed_loop_cycle(seed=seed, cycle=cycles[i], ...)``, the same numbers
+(``tests/test_batch.py``). Without numba (or with ``MOLDING_NUMBA=0``) the same kernels run
+as plain Python in one thread: the pure-NumPy path, identical in results and much slower.
+Pressures in MPa, time in s, opening in %.
 """
 
 from __future__ import annotations
 
 import math
-from collections import namedtuple
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from molding.algorithms import kernels as SK
+from molding.algorithms import supervision as SV
 from molding.algorithms.controllers import B1_MIN
 from molding.algorithms.setpoint import EQ34_COEFFICIENT, EQ34_INTERCEPT
 from molding.experiments.closedloop import default_theta0
+from molding.experiments.compiled import run_cycles, work_arrays
 from molding.experiments.result import ClosedLoopResult, tracking_metrics
 from molding.experiments.settings import LOOP
 from molding.press import kernel as K
@@ -38,87 +39,12 @@ from molding.press.machine import (
     params_vector,
 )
 from molding.utils import validation as v
-from molding.utils.jit import borrowed, njit, prange
+from molding.utils.jit import threads
 
 __all__ = ["run_closed_loop_batch", "BatchResult", "METRICS", "progress_bar"]
 
 #: Per-cycle metrics of :func:`molding.experiments.tracking_metrics`.
 METRICS = ("rms_error", "lag", "realized_slope", "saturated", "u_tv", "peak", "peak_error")
-
-
-#: What ``_kernel`` takes, as named records: the presses (per cycle: initial kernel
-#: state, constants and transducer draws; the parameter vector, integrator, noise,
-#: quantisation), the loop (samples, interval, the schedule; slopes and peaks per cycle),
-#: the STRs (settings per cycle, the initial estimate and covariance), the outputs and the
-#: per-cycle scratch.
-Presses = namedtuple("Presses", "S0 C draws prm n_sub method sd q")
-Loops = namedtuple("Loops", "n dt u_start start_fill tau_p slope p_pp")
-Controllers = namedtuple("Controllers", "CFG theta0 p0")
-Outputs = namedtuple("Outputs", "Y U R V TH ACT PHC PT")
-
-
-@njit(parallel=True)
-def _kernel(presses, loops, ctls, out, SCRATCH):
-    """Many closed-loop cycles of the STR at once (one per row of ``presses.S0``)."""
-    S0, C, draws, prm, n_sub, method, sd, q = presses
-    n, dt, u_start, start_fill, tau_p, slope, p_pp = loops
-    CFG, theta0, p0 = ctls
-    Y, U, R, V, TH, ACT, PHC, PT = out
-    vr = prm[K.V_RUNNER]
-    vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
-    prm = borrowed(prm)
-    opts = SK.plain_options()  # the estimator's trace ceiling alone
-    fb, fa, fzi, fz = np.zeros(1), np.zeros(1), np.zeros(0), np.zeros((2, 0))  # no filter
-    for i in prange(S0.shape[0]):
-        # the cycle's state and scratch: views into the arguments without a
-        # reference count (the arguments outlive the loop), so that the calls
-        # below pass them without atomic increments
-        s = borrowed(S0[i])
-        c = borrowed(C[i])
-        cfg = borrowed(CFG[i])
-        w = borrowed(SCRATCH[i])
-        th = w[0:2]
-        th[:] = theta0
-        P = w[2:6].reshape((2, 2))
-        P[:] = 0.0
-        P[0, 0] = P[1, 1] = p0
-        design = w[6:9]
-        design[:] = 0.0
-        work = w[9:15].reshape((3, 2))
-        rls_state = w[15 : 15 + SK.N_STATE]
-        rls_state[:] = 0.0
-        mem = w[15 + SK.N_STATE : 15 + SK.N_STATE + SK.N_MEM]
-        mem[:] = 0.0
-        mem[SK.MEM_V_OUT] = math.nan
-        SK.str_design(th[0], th[1], cfg[SK.CFG_T1], cfg[SK.CFG_ALPHA], cfg[SK.CFG_B1_MIN], design)
-        y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[i, 0])
-        Y[i, 0] = y
-        sched = w[15 + SK.N_STATE + SK.N_MEM : 15 + SK.N_STATE + SK.N_MEM + SK.N_SCHED]
-        sched[:] = math.nan
-        for k in range(n):
-            t = k * dt
-            fill = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
-            PHC[i, k] = np.int8(s[K.PHASE])
-            r = SK.setpoint_schedule(
-                sched, t, y, fill, s[K.PHASE] >= K.PACKING, dt, slope[i], p_pp[i], tau_p, start_fill
-            )
-            manual = math.isnan(sched[SK.SCHED_T_START])
-            # P0 is not read: no covariance resetting here
-            uk = SK.str_step(cfg, mem, design, th, P, P, opts, rls_state, work, fb, fa, fzi, fz,
-                             r, y, u_start if manual else math.nan, True)  # fmt: skip
-            if manual:
-                V[i, k] = math.nan
-            else:
-                V[i, k] = mem[SK.MEM_V_OUT]
-                ACT[i, k] = True
-            R[i, k] = r
-            U[i, k] = uk
-            TH[i, k, 0] = th[0]
-            TH[i, k, 1] = th[1]
-            K.step(s, c, prm, uk, dt, n_sub, method)
-            y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[i, 1 + 2 * k])
-            Y[i, k + 1] = y
-            PT[i, k] = s[K.P]
 
 
 def _per_cycle(name, value, n, check):
@@ -383,45 +309,59 @@ def run_closed_loop_batch(
         S0[i], C[i] = initial_state(params, machine.cycle_variation(int(cyc)))
         np.random.default_rng([seed, int(cyc), 1]).standard_normal(out=draws[i])
     p_pp = EQ34_INTERCEPT + EQ34_COEFFICIENT * slope
-    out = {
-        "Y": np.empty((n, steps + 1)),
-        "U": np.empty((n, steps)),
-        "R": np.empty((n, steps)),
-        "V": np.empty((n, steps)),
-        "TH": np.empty((n, steps, 2)),
-        "ACT": np.zeros((n, steps), dtype=bool),
-        "PHC": np.empty((n, steps), dtype=np.int8),
-        "PT": np.empty((n, steps)),
-    }
-    prm = params_vector(params)
     # per-cycle settings of the STR (slots CFG_* of molding.algorithms.kernels)
     cfg = np.zeros((n, SK.N_CFG))
     cfg[:, SK.CFG_FORGETTING], cfg[:, SK.CFG_TRACE_MAX], cfg[:, SK.CFG_B1_MIN] = lam, 2 * p0, B1_MIN
     cfg[:, SK.CFG_T1], cfg[:, SK.CFG_ALPHA], cfg[:, SK.CFG_U_MIN], cfg[:, SK.CFG_U_MAX] = (
         t1, alpha, lo, hi,
     )  # fmt: skip
-    # per-cycle scratch of the kernel: theta (2), P (2 x 2), design (3), work (3 x 2), the
-    # estimator's counters, the STR's memory and the set-point schedule
-    scratch = np.empty((n, 15 + SK.N_STATE + SK.N_MEM + SK.N_SCHED))
+    prm = params_vector(params)
+    empty = np.zeros(0)
+    shared = (
+        (prm, prm, empty, machine.n_sub, machine.method, params.pressure_noise,
+         params.nozzle_noise, params.quantisation),
+        (steps, dt, u_start, start_fill, tau_p),
+        (th0, p0 * np.eye(2), SK.plain_options(), np.zeros(1), np.zeros(1), empty, False,
+         np.zeros(1), empty, empty, empty, empty),
+        (np.zeros(0, np.int64), np.zeros((0, 4))),
+        (False, np.zeros(SV.N_SCFG), np.zeros(SV.N_SMEM), empty, np.zeros((2, SV.N_DET)),
+         np.zeros((0, SV.N_ALARM_COLUMNS))),
+    )  # fmt: skip
+    per_cycle = (S0, C, draws, slope, p_pp, cfg)
+    out = {
+        "Y": np.empty((n, steps)), "U": np.empty((n, steps)), "R": np.empty((n, steps)),
+        "V": np.full((n, steps), np.nan), "TH": np.empty((n, steps, 2)),
+        "ACT": np.zeros((n, steps), dtype=bool), "PHC": np.empty((n, steps), dtype=np.int8),
+        "PT": np.empty((n, steps)), "P_END": np.empty((n, steps)),
+    }  # fmt: skip
+    outputs = tuple(out.values())
+
+    def run_part(part):  # one thread's cycles, with its own scratch and working state
+        scratch = (np.empty(steps), np.empty((steps, 2, 2)), np.empty((6, steps)),
+                   np.zeros((SV.N_DET, steps)), np.zeros(steps, np.bool_),
+                   np.zeros(steps, np.int64), np.zeros(steps))  # fmt: skip
+        bad = run_cycles(
+            part[0], part[1], shared, per_cycle, outputs, scratch, tuple(work_arrays())
+        )
+        if bad >= 0:
+            raise ValueError(f"cycle {int(cycles[bad])}: a non-finite set-point or controller "
+                             "output (run it with closed_loop_cycle to see where)")  # fmt: skip
+
     chunk = v.nonneg_int("chunk", chunk, minimum=1)
     bar = progress_bar(progress, n, "closed-loop cycles")
-    for a in range(0, n, chunk):
-        sl = slice(a, min(a + chunk, n))
-        records = (
-            Presses(S0[sl], C[sl], draws[sl], prm, machine.n_sub, machine.method,
-                    params.pressure_noise, params.quantisation),
-            Loops(steps, dt, u_start, start_fill, tau_p, slope[sl], p_pp[sl]),
-            Controllers(cfg[sl], th0, p0),
-            Outputs(*(arr[sl] for arr in out.values())),
-        )  # fmt: skip
-        _kernel(*map(tuple, records), scratch[sl])  # plain tuples (see compiled.run)
-        if bar is not None:
-            bar.update(sl.stop - sl.start)
+    workers = threads()
+    with ThreadPoolExecutor(workers) as pool:
+        for a in range(0, n, chunk):
+            stop = min(a + chunk, n)
+            edges = np.linspace(a, stop, workers + 1).astype(np.int64)
+            list(pool.map(run_part, zip(edges[:-1], edges[1:], strict=True)))
+            if bar is not None:
+                bar.update(stop - a)
     if bar is not None:
         bar.close()
     res = BatchResult(
         t=np.arange(steps) * dt,
-        p=out["Y"][:, :steps],
+        p=out["Y"],
         u=out["U"],
         r=out["R"],
         v=out["V"],
@@ -429,7 +369,7 @@ def run_closed_loop_batch(
         active=out["ACT"],
         phase=out["PHC"],
         p_true=out["PT"],
-        p_end=out["Y"][:, 1:],
+        p_end=out["P_END"],
         dt=dt,
         seed=seed,
         cycles=cycles,

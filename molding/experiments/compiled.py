@@ -14,8 +14,8 @@ a cycle is bit-identical to the objects stepped one at a time (``tests/test_faul
 :func:`molding.studies.reliability.fault_cycle` and the campaigns of
 :mod:`molding.studies.sweeps` run on it. Pressures in MPa, time in s, opening in %.
 
-The batch engine (:mod:`molding.experiments.batch`) runs the same STR and schedule kernels
-over many cycles in its own parallel loop (no faults, supervisor or filter).
+The batch engine (:mod:`molding.experiments.batch`) runs this same cycle over many cycles
+(:func:`run_cycles`, one thread per core).
 
 Faults are rows of ``FK`` (kind codes of :mod:`molding.press.faults`) and ``FS``
 (:attr:`~molding.press.faults.Fault.spec`), applied in order on each channel as the
@@ -52,7 +52,7 @@ from molding.press.faults import (
     valve_fault,
 )
 from molding.press.machine import PHASES, CycleRecord, InjectionMoldingMachine, params_vector
-from molding.utils.jit import njit
+from molding.utils.jit import borrowed, njit
 
 N_DET = SV.N_DET
 #: Status codes.
@@ -96,21 +96,36 @@ def _setpoint_channel(FK, FS, FST, t, r):
 #: integrator's substeps and method, the transducers' noise and quantisation); the loop's
 #: schedule; the controller (the STR's settings, initial estimate, covariance, safeguards
 #: and filter, or a fixed RST controller's polynomials); the fault table; the supervisor's
-#: state; and the output arrays.
+#: state; the output arrays; and the working state (:func:`work_arrays`).
 Press = namedtuple("Press", "s c prm prm_fault draws spikes n_sub method sd sd_n q")
 Loop = namedtuple("Loop", "n dt u_start start_fill slope p_pp tau_p")
 Controller = namedtuple("Controller", "cfg theta0 P0 rls_opts fb fa fzi rst rf rg rh rao rdiff")
 Faults = namedtuple("Faults", "kinds specs")
 SupervisorState = namedtuple("SupervisorState", "on settings memory buffers detectors alarms")
 Outputs = namedtuple("Outputs", "T Y PHC R V ACT TH COV U PT REC STATS SUP MODE YU")
+Work = namedtuple("Work", "th P state design work mem fz stats rbuf rmem fst cursor sched")
 
 
-@njit
-def fault_cycle(press, loop, ctl, faults, supervisor, out):
+def work_arrays(n_filter=0, n_rst=1, n_faults=0):
+    """The working state of :func:`fault_cycle` (a :class:`Work`): the STR's estimate,
+    covariance, estimator counters, design, scratch, memory and measurement-filter states
+    (``n_filter`` taps), the supervisor's statistics of a sample, the RST controller's past
+    values (``n_rst`` terms) and memory, the faults' states (``n_faults``), the spike cursor
+    and the set-point schedule. One set serves any number of cycles, one after the other."""
+    return Work(np.zeros(2), np.zeros((2, 2)), np.zeros(SK.N_STATE), np.zeros(3), np.zeros((3, 2)),
+                np.zeros(SK.N_MEM), np.zeros((2, n_filter)), np.zeros(N_DET),
+                np.zeros((4, n_rst)), np.zeros(SK.N_RST_MEM), np.zeros((n_faults, N_FAULT_STATE)),
+                np.zeros(1, np.int64), np.zeros(SK.N_SCHED))  # fmt: skip
+
+
+@njit(nogil=True)
+def fault_cycle(press, loop, ctl, faults, supervisor, out, work_):
     """Run one cycle in place into the output arrays; return ``(status, n_skipped)``.
 
     The arguments are the records :class:`Press`, :class:`Loop`, :class:`Controller`,
-    :class:`Faults`, :class:`SupervisorState` and :class:`Outputs`. ``draws`` are the press's transducer draws (``2 n + 1``: the first reading,
+    :class:`Faults`, :class:`SupervisorState`, :class:`Outputs` and :class:`Work` (the
+    cycle's working state, reset here: :func:`work_arrays`; one set serves cycle after
+    cycle). ``draws`` are the press's transducer draws (``2 n + 1``: the first reading,
     then cavity and nozzle per interval), ``spikes`` the fault generator's
     uniform draws (two per spike fault and reading). Outputs per sample ``k``:
     ``T`` (s), ``Y`` (reading seen), ``PHC`` (phase code), ``R``, ``V``,
@@ -142,31 +157,40 @@ def fault_cycle(press, loop, ctl, faults, supervisor, out):
     vr = prm[K.V_RUNNER]
     vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
     ratio = prm[K.RATIO]
-    FST = np.zeros((FK.shape[0], N_FAULT_STATE))  # the faults' states (a stuck valve's last
-    # opening starts at 0)
-    cursor = np.zeros(1, dtype=np.int64)
+    nf = FK.shape[0]  # no fault: the channels pass their values through
+    # the caller's arrays outlive the call: passed on below without reference counts
+    s, c, prm, prm_fault = borrowed(s), borrowed(c), borrowed(prm), borrowed(prm_fault)
+    cfg, P0, rls_opts = borrowed(cfg), borrowed(P0), borrowed(rls_opts)
+    fb, fa, fzi = borrowed(fb), borrowed(fa), borrowed(fzi)
+    th, P, rls_state, design, work, mem, fz, stats, rbuf, rmem, FST, cursor, sched = work_
+    th, P, rls_state, design = borrowed(th), borrowed(P), borrowed(rls_state), borrowed(design)
+    work, mem, fz, stats = borrowed(work), borrowed(mem), borrowed(fz), borrowed(stats)
+    rbuf, rmem, FST, sched = borrowed(rbuf), borrowed(rmem), borrowed(FST), borrowed(sched)
+    FST[:] = 0.0  # the faults' states (a stuck valve's last opening starts at 0)
+    cursor[0] = 0
     # the STR (SelfTuningRegulator.reset)
     t1, alpha, b1_min = cfg[SK.CFG_T1], cfg[SK.CFG_ALPHA], cfg[SK.CFG_B1_MIN]
     u_min, u_max = cfg[SK.CFG_U_MIN], cfg[SK.CFG_U_MAX]
-    th = theta0.copy()
-    P = P0.copy()
-    rls_state = np.zeros(SK.N_STATE)
-    design = np.zeros(3)
-    work = np.zeros((3, 2))
-    mem = np.zeros(SK.N_MEM)
+    th[:] = theta0
+    P[:] = P0
+    rls_state[:] = 0.0
+    design[:] = 0.0
+    work[:] = 0.0
+    mem[:] = 0.0
     mem[SK.MEM_V_OUT] = math.nan
-    fz = np.zeros((2, fzi.shape[0]))  # the measurement filters' states (for y and for u)
+    fz[:] = 0.0  # the measurement filters' states (for y and for u)
     SK.str_design(th[0], th[1], t1, alpha, b1_min, design)
-    stats = np.zeros(N_DET)  # the supervisor's statistics of a sample
+    stats[:] = 0.0  # the supervisor's statistics of a sample
     # the RST controller (RSTController.reset)
-    rbuf = np.zeros((4, max(rf.shape[0], rg.shape[0], rh.shape[0], rao.shape[0])))
-    rmem = np.zeros(SK.N_RST_MEM)
+    rbuf[:] = 0.0
+    rmem[:] = 0.0
     rmem[SK.RST_V] = math.nan
     # the loop (closed_loop_cycle on run_cycle)
     y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[0])
-    y = _sensor_channel(FK, FS, FST, spikes, cursor, round(s[K.T], 9), y)
+    if nf:
+        y = _sensor_channel(FK, FS, FST, spikes, cursor, round(s[K.T], 9), y)
     last_nozzle = math.nan
-    sched = np.full(SK.N_SCHED, math.nan)
+    sched[:] = math.nan
     for k in range(n):
         t = k * dt
         fill = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
@@ -180,7 +204,7 @@ def fault_cycle(press, loop, ctl, faults, supervisor, out):
         if manual:
             if not math.isfinite(r):
                 return BAD_SETPOINT, int(mem[SK.MEM_SKIPPED] + rmem[SK.RST_SKIPPED])
-        else:
+        elif nf:
             r = _setpoint_channel(FK, FS, FST, t, r)
         R[k] = r
         y_used = y
@@ -215,17 +239,59 @@ def fault_cycle(press, loop, ctl, faults, supervisor, out):
             COV[k] = P
         U[k] = uk
         # FaultyMachine.step, then the nozzle reading of run_cycle
-        tn = round(s[K.T], 9)
-        ua, plant = _valve_channel(FK, FS, FST, tn, uk)
+        if nf:
+            tn = round(s[K.T], 9)
+            ua, plant = _valve_channel(FK, FS, FST, tn, uk)
+        else:
+            ua, plant = uk, False
         K.step(s, c, prm_fault if plant else prm, ua, dt, n_sub, method)
         y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[1 + 2 * k])
-        y = _sensor_channel(FK, FS, FST, spikes, cursor, tn + dt, y)
+        if nf:
+            y = _sensor_channel(FK, FS, FST, spikes, cursor, tn + dt, y)
         PT[k] = s[K.P]
         last_nozzle = K.sensor(ratio * s[K.PH], sd_n, q, draws[2 + 2 * k])
         REC[0, k], REC[1, k], REC[2, k], REC[3, k] = s[K.T], y, last_nozzle, s[K.PH]
         REC[4, k] = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
         REC[5, k] = s[K.PHASE]
     return OK, int(mem[SK.MEM_SKIPPED] + rmem[SK.RST_SKIPPED])
+
+
+@njit(nogil=True)
+def run_cycles(lo, hi, shared, per_cycle, outputs, scratch, work):
+    """Cycles ``lo .. hi - 1`` of a batch, one after the other, each one :func:`fault_cycle`;
+    return the first cycle whose status is not ``OK``, or -1.
+
+    ``per_cycle`` holds the arrays with a row per cycle (the press's state ``S0`` and
+    constants ``C``, its transducer ``draws``, the loop's ``slope`` and ``p_pp``, the STR's
+    settings ``cfg``) and ``outputs`` the per-cycle outputs ``Y, U, R, V, TH, ACT, PHC, PT``
+    and ``P_END`` (the reading at the end of each interval); ``shared`` the rest of the
+    records (the press's without ``s, c, draws``; the loop's without ``slope, p_pp``; the
+    controller's without ``cfg``; faults; supervisor), ``scratch`` the outputs no batch keeps
+    (``T, COV, REC, STATS, SUP, MODE, YU``) and ``work`` a :class:`Work`. ``S0`` rows are
+    stepped in place.
+    """
+    S0, C, draws, slope, p_pp, cfg = per_cycle
+    press, loop, ctl, faults, supervisor = shared
+    Y, U, R, V, TH, ACT, PHC, PT, P_END = outputs
+    T, COV, REC, STATS, SUP, MODE, YU = scratch
+    prm, prm_fault, spikes, n_sub, method, sd, sd_n, q = press
+    n, dt, u_start, start_fill, tau_p = loop
+    theta0, P0, rls_opts, fb, fa, fzi, rst, rf, rg, rh, rao, rdiff = ctl
+    for i in range(lo, hi):
+        status, _ = fault_cycle(
+            (S0[i], C[i], prm, prm_fault, draws[i], spikes, n_sub, method, sd, sd_n, q),
+            (n, dt, u_start, start_fill, slope[i], p_pp[i], tau_p),
+            (cfg[i], theta0, P0, rls_opts, fb, fa, fzi, rst, rf, rg, rh, rao, rdiff),
+            faults,
+            supervisor,
+            (T, Y[i], PHC[i], R[i], V[i], ACT[i], TH[i], COV, U[i], PT[i], REC, STATS, SUP, MODE,
+             YU),
+            work,
+        )  # fmt: skip
+        if status != OK:
+            return i
+        P_END[i] = REC[1]
+    return -1
 
 
 def run(
@@ -315,7 +381,9 @@ def run(
         Outputs(t, y, phase, r, v, active, theta, cov, u, pt, rec, stats, flags, mode, y_used),
     )  # fmt: skip
     # as plain tuples: numba's dispatcher types them faster than named ones
-    status, n_skipped = fault_cycle(*map(tuple, records))
+    n_rst = max(len(p) for p in polys[:4])
+    work = work_arrays(flt[2].shape[0], n_rst, fk.shape[0])
+    status, n_skipped = fault_cycle(*map(tuple, records), tuple(work))
     if status != OK:
         return None
     names = np.asarray(PHASES)

@@ -1,8 +1,8 @@
 """Optional numba compilation of the scalar kernels.
 
 The kernels (the press's :mod:`molding.press.kernel` and the faults', the algorithms'
-:mod:`molding.algorithms.kernels` and the supervisor's, the compiled closed-loop cycle and
-the batch engine, the experiments' analysis) are written as plain scalar Python functions and
+:mod:`molding.algorithms.kernels` and the supervisor's, the compiled closed-loop cycle that
+the batch engine runs in :func:`threads` threads, the experiments' analysis) are written as plain scalar Python functions and
 compiled with ``numba.njit`` when numba is importable and the environment
 variable ``MOLDING_NUMBA`` is not ``0``. Without numba the very same functions
 run as plain Python (the pure-NumPy path), only slower. A compiled function
@@ -22,7 +22,7 @@ from pathlib import Path
 
 from molding.utils import paths
 
-__all__ = ["njit", "prange", "borrowed", "pointer", "HAVE_NUMBA"]
+__all__ = ["njit", "borrowed", "pointer", "threads", "HAVE_NUMBA"]
 
 HAVE_NUMBA = False
 if os.environ.get("MOLDING_NUMBA", "1") != "0":
@@ -35,7 +35,7 @@ if os.environ.get("MOLDING_NUMBA", "1") != "0":
 
 #: Modules whose compiled functions call each other. numba's on-disk cache
 #: checks only the source file of the function it caches, so a kernel that
-#: inlines another module's function (the batch engine inlines the press)
+#: inlines another module's function (the compiled cycle links the press)
 #: would keep a stale copy after that module changes: the cache lives in a
 #: folder named by a digest of all of them instead.
 KERNEL_SOURCES = (
@@ -44,7 +44,6 @@ KERNEL_SOURCES = (
     "press/faults.py",
     "algorithms/kernels.py",
     "algorithms/supervision.py",
-    "experiments/batch.py",
     "experiments/compiled.py",
     "experiments/kernels.py",
 )
@@ -75,12 +74,12 @@ def cache_root():
 CACHE_DIR = cache_root() / ("numba-" + _DIGEST.hexdigest()[:16])
 
 if HAVE_NUMBA:
-    prange = numba.prange
 
-    def njit(fn=None, *, parallel=False, inline="never"):
+    def njit(fn=None, *, inline="never", nogil=False):
         """``numba.njit`` with an on-disk cache in :data:`CACHE_DIR`, IEEE arithmetic
-        (no fastmath)."""
-        deco = numba.njit(cache=True, parallel=parallel, fastmath=False, inline=inline)
+        (no fastmath); ``nogil`` releases the GIL while the compiled function runs, so
+        that threads run it in parallel."""
+        deco = numba.njit(cache=True, fastmath=False, inline=inline, nogil=nogil)
 
         def wrap(f):
             previous = numba.config.CACHE_DIR
@@ -115,15 +114,23 @@ if HAVE_NUMBA:
         elements; no reference count and no bookkeeping at calls)."""
         return _data_pointer(a)
 
+    def threads():
+        """How many threads run compiled work in parallel: numba's thread count
+        (``NUMBA_NUM_THREADS``, by default one per core)."""
+        return numba.get_num_threads()
+
 else:
-    prange = range
+
+    def threads():
+        """One: without numba the kernels hold the GIL, so threads would not run in parallel."""
+        return 1
 
     def borrowed(a):
         return a
 
     pointer = borrowed
 
-    def njit(fn=None, *, parallel=False, inline="never"):
+    def njit(fn=None, *, inline="never", nogil=False):
         """No numba: return the function unchanged (with ``py_func`` pointing to itself)."""
 
         def wrap(f):
