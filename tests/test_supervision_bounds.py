@@ -46,7 +46,10 @@ def _rows(name):
         return list(csv.DictReader(fh))
 
 
-ROWS = _rows("supervision_presses.csv")
+#: The rows of the admissible presses (the bounds apply to them); the variants' own
+#: calibrations that are not admissible are shown beside (:func:`R.beside_presses`).
+EVERY_ROW = _rows("supervision_presses.csv")
+ROWS = [r for r in EVERY_ROW if r["admissible"] == "True"]
 FALSE_ALARMS = _rows("supervision_presses_false_alarms.csv")
 
 
@@ -62,15 +65,18 @@ def _never_worse(r):
 
 def test_every_press_scenario_and_form_is_there():
     presses = [name for name, _, _ in R.held_out_presses()]
+    beside = [name for name, _, _ in R.beside_presses()]
     assert presses[:3] == ["reference", "reference seed 1", "reference seed 2"]
-    keys = {(r["press"], r["scenario"], r["form"]) for r in ROWS}
-    want = {(p, s, f) for p in presses for s in R.SCENARIOS for f in R.FORMS}
-    assert keys == want and len(ROWS) == len(want)
-    assert all(_never_worse(r) == (r["never_worse"] == "True") for r in ROWS)
+    assert not set(presses) & set(beside)
+    for rows, names in ((ROWS, presses), ([r for r in EVERY_ROW if r not in ROWS], beside)):
+        keys = {(r["press"], r["scenario"], r["form"]) for r in rows}
+        want = {(p, s, f) for p in names for s in R.SCENARIOS for f in R.FORMS}
+        assert keys == want and len(rows) == len(want)
+    assert all(_never_worse(r) == (r["never_worse"] == "True") for r in EVERY_ROW)
 
 
 def test_supervision_is_safe_on_every_press():
-    for r in ROWS:
+    for r in EVERY_ROW:
         assert int(r["exceptions"]) == int(r["u_out_of_bounds"]) == int(r["nonfinite"]) == 0, r
 
 
@@ -141,5 +147,8 @@ def test_held_out_presses_take_each_variants_own_calibration_first(tmp_path):
     save("cross_wlf", "reference", viscosity="cross_wlf")
     save("second_order-s01", "second_order", valve="second_order")
     save("second_order-s02", "second_order", valve="second_order")
+    save("flow_length", "reference", admissible=None, fill="flow_length")
+    save("second_order", "reference", admissible=None, valve="second_order")
     names = [n for n, _, _ in R.held_out_presses(tmp_path)]
     assert names[3:] == ["s01", "cross_wlf", "second_order-s01"]
+    assert [n for n, _, _ in R.beside_presses(tmp_path)] == ["flow_length", "second_order"]

@@ -86,6 +86,7 @@ __all__ = [
     "CycleRecord",
     "load_machine_params",
     "admissible_presses",
+    "saved_presses",
     "run_cycle",
     "CYCLE_TIMES",
     "INTEGRATORS",
@@ -1004,13 +1005,28 @@ def admissible_presses(folder=None, structure=None):
         ``(name, params)`` with ``name`` the file's stem, in name order, for every press whose
         ``provenance["admissible"]`` is set.
     """
+    return [
+        (name, press)
+        for name, press in saved_presses(folder)
+        if press.provenance.get("admissible") and structure in (None, press.structure_name)
+    ]
+
+
+def saved_presses(folder=None):
+    """Every saved press of the ensemble, admissible or not.
+
+    Parameters
+    ----------
+    folder : str or pathlib.Path, optional
+        A folder of press files (default the bundled ``data/presses``).
+
+    Returns
+    -------
+    list of tuple
+        ``(name, params)`` with ``name`` the file's stem, in name order.
+    """
     folder = DATA / "presses" if folder is None else Path(folder)
-    out = []
-    for f in sorted(folder.glob("*.json")):
-        press = MachineParams.from_json(f)
-        if press.provenance.get("admissible") and structure in (None, press.structure_name):
-            out.append((f.stem, press))
-    return out
+    return [(f.stem, MachineParams.from_json(f)) for f in sorted(folder.glob("*.json"))]
 
 
 def run_cycle(machine, policy, duration=13.0):

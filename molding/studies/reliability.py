@@ -40,7 +40,12 @@ from molding.press.faults import (
     StuckSensor,
     StuckValve,
 )
-from molding.press.machine import InjectionMoldingMachine, admissible_presses, load_machine_params
+from molding.press.machine import (
+    InjectionMoldingMachine,
+    admissible_presses,
+    load_machine_params,
+    saved_presses,
+)
 from molding.utils import validation as v
 
 __all__ = [
@@ -59,6 +64,7 @@ __all__ = [
     "train_thresholds",
     "supervision_table",
     "paired_comparison",
+    "beside_presses",
     "held_out_presses",
     "supervision_presses",
     "upper_confidence",
@@ -864,8 +870,35 @@ def held_out_presses(folder=None, seed=0):
     return out + [(name, press, seed) for name, press in sorted(variants.values())]
 
 
+def beside_presses(folder=None, seed=0):
+    """Each structural variant's own calibration that is not admissible, shown beside the
+    supervision across presses (its rows are not counted in the bounds).
+
+    Parameters
+    ----------
+    folder : str or pathlib.Path, optional
+        The ensemble's presses (default the bundled ``data/presses``).
+    seed : int, default 0
+        Their press seed.
+
+    Returns
+    -------
+    list of tuple
+        ``(name, params, seed)`` by file name: every press searched from the reference's
+        parameters for a structure other than the reference's (``provenance["ensemble"]``
+        centred on ``"reference"``) that its calibration did not judge admissible.
+    """
+    return [
+        (name, press, seed)
+        for name, press in saved_presses(folder)
+        if press.provenance.get("ensemble", {}).get("centre") == "reference"
+        and press.structure_name != "reference"
+        and not press.provenance.get("admissible")
+    ]
+
+
 def supervision_presses(
-    thresholds, n_cycles, presses=None, workers=1, progress=None, computed=None
+    thresholds, n_cycles, presses=None, workers=1, progress=None, computed=None, beside=()
 ):
     """The supervision table on every press of :func:`held_out_presses`, thresholds unchanged.
 
@@ -885,18 +918,21 @@ def supervision_presses(
         ``{name: (unsupervised, unsupervised_cycles, supervised, supervised_cycles)}``: the
         two :func:`fault_table` results of a press already run with these thresholds and
         cycles (not run again).
+    beside : list of tuple, optional
+        More presses run the same way but marked not admissible (:func:`beside_presses`).
 
     Returns
     -------
     list of dict
         The rows of :func:`supervision_table` with the paired comparison, each with its
-        ``press``.
+        ``press`` and ``admissible`` (False for the presses of ``beside``).
     """
     presses = held_out_presses() if presses is None else presses
     computed = {} if computed is None else computed
     rows = []
-    todo = presses if progress is None else progress(presses, total=len(presses))
-    for name, params, seed in todo:
+    every = [(*p, True) for p in presses] + [(*p, False) for p in beside]
+    todo = every if progress is None else progress(every, total=len(every))
+    for name, params, seed, admissible in todo:
         if name in computed:
             un, un_cycles, su, su_cycles = computed[name]
         else:
@@ -904,7 +940,8 @@ def supervision_presses(
             su, su_cycles = fault_table(
                 n_cycles, seed=seed, workers=workers, thresholds=thresholds, params=params
             )
-        rows += [{"press": name, **r} for r in supervision_table(un, su, un_cycles, su_cycles)]
+        table = supervision_table(un, su, un_cycles, su_cycles)
+        rows += [{"press": name, **r, "admissible": admissible} for r in table]
     return rows
 
 
@@ -1191,7 +1228,7 @@ def supervision_presses_markdown(rows, false_alarms, budget=None):
     Parameters
     ----------
     rows : list of dict
-        :func:`supervision_presses`.
+        :func:`supervision_presses` (its rows not ``admissible`` in a table of their own).
     false_alarms : list of dict
         Rows of :func:`false_alarm_study`, each with its ``press``.
     budget : float, optional
@@ -1207,6 +1244,7 @@ def supervision_presses_markdown(rows, false_alarms, budget=None):
         confidence bound and the margin of both to the budget.
     """
     budget = FALSE_ALARM_BUDGET if budget is None else budget
+    rows, beside = [r for r in rows if r["admissible"]], [r for r in rows if not r["admissible"]]
     n_press = len(dict.fromkeys(r["press"] for r in rows))
     lines = [
         f"{n_press} presses (thresholds trained on the reference press, seed 0); "
@@ -1231,6 +1269,23 @@ def supervision_presses_markdown(rows, false_alarms, budget=None):
             + (f"{never} / {len(rs)}" if never == len(rs) else f"**{never} / {len(rs)}**")
             + f" | {max(r['worse_cycles'] for r in rs):.2f} |"
         )
+    if beside:
+        lines += [
+            "",
+            "Shown beside, not counted: each structural variant's own calibration that is not "
+            "admissible (the same scenarios, cycles and thresholds).",
+            "",
+            f"| press | rows ≤ {RMS_BOUND:g}× | rows never worse | largest RMS × supervised |",
+            "|---|---|---|---|",
+        ]
+        for name in dict.fromkeys(r["press"] for r in beside):
+            rs = [r for r in beside if r["press"] == name and r["scenario"] != "none"]
+            top = max(rs, key=lambda r: r["rms_ratio_supervised"])
+            lines.append(
+                f"| {name} | {sum(r['within_bound'] for r in rs)} / {len(rs)} | "
+                f"{sum(r['never_worse'] for r in rs)} / {len(rs)} | "
+                f"{top['rms_ratio_supervised']:.2f} ({top['scenario']}, {top['form']}) |"
+            )
     lines += [
         "",
         f"| false alarms | form | cycles | with an alarm | rate | 95 % upper bound | "
