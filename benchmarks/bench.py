@@ -99,8 +99,9 @@ def baseline_tree(tmp):
     return path if done.returncode == 0 else None
 
 
-#: The task set of the ensemble benchmark.
-ENSEMBLE_TASKS = {"k": 4, "maxiter": 2, "popsize": 1, "span": 0.1}
+#: The task set of the ensemble benchmark: the engine's cost, not the science's (no
+#: structural variant: a variant's own search alone is a quarter of an hour).
+ENSEMBLE_TASKS = {"k": 4, "maxiter": 2, "popsize": 1, "span": 0.1, "variants": ()}
 
 
 def ensemble_speed(record):
