@@ -336,3 +336,19 @@ def test_false_alarm_verdict_holds_the_budget():
     ok_rate, _, text = rl.false_alarm_verdict(rows, budget=0.02)
     assert ok_rate and "within the budget of 2 % per cycle" in text
     assert rl.FALSE_ALARM_BUDGET == 0.01
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "python"])
+def test_window_median_is_numpys(compiled):
+    """The supervisor's in-place median sorts as numpy.sort does (NaN last), on every length."""
+    median = S._median if compiled else S._median.py_func
+    rng = np.random.default_rng(3)
+    for n in range(1, 40):
+        for _ in range(5):
+            buf = rng.normal(size=n) * 10.0 ** rng.integers(-3, 4)
+            buf[rng.random(n) < 0.1] = np.nan
+            buf[rng.random(n) < 0.1] = 0.0
+            w = np.sort(buf)
+            want = w[n // 2] if n % 2 else (w[n // 2 - 1] + w[n // 2]) / 2
+            got = median(np.r_[buf, 99.0], n, np.full(n + 1, -7.0))
+            assert got == want or (math.isnan(got) and math.isnan(want)), (n, buf)

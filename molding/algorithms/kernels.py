@@ -216,7 +216,8 @@ def rls_run(th, P, phis, targets, lam, trace_max, history, errors):
     P0, opts, state = np.zeros((n, n)), plain_options(), np.zeros(N_STATE)
     for k in range(phis.shape[0]):
         errors[k] = rls_update(th, P, phis[k], targets[k], lam, trace_max, P0, opts, state, work)
-        history[k] = th
+        for i in range(n):  # not history[k] = th: an array assignment compiles shape checks
+            history[k, i] = th[i]
 
 
 @njit

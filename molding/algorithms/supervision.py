@@ -257,13 +257,19 @@ def _span(buf, lo, n):
 
 @njit
 def _median(buf, n, work):
-    """The median of ``buf[:n]`` (the mean of the middle two for even ``n``)."""
+    """The median of ``buf[:n]`` (the mean of the middle two for even ``n``), sorted in
+    ``work`` by insertion in ``numpy.sort``'s order (NaN last): the buffers are a window
+    long, and numba's general sort would cost every fresh clone seconds of compilation."""
     for i in range(n):
-        work[i] = buf[i]
-    w = np.sort(work[:n])
+        x = buf[i]
+        j = i
+        while j > 0 and (work[j - 1] > x or (work[j - 1] != work[j - 1] and x == x)):
+            work[j] = work[j - 1]
+            j -= 1
+        work[j] = x
     if n % 2:
-        return w[n // 2]
-    return (w[n // 2 - 1] + w[n // 2]) / 2
+        return work[n // 2]
+    return (work[n // 2 - 1] + work[n // 2]) / 2
 
 
 @njit

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -349,12 +350,13 @@ def run_closed_loop_batch(
 
     chunk = v.nonneg_int("chunk", chunk, minimum=1)
     bar = progress_bar(progress, n, "closed-loop cycles")
-    workers = threads()
-    with ThreadPoolExecutor(workers) as pool:
+    workers = min(threads(), chunk, n)
+    with ThreadPoolExecutor(workers) if workers > 1 else nullcontext() as pool:
         for a in range(0, n, chunk):
             stop = min(a + chunk, n)
             edges = np.linspace(a, stop, workers + 1).astype(np.int64)
-            list(pool.map(run_part, zip(edges[:-1], edges[1:], strict=True)))
+            parts = zip(edges[:-1], edges[1:], strict=True)
+            list(pool.map(run_part, parts) if pool is not None else map(run_part, parts))
             if bar is not None:
                 bar.update(stop - a)
     if bar is not None:

@@ -171,8 +171,10 @@ def fault_cycle(press, loop, ctl, faults, supervisor, out, work_):
     # the STR (SelfTuningRegulator.reset)
     t1, alpha, b1_min = cfg[SK.CFG_T1], cfg[SK.CFG_ALPHA], cfg[SK.CFG_B1_MIN]
     u_min, u_max = cfg[SK.CFG_U_MIN], cfg[SK.CFG_U_MAX]
-    th[:] = theta0
-    P[:] = P0
+    # element by element here and below: an array-to-array assignment compiles numba's shape
+    # checks, seconds of every fresh clone's first process
+    th[0], th[1] = theta0[0], theta0[1]
+    P[0, 0], P[0, 1], P[1, 0], P[1, 1] = P0[0, 0], P0[0, 1], P0[1, 0], P0[1, 1]
     rls_state[:] = 0.0
     design[:] = 0.0
     work[:] = 0.0
@@ -236,7 +238,8 @@ def fault_cycle(press, loop, ctl, faults, supervisor, out, work_):
         if rst:
             COV[k] = math.nan
         else:
-            COV[k] = P
+            ck = COV[k]
+            ck[0, 0], ck[0, 1], ck[1, 0], ck[1, 1] = P[0, 0], P[0, 1], P[1, 0], P[1, 1]
         U[k] = uk
         # FaultyMachine.step, then the nozzle reading of run_cycle
         if nf:
@@ -290,7 +293,8 @@ def run_cycles(lo, hi, shared, per_cycle, outputs, scratch, work):
         )  # fmt: skip
         if status != OK:
             return i
-        P_END[i] = REC[1]
+        for k in range(n):
+            P_END[i, k] = REC[1, k]
     return -1
 
 
