@@ -22,9 +22,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from molding.algorithms import kernels as SK
 from molding.algorithms import supervision as SV
-from molding.algorithms.controllers import B1_MIN
+from molding.algorithms.controllers import SelfTuningRegulator
 from molding.algorithms.setpoint import EQ34_COEFFICIENT, EQ34_INTERCEPT
 from molding.experiments.closedloop import default_theta0
 from molding.experiments.compiled import run_cycles, work_arrays
@@ -310,19 +309,23 @@ def run_closed_loop_batch(
         S0[i], C[i] = initial_state(params, machine.cycle_variation(int(cyc)))
         np.random.default_rng([seed, int(cyc), 1]).standard_normal(out=draws[i])
     p_pp = EQ34_INTERCEPT + EQ34_COEFFICIENT * slope
-    # per-cycle settings of the STR (slots CFG_* of molding.algorithms.kernels)
-    cfg = np.zeros((n, SK.N_CFG))
-    cfg[:, SK.CFG_FORGETTING], cfg[:, SK.CFG_TRACE_MAX], cfg[:, SK.CFG_B1_MIN] = lam, 2 * p0, B1_MIN
-    cfg[:, SK.CFG_T1], cfg[:, SK.CFG_ALPHA], cfg[:, SK.CFG_U_MIN], cfg[:, SK.CFG_U_MAX] = (
-        t1, alpha, lo, hi,
-    )  # fmt: skip
+    # per cycle, the STR's settings vector as the class builds it (one STR per distinct tuning)
+    tunings = np.column_stack([lam, t1, alpha, lo, hi])
+    strs = {}
+    for row in tunings:
+        if row.tobytes() not in strs:
+            f, t, a, u_lo, u_hi = row
+            pole = None if math.isnan(a) else a
+            strs[row.tobytes()] = SelfTuningRegulator(f, t, u_lo, u_hi, th0, p0, pole)
+    cfg = np.array([strs[row.tobytes()].settings for row in tunings])
+    rls = next(iter(strs.values())).rls  # the estimator's start and options, alike for all
     prm = params_vector(params)
     empty = np.zeros(0)
     shared = (
         (prm, prm, empty, machine.n_sub, machine.method, params.pressure_noise,
          params.nozzle_noise, params.quantisation),
         (steps, dt, u_start, start_fill, tau_p),
-        (th0, p0 * np.eye(2), SK.plain_options(), np.zeros(1), np.zeros(1), empty, False,
+        (rls.theta0, rls.p0, rls.kernel_options(), np.zeros(1), np.zeros(1), empty, False,
          np.zeros(1), empty, empty, empty, empty),
         (np.zeros(0, np.int64), np.zeros((0, 4))),
         (False, np.zeros(SV.N_SCFG), np.zeros(SV.N_SMEM), empty, np.zeros((2, SV.N_DET)),

@@ -261,8 +261,8 @@ def fault_cycle(press, loop, ctl, faults, supervisor, out, work_):
 
 @njit(nogil=True)
 def run_cycles(lo, hi, shared, per_cycle, outputs, scratch, work):
-    """Cycles ``lo .. hi - 1`` of a batch, one after the other, each one :func:`fault_cycle`;
-    return the first cycle whose status is not ``OK``, or -1.
+    """Run the cycles ``lo`` to ``hi - 1`` of a batch one after the other, each one
+    :func:`fault_cycle`; return the first cycle whose status is not ``OK``, or -1.
 
     ``per_cycle`` holds the arrays with a row per cycle (the press's state ``S0`` and
     constants ``C``, its transducer ``draws``, the loop's ``slope`` and ``p_pp``, the STR's
