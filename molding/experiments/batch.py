@@ -47,16 +47,9 @@ __all__ = ["run_closed_loop_batch", "BatchResult", "METRICS", "progress_bar"]
 METRICS = ("rms_error", "lag", "realized_slope", "saturated", "u_tv", "peak", "peak_error")
 
 
-def _per_cycle(name, value, n, check):
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
-    for x in arr:
-        check(name, x)
-    return arr
-
-
-def _check_pole_or_nan(name, x):
-    if not math.isnan(x):
-        v.pole(name, x)
+def _per_cycle(value, n):
+    """``value`` broadcast to one float per cycle."""
+    return np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
 
 
 def progress_bar(progress, total, desc):
@@ -275,16 +268,12 @@ def run_closed_loop_batch(
     ((2, 150), True)
     """
     n = v.nonneg_int("n_cycles", n_cycles, minimum=1)
-    lam = _per_cycle("forgetting", forgetting, n, lambda name, x: v.forgetting_factor(x))
-    t1 = _per_cycle("t1", t1, n, v.pole)
-    alpha = _per_cycle(
-        "observer_pole", np.nan if observer_pole is None else observer_pole, n, _check_pole_or_nan
-    )
-    lo = _per_cycle("u_min", u_min, n, lambda name, x: v.in_range(name, x, 0.0, 100.0))
-    hi = _per_cycle("u_max", u_max, n, lambda name, x: v.in_range(name, x, 0.0, 100.0))
-    for a, b in zip(lo, hi, strict=True):
-        v.valve_bounds(a, b)
-    slope = _per_cycle("slope", slope, n, v.positive)
+    # the STR's tuning is validated by the STRs built below
+    lam, t1, lo, hi = (_per_cycle(x, n) for x in (forgetting, t1, u_min, u_max))
+    alpha = _per_cycle(np.nan if observer_pole is None else observer_pole, n)
+    slope = _per_cycle(slope, n)
+    for x in slope:
+        v.positive("slope", x)
     seed = v.nonneg_int("seed", seed)
     dt = v.positive("dt", dt)
     steps = int(round(v.positive("duration", duration) / dt))
@@ -296,20 +285,9 @@ def run_closed_loop_batch(
     if cycles.shape != (n,) or not np.issubdtype(cycles.dtype, np.integer) or cycles.min() < 0:
         raise ValueError(f"cycles must be {n} integers >= 0, got {cycles!r}")
     params = load_machine_params() if params is None else params
-    th0 = np.asarray(default_theta0(seed, params) if theta0 is None else theta0, dtype=float)
-    th0 = v.finite_array("theta0", th0)
-    if th0.shape != (2,):
-        raise ValueError(f"theta0 must have length 2, got {th0.shape}")
-
-    machine = InjectionMoldingMachine(params, dt=dt, seed=seed)
-    S0 = np.empty((n, K.N_STATE))
-    C = np.empty((n, K.N_CONST))
-    draws = np.empty((n, 2 * steps + 1))
-    for i, cyc in enumerate(cycles):
-        S0[i], C[i] = initial_state(params, machine.cycle_variation(int(cyc)))
-        np.random.default_rng([seed, int(cyc), 1]).standard_normal(out=draws[i])
-    p_pp = EQ34_INTERCEPT + EQ34_COEFFICIENT * slope
-    # per cycle, the STR's settings vector as the class builds it (one STR per distinct tuning)
+    th0 = default_theta0(seed, params) if theta0 is None else theta0
+    # per cycle, the STR's settings vector as the class builds it (one STR per distinct tuning;
+    # it validates the tuning and theta0)
     tunings = np.column_stack([lam, t1, alpha, lo, hi])
     strs = {}
     for row in tunings:
@@ -319,6 +297,15 @@ def run_closed_loop_batch(
             strs[row.tobytes()] = SelfTuningRegulator(f, t, u_lo, u_hi, th0, p0, pole)
     cfg = np.array([strs[row.tobytes()].settings for row in tunings])
     rls = next(iter(strs.values())).rls  # the estimator's start and options, alike for all
+
+    machine = InjectionMoldingMachine(params, dt=dt, seed=seed)
+    S0 = np.empty((n, K.N_STATE))
+    C = np.empty((n, K.N_CONST))
+    draws = np.empty((n, 2 * steps + 1))
+    for i, cyc in enumerate(cycles):
+        S0[i], C[i] = initial_state(params, machine.cycle_variation(int(cyc)))
+        np.random.default_rng([seed, int(cyc), 1]).standard_normal(out=draws[i])
+    p_pp = EQ34_INTERCEPT + EQ34_COEFFICIENT * slope
     prm = params_vector(params)
     empty = np.zeros(0)
     shared = (

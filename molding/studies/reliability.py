@@ -864,10 +864,18 @@ def held_out_presses(folder=None, seed=0):
     for name, press in presses:
         if press.structure_name == "reference":
             continue
-        own = press.provenance.get("ensemble", {}).get("centre") == "reference"
-        if own or press.structure_name not in variants:  # its own calibration comes first
+        if _variants_own(press) or press.structure_name not in variants:  # its own comes first
             variants[press.structure_name] = (name, press)
     return out + [(name, press, seed) for name, press in sorted(variants.values())]
+
+
+def _variants_own(press):
+    """Whether ``press`` is a structural variant's own calibration (searched from the
+    reference's parameters, not around another press)."""
+    return (
+        press.structure_name != "reference"
+        and press.provenance.get("ensemble", {}).get("centre") == "reference"
+    )
 
 
 def beside_presses(folder=None, seed=0):
@@ -891,9 +899,7 @@ def beside_presses(folder=None, seed=0):
     return [
         (name, press, seed)
         for name, press in saved_presses(folder)
-        if press.provenance.get("ensemble", {}).get("centre") == "reference"
-        and press.structure_name != "reference"
-        and not press.provenance.get("admissible")
+        if _variants_own(press) and not press.provenance.get("admissible")
     ]
 
 
