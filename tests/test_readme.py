@@ -29,7 +29,8 @@ def test_the_generated_blocks_are_where_their_text_is():
         "docs/press.md": {"results/calibration_targets.md", "results/machine_params.md",
                           "results/structures.md"},
         "docs/robustness.md": {"results/verdict_robustness.md"},
-        "docs/reliability.md": {"results/supervision.md", "results/supervision_presses.md"},
+        "docs/reliability.md": {"results/supervision.md", "results/supervision_presses.md",
+                                "results/supervision_setpoint_step.md"},
         "docs/performance.md": {"results/bench.md", "results/integrator_accuracy.md"},
         "docs/replication-notes.md": {"results/errata.md"},
     }  # fmt: skip

@@ -309,6 +309,28 @@ def test_supervision_reading_reports_every_row_it_counts():
     assert "costs more than it saves in: drift (plain, 2.00× → 4.00×)" in text
     assert "Mostly undetected: slow valve. They leave the reading consistent" in text
     assert "ramp resumes with a step of 3.1 MPa" in text  # CP-2's 3.1 MPa/s over 1 s
+    budget = [{"form": f, "as_designed_ratio": 2.5, "share_after_step": 0.95} for f in rl.FORMS]
+    text = rl.supervision_reading(table, step_budget=budget)
+    assert "that step alone makes 2.50× / 2.50× the fault-free error, and 95 % / 95 %" in text
+
+
+def test_setpoint_step_budget_is_the_designed_response_to_the_step():
+    from molding.experiments import T1
+
+    (row, _) = rl.setpoint_step_budget([("reference", None, 0)], 1)
+    assert row["press"] == "reference" and row["form"] == "plain" and row["cycles"] == 1
+    assert row["step_MPa"] == pytest.approx(3.1)  # CP-2's 3.1 MPa/s over the 1 s freeze
+    ff = rl.fault_cycle("none", None, 0, 0)
+    run = rl.fault_cycle("lost_excitation", None, 0, 0)
+    t_step = rl.scenario_span("lost_excitation")[1]
+    after = int(np.count_nonzero(run["fill"] & (run["t"] >= t_step - 1e-9)))
+    tail = sum((3.1 * T1**k) ** 2 for k in range(after))  # the error s t1^k, sample by sample
+    designed = np.sqrt(ff["rms_error"] ** 2 + tail / np.count_nonzero(run["fill"]))
+    assert row["as_designed_ratio"] == pytest.approx(designed / ff["rms_error"], rel=1e-9)
+    assert row["rms_ratio_unsupervised"] == pytest.approx(run["rms_error"] / ff["rms_error"])
+    assert 0.5 < row["share_after_step"] <= 1.0
+    md = rl.setpoint_step_markdown([row])
+    assert "| plain | 3.1 |" in md and "| – |" in md
 
 
 def test_drift_onsets_split_cycles_by_an_early_relation_alarm():

@@ -26,9 +26,12 @@ from molding.utils import paths
 #: Why: drift, the supervisor cannot tell a drifting reading from a changed melt path by the
 #: two pressures, so it records the drift and leaves the loop alone (the error is the
 #: unsupervised one); lost excitation, the set-point itself is frozen and resumes with a step
-#: no loop can follow; spikes (observer), unsupervised already beyond the bound on some
-#: presses, and left to the adaptation; dropout (observer), the virtual reading is worse than
-#: holding the output in a few cycles of some presses while far better on average.
+#: whose designed response alone takes most of the bound
+#: (:func:`test_lost_excitation_set_point_step_takes_most_of_the_bound`); spikes (observer),
+#: unsupervised already beyond the bound on some presses, and left to the adaptation (a
+#: stand-in for them made too many observer cycles worse: ``docs/reliability.md``); dropout
+#: (observer), the virtual reading is worse than holding the output in a few cycles of some
+#: presses while far better on average (the observer loop's covariance windup).
 SHORT = {
     ("dropout", "observer"): (13, 12),
     ("spikes", "observer"): (11, 13),
@@ -51,6 +54,8 @@ def _rows(name):
 EVERY_ROW = _rows("supervision_presses.csv")
 ROWS = [r for r in EVERY_ROW if r["admissible"] == "True"]
 FALSE_ALARMS = _rows("supervision_presses_false_alarms.csv")
+#: Lost excitation's set-point step, followed as designed (:func:`R.setpoint_step_budget`).
+STEP = _rows("supervision_setpoint_step.csv")
 
 
 def _within(r):
@@ -152,3 +157,18 @@ def test_held_out_presses_take_each_variants_own_calibration_first(tmp_path):
     names = [n for n, _, _ in R.held_out_presses(tmp_path)]
     assert names[3:] == ["s01", "cross_wlf", "second_order-s01"]
     assert [n for n, _, _ in R.beside_presses(tmp_path)] == ["flow_length", "second_order"]
+
+
+def test_lost_excitation_set_point_step_takes_most_of_the_bound():
+    """Why lost excitation is in :data:`SHORT` (``docs/reliability.md``): on every press the
+    set-point's step alone, followed as designed, makes at least half the bound, and the
+    scenario's squared error comes mostly (>= 90 %) from the step on."""
+    presses = [name for name, _, _ in R.held_out_presses()]
+    assert [(r["press"], r["form"]) for r in STEP] == [(p, f) for p in presses for f in R.FORMS]
+    table = {(r["press"], r["form"]): r for r in ROWS if r["scenario"] == "lost_excitation"}
+    for r in STEP:
+        assert float(r["as_designed_ratio"]) >= R.RMS_BOUND / 2, r
+        assert float(r["share_after_step"]) >= 0.9, r
+        # the same cycles as the supervision table's lost-excitation row
+        own = float(table[(r["press"], r["form"])]["rms_ratio_unsupervised"])
+        assert math.isclose(float(r["rms_ratio_unsupervised"]), own, rel_tol=2e-3), r

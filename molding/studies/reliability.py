@@ -82,6 +82,8 @@ __all__ = [
     "drift_onsets",
     "drift_reading",
     "held_out_reading",
+    "setpoint_step_budget",
+    "setpoint_step_markdown",
     "false_alarm_verdict",
 ]
 
@@ -335,7 +337,7 @@ def fault_cycle(
     out["nonfinite"] = int(np.sum(~finite))
     out["p_norm_peak"] = float(np.nanmax(_max_eig(res.P)))
     out["rms_error"] = _true_rms(res)
-    out.update(theta=res.theta, true_p=true_p, r=res.r, u=res.u, t=res.t, active=act)
+    out.update(theta=res.theta, true_p=true_p, r=res.r, u=res.u, t=res.t, active=act, fill=fill)
     if reference is not None and "theta" in reference:
         dev = np.abs(res.theta - reference["theta"])[act | reference["active"]]
         out["theta_excursion"] = float(dev.max()) if dev.size else math.nan
@@ -1309,7 +1311,7 @@ def supervision_presses_markdown(rows, false_alarms, budget=None):
     return "\n".join(lines) + "\n"
 
 
-def supervision_reading(table, experiment="CP-2"):
+def supervision_reading(table, experiment="CP-2", step_budget=None):
     """The reading of a :func:`supervision_table`, every number from ``table``.
 
     The sensor faults' cost supervised against unsupervised, the rows within
@@ -1322,6 +1324,9 @@ def supervision_reading(table, experiment="CP-2"):
         Rows of :func:`supervision_table`.
     experiment : str, default "CP-2"
         The Table 3 experiment whose settings the STR takes.
+    step_budget : list of dict, optional
+        Rows of :func:`setpoint_step_budget` of the same press and cycles (one per form): how
+        much of the bound lost excitation's set-point step takes as designed.
 
     Returns
     -------
@@ -1359,11 +1364,26 @@ def supervision_reading(table, experiment="CP-2"):
     if ("lost_excitation", "plain") in by:
         text += (
             f" Lost excitation is the set-point's own fault: frozen for {stop - start:g} s, the "
-            f"ramp resumes with a step of {step:.1f} MPa that no loop can follow within a sample, "
-            "and that step, not the controller, makes its error (unsupervised "
+            f"ramp resumes with a step of {step:.1f} MPa that no loop can follow within a sample "
+            "(unsupervised "
             + " / ".join(f"{by[('lost_excitation', f)]['rms_ratio_unsupervised']:.2f}×" for f in FORMS)
-            + "); the supervisor records the frozen set-point and leaves estimation on."
+            + ")"
         )  # fmt: skip
+        if step_budget:
+            sb = {r["form"]: r for r in step_budget}
+            text += (
+                f". Followed as designed (pole t1 = {T1:g}), that step alone makes "
+                + " / ".join(f"{sb[f]['as_designed_ratio']:.2f}×" for f in FORMS)
+                + " the fault-free error, and "
+                + " / ".join(f"{100 * sb[f]['share_after_step']:.0f} %" for f in FORMS)
+                + " of the scenario's squared error comes from the step on; the rest is the STR's "
+                f"re-adaptation after {stop - start:g} s without excitation at "
+                f"λ = {settings['forgetting']:g}"
+            )
+        text += (
+            ". The supervisor records the frozen set-point and leaves the loop alone: the "
+            "set-point is the operator's and the step response the design's."
+        )
     if worse:
         text += (
             " Supervision costs more than it saves in: "
@@ -1385,6 +1405,120 @@ def supervision_reading(table, experiment="CP-2"):
         else:
             text += "."
     return text
+
+
+def setpoint_step_budget(presses, n_cycles, experiment="CP-2"):
+    """How much of the RMS bound the lost-excitation scenario's own set-point step takes.
+
+    The set-point freezes for the fault's span and the ramp resumes with a step of
+    ``slope * span`` MPa. A loop that follows the step exactly as designed (the closed-loop
+    pole ``t1`` of eq 25: the error ``s t1^k`` at the ``k``-th sample after a step ``s``) and
+    tracks as in the fault-free cycle otherwise has the RMS error
+    ``sqrt(rms_ff^2 + s^2 sum_k t1^(2k) / N)`` over the ``N`` samples of the closed-loop
+    fill: the error the paper's specification itself makes, before any adaptation.
+
+    Parameters
+    ----------
+    presses : list of tuple
+        ``(name, params, seed)`` (:func:`held_out_presses`).
+    n_cycles : int
+        Cycles per press and form (cycles 0 to ``n_cycles - 1``), >= 1.
+    experiment : str, default "CP-2"
+        The Table 3 experiment whose settings the STR takes.
+
+    Returns
+    -------
+    list of dict
+        Per press and form: ``press``, ``form``, ``cycles``, ``step_MPa`` (mean step),
+        ``as_designed_ratio`` (the designed response's RMS over the fault-free RMS, means over
+        the cycles as in :func:`supervision_table`), ``rms_ratio_unsupervised`` (the
+        scenario's own, unsupervised) and ``share_after_step`` (of the squared error over the
+        closed-loop fill, the part from the step on).
+    """
+    n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
+    t_step = scenario_span("lost_excitation")[1]
+    rows = []
+    for name, params, seed in presses:
+        theta0 = default_theta0(seed, params)
+        for form, pole in FORMS.items():
+            ff, designed, faulty, steps, after, total = [], [], [], [], 0.0, 0.0
+            for c in range(n_cycles):
+                ref = fault_cycle("none", pole, seed, c, theta0, experiment, params=params)
+                run = fault_cycle("lost_excitation", pole, seed, c, theta0, experiment,
+                                  params=params)  # fmt: skip
+                t, fill = run["t"], run["fill"]
+                k = int(np.searchsorted(t, t_step - 1e-9))
+                step = float(run["r"][k] - run["r"][k - 1])
+                n_after = int(np.count_nonzero(fill[k:]))
+                tail = step * step * (1.0 - T1 ** (2 * n_after)) / (1.0 - T1 * T1)
+                ff.append(ref["rms_error"])
+                designed.append(math.sqrt(ref["rms_error"] ** 2 + tail / np.count_nonzero(fill)))
+                faulty.append(run["rms_error"])
+                err2 = (run["true_p"] - run["r"]) ** 2
+                after += float(err2[fill & (t >= t_step - 1e-9)].sum())
+                total += float(err2[fill].sum())
+                steps.append(step)
+            rows.append({
+                "press": name,
+                "form": form,
+                "cycles": n_cycles,
+                "step_MPa": float(np.mean(steps)),
+                "as_designed_ratio": float(np.mean(designed) / np.mean(ff)),
+                "rms_ratio_unsupervised": float(np.mean(faulty) / np.mean(ff)),
+                "share_after_step": after / total,
+            })  # fmt: skip
+    return rows
+
+
+def setpoint_step_markdown(rows, supervised=None):
+    """Markdown of ``results/supervision_setpoint_step.md``: :func:`setpoint_step_budget` by form.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Rows of :func:`setpoint_step_budget`.
+    supervised : list of dict, optional
+        Rows of :func:`supervision_presses` (its ``lost_excitation`` rows of the same presses
+        give the supervised ratios and the presses within :data:`RMS_BOUND`).
+
+    Returns
+    -------
+    str
+    """
+    presses = list(dict.fromkeys(r["press"] for r in rows))
+    cycles = sorted({r["cycles"] for r in rows})
+    by = {}
+    for r in supervised or ():
+        if r["scenario"] == "lost_excitation" and r["press"] in presses:
+            by.setdefault(r["form"], []).append(r)
+
+    def span(xs, fmt="{:.2f}"):
+        lo, hi = fmt.format(min(xs)), fmt.format(max(xs))
+        return lo if lo == hi else f"{lo}–{hi}"
+
+    out = [
+        f"Lost excitation on {len(presses)} presses ({'/'.join(map(str, cycles))} cycles each): "
+        f"the set-point's step followed as designed (pole t1 = {T1:g}), as a multiple of the "
+        "fault-free RMS, beside the scenario's own (min–max over the presses).",
+        "",
+        "| form | step (MPa) | as designed | unsupervised | supervised | presses ≤ "
+        f"{RMS_BOUND:g}× | share of the squared error after the step |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for form in FORMS:
+        rs = [r for r in rows if r["form"] == form]
+        if not rs:
+            continue
+        sup = by.get(form, [])
+        within = f"{sum(r['within_bound'] for r in sup)} / {len(sup)}" if sup else "–"
+        out.append(
+            f"| {form} | {span([r['step_MPa'] for r in rs], '{:.1f}')} | "
+            f"{span([r['as_designed_ratio'] for r in rs])} | "
+            f"{span([r['rms_ratio_unsupervised'] for r in rs])} | "
+            f"{span([r['rms_ratio_supervised'] for r in sup]) if sup else '–'} | {within} | "
+            f"{span([r['share_after_step'] for r in rs])} |"
+        )
+    return "\n".join(out) + "\n"
 
 
 def drift_onsets(per_cycle, dt=0.02):
