@@ -331,6 +331,8 @@ def test_setpoint_step_budget_is_the_designed_response_to_the_step():
     assert 0.5 < row["share_after_step"] <= 1.0
     md = rl.setpoint_step_markdown([row])
     assert "| plain | 3.1 |" in md and "| – |" in md
+    with pytest.raises(ValueError, match="n_cycles"):
+        rl.setpoint_step_budget([("reference", None, 0)], 0)
 
 
 def test_drift_onsets_split_cycles_by_an_early_relation_alarm():

@@ -1434,6 +1434,11 @@ def setpoint_step_budget(presses, n_cycles, experiment="CP-2"):
         the cycles as in :func:`supervision_table`), ``rms_ratio_unsupervised`` (the
         scenario's own, unsupervised) and ``share_after_step`` (of the squared error over the
         closed-loop fill, the part from the step on).
+
+    Raises
+    ------
+    ValueError
+        If ``n_cycles`` < 1, or a cycle of a press fails (its exception named).
     """
     n_cycles = v.nonneg_int("n_cycles", n_cycles, minimum=1)
     t_step = scenario_span("lost_excitation")[1]
@@ -1446,6 +1451,9 @@ def setpoint_step_budget(presses, n_cycles, experiment="CP-2"):
                 ref = fault_cycle("none", pole, seed, c, theta0, experiment, params=params)
                 run = fault_cycle("lost_excitation", pole, seed, c, theta0, experiment,
                                   params=params)  # fmt: skip
+                failed = ref["exception"] or run["exception"]
+                if failed:
+                    raise ValueError(f"presses: cycle {c} of {name!r} ({form}) failed: {failed}")
                 t, fill = run["t"], run["fill"]
                 k = int(np.searchsorted(t, t_step - 1e-9))
                 step = float(run["r"][k] - run["r"][k - 1])
@@ -1502,7 +1510,7 @@ def setpoint_step_markdown(rows, supervised=None):
         "fault-free RMS, beside the scenario's own (min–max over the presses).",
         "",
         "| form | step (MPa) | as designed | unsupervised | supervised | presses ≤ "
-        f"{RMS_BOUND:g}× | share of the squared error after the step |",
+        f"{RMS_BOUND:g}× | share of the squared error from the step on |",
         "|---|---|---|---|---|---|---|",
     ]
     for form in FORMS:
