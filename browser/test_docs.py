@@ -104,3 +104,18 @@ def test_search_finds_forgetting(reader, site, shots):
     assert hits.count() >= 5
     assert reader.errors == [], reader.errors
     assert reader.outside == [], f"requests outside the site: {reader.outside}"
+
+
+def test_notebook_markdown_outputs_render_their_tables(reader, site):
+    """The notebooks' generated readings are Markdown outputs; their tables render as tables (not
+    as lines of pipes: myst-nb's default CommonMark has no tables, ``nb_render_markdown_format``)."""
+    reader.goto(f"{site}/notebooks/13-supervision.html")
+    reader.wait_for_load_state("networkidle")
+    raw = reader.evaluate(
+        "() => [...document.querySelectorAll('.output p, .cell_output p')]"
+        ".filter(p => /\\|\\s*[-—]{1,3}\\s*\\|/.test(p.textContent)).length"
+    )
+    assert raw == 0, f"{raw} Markdown tables shown as text"
+    tables = reader.locator(".cell_output table")
+    assert tables.count() >= 4  # the supervision table, across presses (3), the set-point's step
+    assert reader.errors == [], reader.errors

@@ -52,6 +52,9 @@ nitpick_ignore_regex = [
 # the notebooks as make reproduce committed them
 nb_execution_mode = "off"
 nb_merge_streams = True
+# the notebooks' Markdown outputs (the generated readings and tables) parsed as the pages are:
+# CommonMark, myst-nb's default, has no tables
+nb_render_markdown_format = "myst"
 myst_enable_extensions = ["dollarmath", "amsmath"]
 myst_heading_anchors = 3
 
