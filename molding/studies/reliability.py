@@ -1510,7 +1510,7 @@ def setpoint_step_markdown(rows, supervised=None):
         "fault-free RMS, beside the scenario's own (min–max over the presses).",
         "",
         "| form | step (MPa) | as designed | unsupervised | supervised | presses ≤ "
-        f"{RMS_BOUND:g}× | share of the squared error from the step on |",
+        f"{RMS_BOUND:g}× | share of error² from the step on |",
         "|---|---|---|---|---|---|---|",
     ]
     for form in FORMS:
