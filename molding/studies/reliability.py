@@ -223,6 +223,10 @@ def _max_eig(cov):
     return tr / 2 + np.sqrt(np.maximum(tr * tr / 4 - det, 0.0))
 
 
+#: The time series :func:`fault_cycle` returns beside its numbers (per sample).
+_ARRAYS = ("theta", "true_p", "r", "u", "t", "active", "fill")
+
+
 def fault_cycle(
     scenario,
     observer_pole=None,
@@ -284,7 +288,7 @@ def fault_cycle(
         loop), ``recovery_time`` (s after the fault ends, NaN if not within
         the band by the end of filling), ``rms_error`` (true p vs r over the
         closed-loop fill, MPa) and the arrays ``theta``, ``true_p``, ``r``,
-        ``u``, ``t``, ``active``. Supervised, also ``alarms`` (the alarm
+        ``u``, ``t``, ``active`` and ``fill`` (the closed-loop filling samples). Supervised, also ``alarms`` (the alarm
         records), ``n_alarms`` and ``delay_samples`` (samples from the fault's
         start to the first alarm raised while it acts; NaN if none: a missed
         detection, or no fault).
@@ -337,7 +341,7 @@ def fault_cycle(
     out["nonfinite"] = int(np.sum(~finite))
     out["p_norm_peak"] = float(np.nanmax(_max_eig(res.P)))
     out["rms_error"] = _true_rms(res)
-    out.update(theta=res.theta, true_p=true_p, r=res.r, u=res.u, t=res.t, active=act, fill=fill)
+    out.update(zip(_ARRAYS, (res.theta, true_p, res.r, res.u, res.t, act, fill), strict=True))
     if reference is not None and "theta" in reference:
         dev = np.abs(res.theta - reference["theta"])[act | reference["active"]]
         out["theta_excursion"] = float(dev.max()) if dev.size else math.nan
@@ -426,7 +430,7 @@ def _run(job):
                 thresholds=thresholds, params=params,
             )  # fmt: skip
         row["rms_reference"] = ref.get("rms_error", math.nan)
-        for key in ("theta", "true_p", "r", "u", "t", "active"):
+        for key in _ARRAYS:  # the table keeps a cycle's numbers, not its time series
             row.pop(key, None)
         rows.append(row)
     return rows
