@@ -6,7 +6,8 @@ STAMP := $(VENV)/.installed
 NOTEBOOKS := $(sort $(wildcard notebooks/[0-9][0-9]-*.ipynb))
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
 
-.PHONY: setup setup-browser setup-docs reproduce check-reproducible test unit notebooks-test nbval \
+.PHONY: setup setup-browser setup-docs reproduce check-reproducible check-kernels test unit \
+	notebooks-test nbval \
 	lint lab docs test-browser browser-if-present bench ensemble clean
 
 setup: $(STAMP)
@@ -35,7 +36,7 @@ KEEP = ! -name 'bench.*' ! -name 'integrator_accuracy.*' ! -path 'results/ensemb
 OUTPUTS = find results figures notebooks -type f $(KEEP) | sort | xargs sha256sum
 CLEAN_OUTPUTS = find results figures -type f $(KEEP) -delete
 
-check-reproducible: $(STAMP)
+check-reproducible: check-kernels
 	$(CLEAN_OUTPUTS)
 	$(MAKE) --no-print-directory reproduce
 	$(OUTPUTS) > $(VENV)/hash1
@@ -47,9 +48,16 @@ check-reproducible: $(STAMP)
 	else echo "check-reproducible: files differ (first run <, second run >):"; \
 	  cat $(VENV)/hash.diff; exit 1; fi
 
+## The quick papermill runs (notebooks-test) under OpenBLAS's default kernel and under its oldest
+## (OPENBLAS_CORETYPE=Prescott, one thread), the sha256 of every output compared: a committed
+## output must not follow the BLAS kernel's last bits (x86-64 only; skipped elsewhere, saying why).
+## notebooks-test's own run is the default-kernel run when the machine forces no kernel.
+check-kernels: notebooks-test
+	$(BIN)/python -m molding.reporting.kernel_check --reuse --output-dir $(VENV)/nbtest $(NOTEBOOKS)
+
 ## The test suite: lint, unit tests + doctests, quick papermill runs, nbval, the docs site, and
 ## the browser tests when Chromium is installed (`make setup-browser`; .ci/run installs it first).
-test: lint unit notebooks-test nbval docs browser-if-present
+test: lint unit notebooks-test check-kernels nbval docs browser-if-present
 
 ## MathJax for the docs site, from npm's registry (the site serves it itself: no CDN); `make docs`
 ## installs it when it is missing, and says how to get npm when that is missing.

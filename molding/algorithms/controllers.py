@@ -14,6 +14,7 @@ import numpy as np
 from molding.algorithms import kernels as SK
 from molding.algorithms.estimation import RecursiveLeastSquares
 from molding.algorithms.filters import DigitalFilter
+from molding.utils import exact
 from molding.utils import validation as chk
 
 __all__ = [
@@ -156,7 +157,7 @@ def solve_diophantine(a, b, t, delay=1):
         raise ValueError(
             "a and z^-delay * b share a root: the Diophantine equation has no solution"
         )
-    x = np.linalg.solve(matrix, rhs)
+    x = exact.solve(matrix, rhs)  # the same bits under any BLAS kernel
     return np.concatenate([[1.0], x[:nf]]), x[nf:]
 
 

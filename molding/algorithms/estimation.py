@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from molding.algorithms import kernels as SK
+from molding.utils import exact
 from molding.utils import validation as v
 
 __all__ = [
@@ -366,7 +367,7 @@ class RecursiveLeastSquares:
         float
             The prediction.
         """
-        return float(self._phi(phi) @ self._theta)
+        return exact.dot(self._phi(phi), self._theta)
 
     def update(self, phi, y):
         """Process one sample (eq 19).
@@ -665,9 +666,7 @@ def one_step_errors(y, u, na, nb, theta):
     theta = np.asarray(theta, dtype=float)
     if theta.shape not in ((na + nb,), phis.shape):
         raise ValueError(f"theta must have shape ({na + nb},) or {phis.shape}, got {theta.shape}")
-    if theta.ndim == 1:
-        return targets - phis @ theta
-    return targets - np.einsum("ij,ij->i", phis, theta)
+    return targets - exact.rowdot(phis, theta)  # the same bits under any BLAS kernel
 
 
 def simulation_errors(y, u, a, b):
@@ -708,7 +707,7 @@ def simulation_errors(y, u, a, b):
         raise ValueError("a must be stable (roots inside the unit circle) to simulate the model")
     ye = y.astype(float).copy()
     for k in range(n0, len(y)):
-        ye[k] = -a[1:] @ ye[k - na : k][::-1] + b @ u[k - nb : k][::-1]
+        ye[k] = exact.dot(b, u[k - nb : k][::-1]) - exact.dot(a[1:], ye[k - na : k][::-1])
     return y[n0:] - ye[n0:]
 
 

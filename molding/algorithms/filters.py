@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from molding.algorithms.kernels import filter_step
+from molding.utils import exact
 from molding.utils import validation as chk
 
 __all__ = ["DigitalFilter", "butterworth", "first_order_filter"]
@@ -39,7 +40,8 @@ class DigitalFilter:
     Notes
     -----
     The arithmetic is :func:`molding.algorithms.kernels.filter_step`. The state starts at the steady state of the first sample
-    (:func:`scipy.signal.lfilter_zi`), so a filter switched on at a non-zero
+    (:func:`scipy.signal.lfilter_zi`'s equations, solved by :func:`molding.utils.exact.solve`
+    so that no BLAS kernel enters), so a filter switched on at a non-zero
     pressure adds no start-up transient.
 
     Examples
@@ -60,9 +62,7 @@ class DigitalFilter:
         n = max(len(self.b), len(self.a))
         self.b = np.concatenate([self.b, np.zeros(n - len(self.b))])
         self.a = np.concatenate([self.a, np.zeros(n - len(self.a))])
-        from scipy import signal  # here: scipy.signal costs a fraction of a second to import
-
-        self.zi = signal.lfilter_zi(self.b, self.a) if n > 1 else np.zeros(0)
+        self.zi = _steady_state(self.b, self.a)
         self.reset()
 
     def reset(self):
@@ -119,6 +119,18 @@ def butterworth(order, cutoff, dt):
 
     b, a = signal.butter(order, cutoff / nyquist)
     return b, a
+
+
+def _steady_state(b, a):
+    """The transposed-direct-form state per unit input at steady state
+    (:func:`scipy.signal.lfilter_zi`: ``(I - companion(a)^T) zi = b[1:] - a[1:] b[0]``)."""
+    m = len(a) - 1
+    if m == 0:
+        return np.zeros(0)
+    i_minus_a = np.eye(m)
+    i_minus_a[:, 0] += a[1:]
+    i_minus_a[np.arange(m - 1), np.arange(1, m)] -= 1.0
+    return exact.solve(i_minus_a, b[1:] - a[1:] * b[0])
 
 
 def first_order_filter(tau, dt):

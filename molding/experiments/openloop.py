@@ -17,6 +17,7 @@ from molding.press.machine import (
     load_machine_params,
     run_cycle,
 )
+from molding.utils import exact
 from molding.utils import validation as v
 
 __all__ = [
@@ -500,14 +501,12 @@ def fit_peak_slope(slope, peak):
     ok = np.isfinite(s) & np.isfinite(p)
     if ok.sum() < 3:
         raise ValueError(f"slope/peak need >= 3 finite pairs, got {int(ok.sum())}")
-    from scipy import stats
-
-    res = stats.linregress(s[ok], p[ok])
+    res = exact.linear_fit(s[ok], p[ok])  # the same bits under any BLAS kernel
     return PeakSlopeFit(
-        intercept=float(res.intercept),
-        coefficient=float(res.slope),
-        r2=float(res.rvalue**2),
-        intercept_se=float(res.intercept_stderr),
-        coefficient_se=float(res.stderr),
+        intercept=res.intercept,
+        coefficient=res.slope,
+        r2=res.rvalue**2,
+        intercept_se=res.intercept_stderr,
+        coefficient_se=res.stderr,
         n=int(ok.sum()),
     )

@@ -40,7 +40,7 @@ from molding.experiments.openloop import (
 from molding.experiments.settings import LOOP, table3_settings
 from molding.paper import tables as paper
 from molding.press.machine import CycleRecord
-from molding.utils import paths
+from molding.utils import exact, paths
 from molding.utils import validation as v
 
 __all__ = [
@@ -327,8 +327,8 @@ def tau_p_interval(t, p, tau_p, level=0.95):
         basis = np.column_stack(
             [np.exp(-t / math.exp(log_tau)), 1.0 - np.exp(-t / math.exp(log_tau))]
         )
-        coef = np.linalg.lstsq(basis, p, rcond=None)[0]
-        return float(np.sum((p - basis @ coef) ** 2))
+        coef = exact.lstsq(basis, p)  # the same bits under any BLAS kernel
+        return float(np.sum((p - exact.rowdot(basis, coef)) ** 2))
 
     x0 = math.log(tau_p)
     limit = rss(x0) * (1.0 + fisher.ppf(level, 1, n - 3) / (n - 3))

@@ -13,6 +13,7 @@ from molding.experiments.openloop import peak_pressure
 from molding.press.machine import (
     CycleRecord,
 )
+from molding.utils import exact
 
 __all__ = [
     "ClosedLoopResult",
@@ -162,7 +163,7 @@ def tracking_metrics(res, max_lag=0.5):
     )  # fmt: skip
     out["rms_error"] = float(rms)
     out["lag"] = shift * rec.dt
-    out["realized_slope"] = float(np.polyfit(res.t[sel], res.y[sel], 1)[0])
+    out["realized_slope"] = exact.linear_fit(res.t[sel], res.y[sel]).slope
     out["saturated"] = float(saturated)
     out["u_tv"] = float(tv / (n * rec.dt))
     return out

@@ -487,20 +487,36 @@ def plot_step_and_pz(systems, labels, t_end=1.0):
     matplotlib.figure.Figure
         The figure (save it with :func:`save_figure`).
     """
-    import control
+    from scipy import signal
 
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.8))
+    lo, hi, top = -1.0, 1.0, 1.0  # the unit circle's box, widened to every marker
     for sys, lab in zip(systems, labels, strict=True):
         n = int(round(t_end / sys.dt)) + 1
-        resp = control.step_response(sys, T=np.arange(n) * sys.dt)
-        ax1.step(resp.time, np.squeeze(resp.outputs), where="post", label=lab)
-        ax2.plot(np.real(sys.poles()), np.imag(sys.poles()), "x", ms=8, label=f"{lab} poles")
-        z = sys.zeros()
+        # the difference equation run by lfilter (no BLAS: the same bits on every machine)
+        num, den = np.ravel(sys.num[0][0]), np.ravel(sys.den[0][0])
+        num = np.concatenate([np.zeros(len(den) - len(num)), num])  # in powers of z^-1
+        ax1.step(
+            np.arange(n) * sys.dt, signal.lfilter(num, den, np.ones(n)), where="post", label=lab
+        )
+        # poles and zeros come from an eigen-decomposition, whose last bits follow the BLAS
+        # kernel: they reach the axis limits only snapped to quarter units (below), so that
+        # the axes' box (and the SVG clip-path id hashed from it) does not follow them
+        p, z = sys.poles(), sys.zeros()
+        ax2.plot(np.real(p), np.imag(p), "x", ms=8, label=f"{lab} poles")
         if len(z):
             ax2.plot(np.real(z), np.imag(z), "o", mfc="none", ms=8, label=f"{lab} zeros")
+        pz = np.r_[p, z]
+        lo, hi = min(lo, *np.real(pz)), max(hi, *np.real(pz))
+        top = max(top, *np.abs(np.imag(pz)))
     th = np.linspace(0, 2 * np.pi, 200)
     ax2.plot(np.cos(th), np.sin(th), "k:", lw=0.7)
-    ax2.set_aspect("equal")
+
+    def snap(x, up):  # the next quarter unit beyond a margin of 0.1
+        return 0.25 * (math.ceil(4.0 * (x + 0.1)) if up else math.floor(4.0 * (x - 0.1)))
+
+    top = snap(top, True)
+    ax2.set(xlim=(snap(lo, False), snap(hi, True)), ylim=(-top, top), aspect="equal")
     ax2.set_xlabel("Re z")
     ax2.set_ylabel("Im z")
     ax1.set_xlabel("time (s)")

@@ -46,6 +46,7 @@ from molding.press.machine import (
     load_machine_params,
     saved_presses,
 )
+from molding.utils import exact
 from molding.utils import validation as v
 
 __all__ = [
@@ -216,13 +217,6 @@ def _true_rms(res):
     return float(np.sqrt(np.mean(err[fill] ** 2))) if fill.any() else math.nan
 
 
-def _max_eig(cov):
-    """Largest eigenvalue of each 2 x 2 symmetric matrix (NaN-propagating)."""
-    tr = cov[:, 0, 0] + cov[:, 1, 1]
-    det = cov[:, 0, 0] * cov[:, 1, 1] - cov[:, 0, 1] * cov[:, 1, 0]
-    return tr / 2 + np.sqrt(np.maximum(tr * tr / 4 - det, 0.0))
-
-
 #: The time series :func:`fault_cycle` returns beside its numbers (per sample).
 _ARRAYS = ("theta", "true_p", "r", "u", "t", "active", "fill")
 
@@ -339,7 +333,7 @@ def fault_cycle(
     out["u_out_of_bounds"] = int(np.sum(act & ((res.u < lo) | (res.u > hi))))
     finite = np.isfinite(res.theta).all(axis=1) & np.isfinite(res.P).all(axis=(1, 2))
     out["nonfinite"] = int(np.sum(~finite))
-    out["p_norm_peak"] = float(np.nanmax(_max_eig(res.P)))
+    out["p_norm_peak"] = float(np.nanmax(exact.largest_eigenvalue(res.P)))
     out["rms_error"] = _true_rms(res)
     out.update(zip(_ARRAYS, (res.theta, true_p, res.r, res.u, res.t, act, fill), strict=True))
     if reference is not None and "theta" in reference:
@@ -1130,10 +1124,10 @@ def synthetic_rls(
     )
     th = np.empty((n_steps, 2))
     pmax = np.empty(n_steps)
-    th[0], pmax[0] = rls.theta, np.linalg.eigvalsh(rls.P)[-1]
+    th[0], pmax[0] = rls.theta, exact.largest_eigenvalue(rls.P)
     for i in range(1, n_steps):
         rls.update([-y_meas[i - 1], u[i - 1]], y_meas[i])
-        th[i], pmax[i] = rls.theta, np.linalg.eigvalsh(rls.P)[-1]
+        th[i], pmax[i] = rls.theta, exact.largest_eigenvalue(rls.P)
     return {
         "p_max": pmax,
         "theta": th,
@@ -1193,7 +1187,7 @@ def closed_loop_safeguards(
         gain = th[:, 1] / (1.0 + th[:, 0])
         rms = np.array([r.metrics["rms_error"] for r in runs])
         peak = np.array([r.metrics["peak_error"] for r in runs])
-        pmax = max(float(np.max(_max_eig(r.P))) for r in runs)
+        pmax = max(float(np.max(exact.largest_eigenvalue(r.P))) for r in runs)
         rows.append(
             {
                 "safeguard": name,
