@@ -230,6 +230,21 @@ def test_reevaluating_a_saved_press_keeps_its_parameters_and_verdict():
     assert pv["reevaluated"]["largest_relative_change"] == 0.0  # the saved press is current
 
 
+def test_reevaluation_keeps_the_around_presses_on_their_centre(tmp_path):
+    for member in ("flow_length", "flow_length-s01"):
+        shutil.copy(ensemble.PRESSES / f"{member}.json", tmp_path)
+    saved = json.loads((tmp_path / "flow_length-s01.json").read_text(encoding="utf-8"))
+    ensemble.reevaluate(tmp_path, log=lambda _: None, note="test")
+    centre = (tmp_path / "flow_length.json").read_text(encoding="utf-8")
+    around = json.loads((tmp_path / "flow_length-s01.json").read_text(encoding="utf-8"))
+    # the centre's report was recomputed, so run() would search the press around it again
+    # unless its centre hash names the re-evaluated centre
+    assert around["provenance"]["centre_sha256"] == hashlib.sha256(centre.encode()).hexdigest()
+    assert around["provenance"]["reevaluated"]["note"] == "test"
+    assert around["provenance"]["reevaluated"]["earlier"] == saved["provenance"]["reevaluated"]
+    assert around["provenance"]["admissible"] == saved["provenance"]["admissible"]
+
+
 def test_robustness_across_structures():
     table = {"claim": ["C1"] * 4, "press": ["reference", "a", "cross_wlf", "cross_wlf-s01"],
              "structure": ["reference", "reference", "cross_wlf", "cross_wlf"],

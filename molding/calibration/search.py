@@ -67,6 +67,7 @@ from molding.experiments import (
     static_open_loop,
 )
 from molding.press.machine import MachineParams, typical_range
+from molding.utils import exact
 from molding.utils import validation as v
 from molding.utils.paths import user_data
 
@@ -340,7 +341,7 @@ def residuals(report):
 def _cost(x, base, allowed=None):
     report = evaluate(_with(base, x))
     r = residuals(report) if allowed is None else excess(shortfalls(report), allowed)
-    return float(r @ r)
+    return exact.dot(r, r)
 
 
 #: The unit each target's shortfall is measured in by :func:`excess` (its band's
@@ -520,7 +521,7 @@ def reevaluate(params, note="report recomputed on the current integration of the
     recomputed with :func:`evaluate`; the search record stays as it was run,
     and ``provenance["reevaluated"]`` gives ``note``, the largest relative
     change of any reported number (and which) and the search's objective at
-    the press before and after.
+    the press before and after (an earlier such record kept as its ``earlier``).
 
     Parameters
     ----------
@@ -547,11 +548,13 @@ def reevaluate(params, note="report recomputed on the current integration of the
     cost = {}
     for when, rep_ in (("before", old), ("after", report)):
         r = residuals(rep_)
-        cost[when] = float(r @ r)
+        cost[when] = exact.dot(r, r)
     pv = dict(params.provenance)
     pv.update(residuals=report, requirements_met=requirements_met(report))
     pv["reevaluated"] = {"note": note, "largest_relative_change": change, "at": at,
                          "hinge_cost": cost}  # fmt: skip
+    if "reevaluated" in params.provenance:  # the record of an earlier re-evaluation is kept
+        pv["reevaluated"]["earlier"] = params.provenance["reevaluated"]
     return params.replace(provenance=pv)
 
 

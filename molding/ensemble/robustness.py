@@ -49,6 +49,13 @@ module asks whether a verdict survives a change of press:
    saved at once as ``results/ensemble/<id>.json``. Notebook
    ``12-verdict-robustness`` turns them into ``results/verdict_robustness.csv``
    with :func:`verdict_table` and :func:`robustness_summary`.
+4. **The studies the notebooks read** (:mod:`molding.ensemble.saved`), each saved with the
+   sha256 of every input unless the saved one is current (not with ``--quick`` or other
+   folders): notebook 13's supervision study across presses (its thresholds, its supervised
+   fault table on every press of the saved ensemble it judges, its false alarms and set-point
+   budget: ``results/ensemble/supervision.json``, :mod:`molding.ensemble.supervision`) and
+   notebook 06's tuning maps (``results/ensemble/tuning_maps.json``,
+   :mod:`molding.ensemble.maps`).
 
 The engine is Dask distributed: a ``LocalCluster`` of worker processes (one
 per core, one thread each) that the command starts itself, or an existing
@@ -342,7 +349,7 @@ def _judged(press, allowed, reference_text):
     return press.to_json()
 
 
-def reevaluate_press(press_text, reference_text):
+def reevaluate_press(press_text, reference_text, centre_text=None, note=None):
     """Recompute a saved press's report on the current integration of the press.
 
     The parameters are unchanged (:func:`molding.calibration.reevaluate`); the report,
@@ -354,6 +361,12 @@ def reevaluate_press(press_text, reference_text):
         The saved press as JSON text.
     reference_text : str
         The reference press as JSON text.
+    centre_text : str, optional
+        The press it was searched around (when that is not the reference), as re-evaluated
+        already: its hash replaces the press's ``centre_sha256``, so that :func:`run` does not
+        search it again (the centre's parameters, and so its box, are unchanged).
+    note : str, optional
+        Why the report was recomputed (default :func:`molding.calibration.reevaluate`'s).
 
     Returns
     -------
@@ -361,11 +374,14 @@ def reevaluate_press(press_text, reference_text):
         The press as JSON text with its new report in the provenance.
     """
     ref = MachineParams.from_json(reference_text)
-    press = calibration.reevaluate(MachineParams.from_json(press_text))
+    kw = {} if note is None else {"note": note}
+    press = calibration.reevaluate(MachineParams.from_json(press_text), **kw)
+    if centre_text is not None:
+        press.provenance["centre_sha256"] = _digest(centre_text)
     return _judged(press, calibration.shortfalls(ref.provenance["residuals"]), reference_text)
 
 
-def reevaluate(presses=None, reference=None, log=print):
+def reevaluate(presses=None, reference=None, log=print, note=None):
     """Re-evaluate every saved press of ``presses`` (:func:`reevaluate_press`) in place.
 
     Their claim evaluations then no longer match and :func:`run` recomputes them.
@@ -379,6 +395,8 @@ def reevaluate(presses=None, reference=None, log=print):
         The reference press (default ``data/machine_params.json``).
     log : callable, default print
         Called with one line per press.
+    note : str, optional
+        Why the reports were recomputed (:func:`reevaluate_press`).
 
     Returns
     -------
@@ -386,13 +404,24 @@ def reevaluate(presses=None, reference=None, log=print):
         ``{id: admissibility rule or None}``.
     """
     ref_text = load_machine_params(reference).to_json()
-    status = {}
-    for f in sorted(Path(_writable(presses)).glob("*.json")):
-        out = reevaluate_press(f.read_text(encoding="utf-8"), ref_text)
-        paths.atomic_write_text(f, out)
-        status[f.stem] = json.loads(out)["provenance"]["admissible"]
-        log(f"{f.stem}: {status[f.stem] or 'not admissible'}")
-    return status
+    texts = {f.stem: f.read_text(encoding="utf-8")
+             for f in sorted(Path(_writable(presses)).glob("*.json"))}  # fmt: skip
+
+    def centre(member):
+        return (
+            json.loads(texts[member])["provenance"].get("ensemble", {}).get("centre", REFERENCE_ID)
+        )
+
+    status, done = {}, {}
+    for member in sorted(texts, key=lambda m: (centre(m) != REFERENCE_ID, m)):  # centres first
+        c = centre(member)
+        out = reevaluate_press(texts[member], ref_text, done.get(c) if c != REFERENCE_ID else None,
+                               note)  # fmt: skip
+        paths.atomic_write_text(Path(_writable(presses)) / f"{member}.json", out)
+        done[member] = out
+        status[member] = json.loads(out)["provenance"]["admissible"]
+        log(f"{member}: {status[member] or 'not admissible'}")
+    return {m: status[m] for m in sorted(status)}
 
 
 def _digest(text):
@@ -477,7 +506,7 @@ def _client(workers, scheduler):
 
 def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=None, results=None,
         budget=None, workers=None, scheduler=None, client=None, log=print, reference=None,
-        variants=VARIANTS, around=AROUND, variant_search=None):  # fmt: skip
+        variants=VARIANTS, around=AROUND, variant_search=None, saved=False):  # fmt: skip
     """Run (or resume) the ensemble; return ``{id: admissibility}`` of every press.
 
     Parameters
@@ -502,6 +531,10 @@ def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=None, results=
     reference : path, optional
         The reference press (default ``data/machine_params.json``): the centre
         of every search box and the yardstick of admissibility.
+    saved : bool, default False
+        Then also compute and save the studies the notebooks read (:mod:`molding.ensemble.saved`:
+        the supervision study across the bundled presses, the tuning maps) unless the saved
+        ones are current.
 
     Returns
     -------
@@ -570,6 +603,11 @@ def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=None, results=
             else:
                 paths.atomic_write_text(results / f"{out['id']}.json", paths.json_text(out))
                 bar.step(f"{out['id']}: claims evaluated")
+        if saved:
+            from molding.ensemble import maps, supervision
+
+            for study in (supervision, maps):
+                study.update(client, log, key=lambda label: _key(label, "saved"))
         return status
     finally:
         if own:
@@ -1146,8 +1184,10 @@ def main(argv=None):
         kw = {k: QUICK[k] for k in ("k", "maxiter", "popsize", "span", "variants", "around",
                                     "variant_search")}  # fmt: skip
         budget = QUICK["budget"]
+    # the saved studies run on the bundled presses (notebooks 06 and 13 read them from there)
+    bundled = not (a.quick or a.presses or a.results)
     status = run(**kw, presses=a.presses, results=a.results, budget=budget, workers=a.workers,
-                 scheduler=a.scheduler)  # fmt: skip
+                 scheduler=a.scheduler, saved=bundled)  # fmt: skip
     ok = [m for m, s in status.items() if s]
     print(f"{len(ok)} of {len(status)} presses admissible (reference included): "
           f"{sum(1 for s in status.values() if s == STRICT)} strictly")  # fmt: skip
