@@ -58,6 +58,9 @@ from molding.utils import paths
 ROOT = Path(__file__).resolve().parent.parent
 #: The last commit whose press is the first-order Euler at 0.25 ms (before TR-BDF2).
 BASELINE = "3f2836311e007ddf7b464b073973fb14801f33db"
+#: The last commit before notebook 13 read its study across presses from ``make ensemble``
+#: (the ``[before]`` rows of ``make reproduce``).
+REPRODUCE_BASELINE = "5da8fc3c08e3e5b1dcaf51a16ceedc0fb1dcc96d"
 
 
 #: Factors on the TR-BDF2 error tolerance for the tolerance rows of the bench.
@@ -89,11 +92,11 @@ def press_speed(tree, *args):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def baseline_tree(tmp):
-    """A worktree of :data:`BASELINE` in ``tmp`` (None when git cannot make one)."""
-    path = Path(tmp) / "baseline"
+def baseline_tree(tmp, commit=BASELINE, name="baseline"):
+    """A worktree of ``commit`` in ``tmp`` (None when git cannot make one)."""
+    path = Path(tmp) / name
     done = subprocess.run(
-        ["git", "worktree", "add", "--detach", str(path), BASELINE],
+        ["git", "worktree", "add", "--detach", str(path), commit],
         cwd=ROOT, capture_output=True, text=True,
     )  # fmt: skip
     return path if done.returncode == 0 else None
@@ -134,32 +137,46 @@ STARTUP_CELL = (
 )
 
 
+def reproduce_run(tree, env, tmp):
+    """``(wall seconds, {notebook: seconds})`` of one ``make reproduce`` of ``tree``'s notebooks
+    into ``tmp`` (a fresh clone's: no timings of an earlier run)."""
+    notebooks = sorted(str(p) for p in (tree / "notebooks").glob("[0-9][0-9]-*.ipynb"))
+    timings = Path(tmp) / "timings.json"
+    t0 = time.perf_counter()
+    subprocess.run(
+        [sys.executable, "-m", "molding.reporting.run_notebooks", "--output-dir", str(Path(tmp) / "out"),
+         "--timings", str(timings), *notebooks],
+        check=True, cwd=tree, stdout=subprocess.DEVNULL, env=dict(env, PYTHONPATH=str(tree)),
+    )  # fmt: skip
+    return time.perf_counter() - t0, json.loads(timings.read_text())
+
+
 def reproduce_profile(record, env):
-    """Where ``make reproduce``'s seconds go: its wall time, each notebook's, a kernel that
-    only imports the package, and the numba on-disk cache against the steady state."""
+    """Where ``make reproduce``'s seconds go: its wall time and each notebook's, here and on
+    :data:`REPRODUCE_BASELINE` (``[before]``, side by side in this run), a kernel that only
+    imports the package, and the numba on-disk cache against the steady state."""
     import nbformat
 
     with tempfile.TemporaryDirectory() as tmp:
-        notebooks = sorted(str(p) for p in (ROOT / "notebooks").glob("[0-9][0-9]-*.ipynb"))
-        timings = Path(tmp) / "timings.json"
-        t0 = time.perf_counter()
-        subprocess.run(
-            [sys.executable, "-m", "molding.reporting.run_notebooks", "--output-dir", str(Path(tmp) / "out"),
-             "--timings", str(timings), *notebooks],
-            check=True, cwd=ROOT, stdout=subprocess.DEVNULL, env=env,
-        )  # fmt: skip
-        wall = time.perf_counter() - t0
-        record(
-            "make_reproduce_wall",
-            wall,
-            "s",
-            "<= 60 s",
-            f"{len(notebooks)} notebooks, {os.cpu_count()} at a time",
-        )
-        seconds = json.loads(timings.read_text())
+        before_tree = baseline_tree(tmp, REPRODUCE_BASELINE, "before")
+        try:
+            before = reproduce_run(before_tree, env, Path(tmp) / "b") if before_tree else None
+        finally:
+            if before_tree:
+                subprocess.run(["git", "worktree", "remove", "--force", str(before_tree)], cwd=ROOT)
+        wall, seconds = reproduce_run(ROOT, env, tmp)
+        note = f"{len(seconds)} notebooks, {os.cpu_count()} at a time"
+        record("make_reproduce_wall", wall, "s", "<= 60 s", note)
+        if before is not None:
+            record("make_reproduce_wall [before]", before[0], "s", "",
+                   f"{len(before[1])} notebooks at {REPRODUCE_BASELINE[:7]}")  # fmt: skip
         for name, sec in sorted(seconds.items(), key=lambda kv: -kv[1]):
-            record(f"reproduce [{name.removesuffix('.ipynb')}]", sec, "s", "",
+            stem = name.removesuffix(".ipynb")
+            record(f"reproduce [{stem}]", sec, "s", "",
                    f"{100 * sec / sum(seconds.values()):.0f} % of the notebook-seconds")  # fmt: skip
+            if before is not None and name in before[1]:
+                record(f"reproduce [{stem}] [before]", before[1][name], "s", "",
+                       f"{before[1][name] / sec:.2f}x this tree's")  # fmt: skip
         nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(STARTUP_CELL)])
         nb.metadata["kernelspec"] = {
             "name": "python3",

@@ -10,9 +10,7 @@ from __future__ import annotations
 
 import math
 
-import control
 import numpy as np
-from scipy import signal
 
 from molding.utils import validation as v
 
@@ -135,6 +133,8 @@ def cavity_pressure_tf(k_p, tau_1, tau_2, tau_a=0.0):
     >>> round(float(sys.dcgain()), 6)
     0.3
     """
+    import control  # here: python-control costs a second to import
+
     k_p = v.finite_scalar("k_p", k_p)
     tau_1 = v.positive("tau_1", tau_1)
     tau_2 = v.positive("tau_2", tau_2)
@@ -170,6 +170,8 @@ def discretize(sys, dt):
     >>> sysd.dt
     0.02
     """
+    import control  # here: python-control costs a second to import
+
     dt = v.positive("dt", dt)
     # continuous: dt = 0, or unspecified (None), as control.sample_system takes it
     if not isinstance(sys, control.TransferFunction) or not sys.isctime():
@@ -204,6 +206,8 @@ def tf_to_arx(sysd):
     >>> a.shape, b.shape
     ((3,), (2,))
     """
+    import control  # here: python-control costs a second to import
+
     if not isinstance(sysd, control.TransferFunction) or not sysd.isdtime(strict=True):
         raise ValueError("sysd must be a discrete-time control.TransferFunction (dt set)")
     if sysd.ninputs != 1 or sysd.noutputs != 1:
@@ -250,6 +254,8 @@ def simulate_arx(a, b, u, y0=0.0, noise=None):
     >>> simulate_arx([1, -0.5], [1.0], [1, 1, 1, 1]).round(3).tolist()
     [0.0, 1.0, 1.5, 1.75]
     """
+    from scipy import signal
+
     a = v.polynomial("a", a, monic=True)
     b = v.polynomial("b", b)
     u = v.finite_array("u", u)

@@ -15,7 +15,9 @@ progress bars and live widgets themselves (:func:`molding.utils.paths.headless`)
 that reads the results of others names them in its metadata (``"molding":
 {"needs": ["02-...", ...]}``) and starts once they have finished. With
 ``--timings FILE`` from an earlier run, the longest notebooks start first
-(:func:`schedule`). Timestamps,
+(:func:`schedule`); without one (a fresh clone), the per-notebook times of the committed
+``results/bench.json`` (``make bench``'s ``reproduce [...]`` rows: :func:`default_seconds`)
+set the order. Timestamps,
 durations and execution timing that papermill and nbclient stamp into a
 notebook are removed, the pieces in which a kernel flushed one cell's printing
 are joined (:func:`join_streams`), and the kernelspec is written as JupyterLab
@@ -40,6 +42,7 @@ from pathlib import Path
 from jupyter_client.manager import AsyncKernelManager, KernelManager
 from jupyter_core.paths import jupyter_runtime_dir
 
+from molding.utils import paths
 from molding.utils.paths import HEADLESS_ENV
 
 #: s; far above the longest cell of a full run, so a cell past this is hung, not slow.
@@ -203,10 +206,38 @@ def main(argv=None) -> int:
             earlier = json.loads(args.timings.read_text())
         except ValueError:
             earlier = {}
+    earlier = earlier or default_seconds()
     seconds = schedule(args.notebooks, job, max(1, args.jobs), earlier)
     if args.timings is not None:
         args.timings.write_text(json.dumps(seconds, indent=1))
     return 0
+
+
+def default_seconds(bench=None) -> dict:
+    """``{notebook file name: seconds}`` from the committed benchmark, for a clone without
+    timings of its own.
+
+    Parameters
+    ----------
+    bench : path, optional
+        ``make bench``'s JSON (default ``results/bench.json`` of the checkout): its rows
+        ``reproduce [<notebook stem>]``.
+
+    Returns
+    -------
+    dict
+        Empty when the file is missing or unreadable (then the given order holds).
+    """
+    bench = Path(paths.output_root() / "results" / "bench.json" if bench is None else bench)
+    try:
+        rows = json.loads(bench.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    out = {}
+    for key, row in rows.items():
+        if key.startswith("reproduce [") and key.endswith("]") and isinstance(row, dict):
+            out[key[len("reproduce [") : -1] + ".ipynb"] = float(row.get("value", 0.0))
+    return out
 
 
 def schedule(notebooks, job, jobs, earlier=None) -> dict:
