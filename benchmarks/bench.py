@@ -60,7 +60,7 @@ ROOT = Path(__file__).resolve().parent.parent
 BASELINE = "3f2836311e007ddf7b464b073973fb14801f33db"
 #: The last commit before notebook 13 read its study across presses from ``make ensemble``
 #: (the ``[before]`` rows of ``make reproduce``).
-REPRODUCE_BASELINE = "5da8fc3c08e3e5b1dcaf51a16ceedc0fb1dcc96d"
+REPRODUCE_BASELINE = "5da8fc3e460b70cf273b15cc202312ce69aefb9e"
 
 
 #: Factors on the TR-BDF2 error tolerance for the tolerance rows of the bench.

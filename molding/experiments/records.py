@@ -15,7 +15,6 @@ packing rise (eq 33) and the pole it implies (eq 25), the STR design for a chose
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 
@@ -28,6 +27,7 @@ from molding.algorithms.controllers import (
 )
 from molding.algorithms.rst import rst_design
 from molding.algorithms.setpoint import filling_setpoint
+from molding.experiments import exports
 from molding.experiments.identification import BURN_IN, ORDERS, identification_rows
 from molding.experiments.openloop import (
     _packing_window,
@@ -45,6 +45,7 @@ from molding.utils import validation as v
 
 __all__ = [
     "RECORD_COLUMNS",
+    "DESIGN_DT",
     "ONSET",
     "read_record",
     "filling_window",
@@ -53,10 +54,13 @@ __all__ = [
     "identify_record",
     "model_closed_loop",
     "tau_p_interval",
+    "LAMBDAS",
+    "per_sample",
 ]
 
-#: The columns a record may hold: name -> (header in the CSV, required). The header carries
-#: the unit (``t_s``: seconds, ``u_percent``: %, ``p_MPa``, ``p_n_MPa``: MPa).
+#: The columns a record may hold: name -> (header in the package's own layout, required). The
+#: header carries the unit (``t_s``: seconds, ``u_percent``: %, ``p_MPa``, ``p_n_MPa``: MPa);
+#: :func:`read_record` also reads other units (``t_ms``, ``p_bar``, ...).
 RECORD_COLUMNS = {
     "t": ("t_s", True),
     "u": ("u_percent", True),
@@ -64,7 +68,10 @@ RECORD_COLUMNS = {
     "p_n": ("p_n_MPa", False),
     "phase": ("phase", False),
 }
-_UNITS = {"t": "_s", "u": "_percent", "p": "_MPa", "p_n": "_MPa"}
+#: The quantities with a unit (the columns but ``phase``).
+_QUANTITIES = ("t", "u", "p", "p_n")
+#: The design's sampling interval (s): the paper's 20 ms of Tables 1 and 3.
+DESIGN_DT = paper.constant("dt_control")
 #: Rise of the cavity pressure above its first sample that marks the melt's arrival at the
 #: gate sensor (MPa), when a record has no phase column (:func:`filling_window`).
 ONSET = 0.5
@@ -107,8 +114,13 @@ def write_example(path=None, params=None):
     return path
 
 
-def read_record(path, columns=None):
-    """Read a recorded cycle (CSV) into a :class:`~molding.press.machine.CycleRecord`.
+def read_record(path, columns=None, units=None, u_range=None, dt=DESIGN_DT):
+    """Read a recorded cycle (CSV, as a press or a data logger exports it) into a
+    :class:`~molding.press.machine.CycleRecord`.
+
+    The format (byte-order mark, comment lines, delimiter, decimal comma), the units and the
+    sampling are read as :mod:`molding.experiments.exports` describes; ``extra["read"]``
+    reports what was read and what it became.
 
     Parameters
     ----------
@@ -116,106 +128,118 @@ def read_record(path, columns=None):
         The CSV file: a header row, then one row per sample.
     columns : dict, optional
         Header of each column where it differs from :data:`RECORD_COLUMNS`, e.g.
-        ``{"t": "time_s", "p": "cavity_MPa"}``. A mapped header must still end with its
-        unit (``_s``, ``_percent``, ``_MPa``); ``phase`` has none.
+        ``{"t": "time_s", "p": "cavity_MPa"}``. The unit is the header's suffix after its last
+        underscore unless ``units`` names it; ``phase`` has none.
+    units : dict, optional
+        Unit of each column whose header does not carry it (or carries another), e.g.
+        ``{"p": "bar", "t": "ms"}``: time s or ms; pressures MPa, bar, kPa or psi; the valve
+        opening percent, fraction, or a command signal's unit with ``u_range``.
+    u_range : tuple of float, optional
+        ``(value at 0 %, value at 100 %)`` of a valve command signal, e.g. ``(0, 10)`` for
+        0-10 V: the opening column is then that signal, whatever its unit.
+    dt : float, default 0.02
+        The design's sampling interval (s; the paper's 20 ms). A record sampled faster is
+        resampled to it; one sampled slower is refused.
 
     Returns
     -------
     CycleRecord
-        ``p_true``, ``p_h`` and ``fill`` are NaN (a real press has none); ``p_n`` is NaN
-        without a nozzle column; without a phase column, ``phase`` comes from the pressure
-        record by :func:`filling_window` (``extra["phase_source"]`` says which). ``dt`` is the
-        sampling interval (s), ``extra["path"]`` the file.
+        In s, % and MPa, sampled every ``dt``. ``p_true``, ``p_h`` and ``fill`` are NaN (a real
+        press has none); ``p_n`` is NaN without a nozzle column; without a phase column,
+        ``phase`` comes from the pressure record by :func:`filling_window`
+        (``extra["phase_source"]`` says which). ``extra["path"]`` is the file.
 
     Raises
     ------
     ValueError
         Naming the file, and the row and column where it applies: a missing column, a header
-        without its unit, a value that is not a number or not finite, time not increasing or
-        not uniformly sampled (to 1 %), an opening outside 0-100 %, an unknown phase, or a
-        filling window too short for the second-order model.
+        without its unit, an unknown unit, a value that is not a number or not finite, time
+        not increasing, a gap, timestamps off a uniform grid, a record slower than ``dt``, an
+        opening outside 0-100 %, an unknown phase, or a filling window too short for the
+        second-order model.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such file")
+    dt = v.positive("dt", dt)
     columns = {} if columns is None else dict(columns)
-    unknown = sorted(set(columns) - set(RECORD_COLUMNS))
-    if unknown:
-        raise ValueError(f"columns: unknown name(s) {unknown}; accepted {sorted(RECORD_COLUMNS)}")
-    with path.open(encoding="utf-8", newline="") as fh:
-        rows = list(csv.reader(fh))
-    if not rows:
-        raise ValueError(f"{path}: empty file (a header row and samples expected)")
-    header = [h.strip() for h in rows[0]]
-    where = {}
-    for name, (default, required) in RECORD_COLUMNS.items():
-        want = columns.get(name, default)
-        if name in _UNITS and not want.endswith(_UNITS[name]):
+    units = {} if units is None else dict(units)
+    accepted = {"columns": RECORD_COLUMNS, "units": _QUANTITIES}
+    for option, given in (("columns", columns), ("units", units)):
+        unknown = sorted(set(given) - set(accepted[option]))
+        if unknown:
             raise ValueError(
-                f"{path}: column {want!r} ({name}) has no unit in its header: it must end with "
-                f"{_UNITS[name]!r}"
+                f"{option}: unknown name(s) {unknown}; accepted {sorted(accepted[option])}"
             )
-        if want in header:
-            where[name] = header.index(want)
-            continue
-        if required:
-            bare = [h for h in header if h.split("_")[0] == want.split("_")[0]]
-            hint = f" (found {bare[0]!r}: units absent or different?)" if bare else ""
-            raise ValueError(f"{path}: missing column {want!r} ({name}){hint}; header {header}")
+    table = exports.read_table(path)
+    path = table.path
+    where = {}
+    for name in _QUANTITIES:
+        default, required = RECORD_COLUMNS[name]
+        found = exports.locate(table, name, default, columns.get(name), units.get(name))
+        if found is None and required:
+            raise ValueError(f"{path}: missing column {columns.get(name, default)!r} ({name}); "
+                             f"header {table.header}")  # fmt: skip
+        if found is not None:
+            where[name] = found
+    phase_header = columns.get("phase", RECORD_COLUMNS["phase"][0])
+    if phase_header in table.header:
+        where["phase"] = (table.header.index(phase_header), phase_header, None)
     data = {name: [] for name in where}
-    for i, row in enumerate(rows[1:], start=2):
+    lines = []
+    for line, row in table.rows:
         if not any(cell.strip() for cell in row):
             continue
-        for name, j in where.items():
+        for name, (j, header, _) in where.items():
             if j >= len(row):
-                raise ValueError(f"{path}, row {i}: missing value in column {header[j]!r}")
-            cell = row[j].strip()
+                raise ValueError(f"{path}, row {line}: missing value in column {header!r}")
             if name == "phase":
+                cell = row[j].strip()
                 if cell not in _PHASES:
-                    raise ValueError(
-                        f"{path}, row {i}, column {header[j]!r}: unknown phase {cell!r}; "
-                        f"accepted {sorted(_PHASES)}"
-                    )
+                    raise ValueError(f"{path}, row {line}, column {header!r}: unknown phase "
+                                     f"{cell!r}; accepted {sorted(_PHASES)}")  # fmt: skip
                 data[name].append(cell)
-                continue
-            try:
-                x = float(cell)
-            except ValueError:
-                raise ValueError(
-                    f"{path}, row {i}, column {header[j]!r}: {cell!r} is not a number"
-                ) from None
-            if not math.isfinite(x):
-                raise ValueError(f"{path}, row {i}, column {header[j]!r}: {cell} is not finite")
-            data[name].append(x)
-    n = len(data["t"])
+            else:
+                data[name].append(table.number(row[j], line, header))
+        lines.append(line)
+    n = len(lines)
     if n < 3:
         raise ValueError(f"{path}: {n} samples; a cycle needs many more")
-    t = np.array(data["t"])
-    steps = np.diff(t)
-    bad = np.flatnonzero(steps <= 0)
-    if len(bad):
-        raise ValueError(
-            f"{path}, row {bad[0] + 3}, column {header[where['t']]!r}: time not increasing "
-            f"({t[bad[0] + 1]:g} s after {t[bad[0]]:g} s)"
-        )
-    dt = float(np.median(steps))
-    off = np.flatnonzero(np.abs(steps - dt) > 0.01 * dt)
-    if len(off):
-        raise ValueError(
-            f"{path}, row {off[0] + 3}, column {header[where['t']]!r}: not uniformly sampled "
-            f"(a step of {steps[off[0]]:g} s where the record samples every {dt:g} s)"
-        )
-    u = np.array(data["u"])
-    out = np.flatnonzero((u < 0) | (u > 100))
+    read = {"format": table.described(), "columns": {}}
+    values = {}
+    for name in _QUANTITIES:
+        if name in where:
+            j, header, unit = where[name]
+            values[name], conv = exports.convert(name, unit, np.array(data[name]),
+                                                 u_range if name == "u" else None,
+                                                 f"{path}, column {header!r}")  # fmt: skip
+            read["columns"][name] = {"header": header, **conv}
+    u_header = where["u"][1]
+    out = np.flatnonzero((values["u"] < 0) | (values["u"] > 100))
     if len(out):
+        raise ValueError(f"{path}, row {lines[out[0]]}, column {u_header!r}: opening "
+                         f"{values['u'][out[0]]:g} outside 0-100 %")  # fmt: skip
+    t, dt_record, deviation = exports.on_grid(values["t"], lines, (path, where["t"][1]))
+    sampling = {"record_dt_s": dt_record, "grid_deviation_max_s": deviation,
+                "grid_tolerance_s": exports.GRID_TOLERANCE * dt_record, "design_dt_s": dt,
+                "resampled": None}  # fmt: skip
+    phase = np.array(data["phase"], dtype="<U8") if "phase" in data else None
+    if dt_record > dt * (1 + 1e-9):
         raise ValueError(
-            f"{path}, row {out[0] + 2}, column {header[where['u']]!r}: opening {u[out[0]]:g} "
-            "outside 0-100 %"
+            f"{path}: the record samples every {dt_record:g} s, slower than the design's {dt:g} s:"
+            f" it cannot give a model at the faster interval (design at its own with dt="
+            f"{dt_record:g}, --dt {dt_record:g})"
         )
-    p = np.array(data["p"])
+    if dt_record < dt * (1 - 1e-9):
+        smooth = {k: values[k] for k in ("p", "p_n") if k in values}
+        held = {"u": values["u"], **({"phase": phase} if phase is not None else {})}
+        smooth, held, sampling["resampled"] = exports.to_interval(dt_record, dt, smooth, held)
+        values.update(smooth, u=held["u"])
+        phase = held.get("phase")
+        t = t[0] + dt * np.arange(len(values["u"]))
+    read["sampling"] = sampling
+    p = values["p"]
+    n = len(p)
     nan = np.full(n, np.nan)
-    if "phase" in data:
-        phase, source = np.array(data["phase"], dtype="<U8"), "column"
+    if phase is not None:
+        source = "column"
     else:
         i0, i1 = filling_window(t, p)
         phase = np.full(n, "runner", dtype="<U8")
@@ -223,9 +247,9 @@ def read_record(path, columns=None):
         phase[i1:] = "packing"
         source = "pressure rule"
     record = CycleRecord(
-        t=t, u=u, p=p, p_true=nan, p_n=np.array(data["p_n"]) if "p_n" in data else nan.copy(),
+        t=t, u=values["u"], p=p, p_true=nan, p_n=values.get("p_n", nan.copy()),
         p_h=nan.copy(), fill=nan.copy(), phase=phase, dt=dt, cycle=0, seed=-1,
-        extra={"path": str(path), "phase_source": source},
+        extra={"path": str(path), "phase_source": source, "read": read},
     )  # fmt: skip
     n_fill = int(record.mask("filling").sum())
     need = BURN_IN + 2 * max(sum(nab) for nab in ORDERS.values())
@@ -394,8 +418,36 @@ def model_closed_loop(
             "saturated": sat / n}  # fmt: skip
 
 
+#: The paper's forgetting factors of Table 4 (per 20 ms sample).
+LAMBDAS = (0.75, 0.90, 0.95, 0.99)
+
+
+def per_sample(value, dt):
+    """A per-sample factor of the paper (a forgetting factor, a pole; per 20 ms) at ``dt`` s.
+
+    ``value ** (dt / 0.02)``: the same memory or time constant in seconds.
+
+    Parameters
+    ----------
+    value : float
+        The paper's factor per 20 ms sample, in (0, 1].
+    dt : float
+        The design's sampling interval (s).
+
+    Returns
+    -------
+    float
+
+    Examples
+    --------
+    >>> round(per_sample(0.75, 0.01), 4), per_sample(0.7, 0.02)
+    (0.866, 0.7)
+    """
+    return float(value) ** (float(dt) / DESIGN_DT)
+
+
 def identify_record(
-    record, lambdas=(0.75, 0.90, 0.95, 0.99), t1=LOOP.t1, forgetting=CP2["forgetting"],
+    record, lambdas=None, t1=None, forgetting=None,
     tau_o=TAU_O, slope=CP2["slope"], u_min=CP2["u_min"], u_max=CP2["u_max"],
 ):  # fmt: skip
     """What the paper reports for its press, on one recorded cycle.
@@ -404,12 +456,14 @@ def identify_record(
     ----------
     record : CycleRecord
         From :func:`read_record` (or a record of the virtual press).
-    lambdas : sequence of float
-        Forgetting factors of Table 4.
-    t1 : float
-        The chosen closed-loop pole (default the paper's 0.7).
-    forgetting : float
-        The forgetting factor whose first-order fit the STR design uses (default CP-2's).
+    lambdas : sequence of float, optional
+        Forgetting factors of Table 4, per sample of the record (default the paper's
+        :data:`LAMBDAS`, translated to the record's interval by :func:`per_sample`).
+    t1 : float, optional
+        The chosen closed-loop pole, per sample (default the paper's 0.7, translated).
+    forgetting : float, optional
+        The forgetting factor whose first-order fit the STR design uses, per sample (default
+        CP-2's 0.75, translated); one of ``lambdas``.
     tau_o : float
         Observer time constant (s; default Table 3's 0.04 s).
     slope : float
@@ -427,9 +481,19 @@ def identify_record(
         with beta = tau_p; the 95 % interval of tau_p (:func:`tau_p_interval`) and the pole
         range it implies; or the reason there is none), ``peak`` (smoothed cavity and nozzle
         peaks, MPa), ``design`` (the model used, g0 and h of eq 26, the observer form's
-        polynomials), ``closed_loop`` (:func:`model_closed_loop` for the plain STR and the
-        observer form; arrays under ``traces``).
+        polynomials; ``per_sample``: the paper's per-20-ms values beside the ones used at the
+        record's interval), ``closed_loop`` (:func:`model_closed_loop` for the plain STR and
+        the observer form; arrays under ``traces``), ``read`` (what :func:`read_record` read
+        and converted; None for a record of the virtual press).
     """
+    paper_values = {"dt_s": DESIGN_DT, "lambdas": list(LAMBDAS), "t1": LOOP.t1,
+                    "forgetting": CP2["forgetting"]}  # fmt: skip
+    translated = [k for k, x in (("lambdas", lambdas), ("t1", t1), ("forgetting", forgetting))
+                  if x is None]  # fmt: skip
+    if lambdas is None:
+        lambdas = [per_sample(x, record.dt) for x in LAMBDAS]
+    t1 = per_sample(LOOP.t1, record.dt) if t1 is None else t1
+    forgetting = per_sample(CP2["forgetting"], record.dt) if forgetting is None else forgetting
     lambdas = tuple(float(x) for x in lambdas)
     if forgetting not in lambdas:
         raise ValueError(f"forgetting must be one of lambdas {lambdas}, got {forgetting}")
@@ -471,6 +535,8 @@ def identify_record(
         "g0_percent_per_MPa": g0, "h_percent_per_MPa": h, "tau_o_s": tau_o,
         "alpha_o": alpha_o, "observer_F": [float(x) for x in f],
         "observer_G": [float(x) for x in g], "observer_H": [float(x) for x in hh],
+        "per_sample": {"dt_s": float(record.dt), "lambdas": list(lambdas),
+                       "paper": paper_values, "translated": translated},
     }  # fmt: skip
     p_of = float(record.p[i0])
     loops, traces = {}, {}
@@ -497,4 +563,5 @@ def identify_record(
             **loops,
         },  # fmt: skip
         "traces": traces,
+        "read": record.extra.get("read"),
     }
