@@ -83,6 +83,17 @@ def test_stale_names_what_changed(saved, change, reason):
     assert reason in study.stale(edited)
 
 
+def test_code_sha_follows_the_code_not_its_documentation(tmp_path):
+    path = tmp_path / "m.py"
+    path.write_text('"""A module."""\n\ndef f(x):\n    """Twice x."""\n    return 2 * x\n')
+    before = saved_study.code_sha(path)
+    path.write_text('"""A module, documented."""\n\n\ndef f(x):  # a comment\n    """Two x."""\n'
+                    "    return 2 * x\n")  # fmt: skip
+    assert saved_study.code_sha(path) == before
+    path.write_text('"""A module."""\n\ndef f(x):\n    """Twice x."""\n    return 3 * x\n')
+    assert saved_study.code_sha(path) != before
+
+
 def test_stale_without_a_saved_study():
     assert study.stale(None).startswith("no saved study")
 

@@ -6,8 +6,9 @@ computes them: the supervision study across presses of notebook 13
 (:mod:`molding.ensemble.maps`). ``make ensemble`` computes them and saves each as a JSON file
 below ``results/ensemble/`` with its budget and the sha256 of every input (:func:`inputs`):
 each press it runs (:meth:`~molding.press.MachineParams.to_json`, as the claim evaluations
-record ``press_sha256``), every table of ``data/paper/``, and every molding module that the
-study's own module imports (:func:`sources`, found in a fresh interpreter). A notebook reads
+record ``press_sha256``), every table of ``data/paper/``, and the code of every molding module
+that the study's own module imports (:func:`sources`, found in a fresh interpreter;
+:func:`code_sha`: the syntax tree without docstrings, so that documentation does not count). A notebook reads
 the saved study when its budget and inputs are today's (:func:`stale` says why not) and
 computes it otherwise; ``tests/test_saved_results.py`` fails when a saved input differs from
 today's, so that a stale table cannot pass as current.
@@ -19,6 +20,7 @@ the one written from a computed study.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import json
 import subprocess
@@ -29,8 +31,8 @@ import numpy as np
 
 from molding.utils import paths
 
-__all__ = ["FOLDER", "sources", "inputs", "plain", "save", "load", "stale", "relative",
-           "client_map"]  # fmt: skip
+__all__ = ["FOLDER", "sources", "code_sha", "inputs", "plain", "save", "load", "stale",
+           "relative", "client_map"]  # fmt: skip
 
 #: Where the saved studies go (beside the claim evaluations of ``make ensemble``).
 FOLDER = paths.output_root() / "results" / "ensemble"
@@ -43,6 +45,29 @@ _IMPORTS = (
 
 def _sha(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
+
+
+def code_sha(path) -> str:
+    """The sha256 of a Python file's code: its syntax tree without docstrings, so that an edit
+    of its documentation, comments or layout leaves a saved study current.
+
+    Parameters
+    ----------
+    path : path
+        A Python source file.
+
+    Returns
+    -------
+    str
+    """
+    tree = ast.parse(Path(path).read_text(encoding="utf-8"))
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+                and body and isinstance(body[0], ast.Expr)
+                and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str)):  # fmt: skip
+            node.body = body[1:] or [ast.Pass()]
+    return _sha(ast.dump(tree).encode("utf-8"))
 
 
 def _bases():
@@ -102,7 +127,7 @@ def inputs(presses, files):
     return {
         "presses": {p[0]: _sha(p[1].to_json().encode()) for p in presses},
         "tables": {relative(f): _sha(f.read_bytes()) for f in sorted(paths.PAPER.glob("*.csv"))},
-        "sources": {rel: _sha(_resolve(rel).read_bytes()) for rel in files},
+        "sources": {rel: code_sha(_resolve(rel)) for rel in files},
     }
 
 

@@ -363,7 +363,7 @@ def write_export(record, path, delimiter=",", decimal=".", units=None, u_range=N
     bom : bool, default False
         Begin with a UTF-8 byte-order mark.
     comments : sequence of str
-        Lines written above the header, each after ``# ``.
+        Lines written above the header, each after a ``#`` and a space.
     every : float, optional
         Sampling interval (s) of the export, a whole fraction of the record's: the pressures
         interpolated band-limited (:func:`scipy.signal.resample_poly`), the command and the

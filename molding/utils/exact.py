@@ -9,7 +9,7 @@ figures (an SVG clip-path id is a hash of full-precision coordinates, an anti-al
 PNG pixel follows a sub-pixel position) and through rounding at a boundary.
 
 The functions here use only element-wise IEEE arithmetic and correctly rounded sums
-(:func:`math.fsum`), so every machine computes the same bits. They serve the small
+(``math.fsum``), so every machine computes the same bits. They serve the small
 problems of this package (a line through a few hundred points, a 2-4 unknown
 system); they are not fast linear algebra. ``make check-kernels`` runs the quick
 notebooks under two OpenBLAS kernels and compares every output (docs: Testing).
@@ -26,7 +26,7 @@ __all__ = ["dot", "rowdot", "LinearFit", "linear_fit", "solve", "lstsq", "larges
 
 
 def dot(a, b) -> float:
-    """``sum(a * b)``, correctly rounded (:func:`math.fsum` of the element-wise products).
+    """``sum(a * b)``, correctly rounded (``math.fsum`` of the element-wise products).
 
     Parameters
     ----------
@@ -83,7 +83,7 @@ def linear_fit(x, y) -> LinearFit:
     """Least-squares line through ``(x, y)`` from correctly rounded sums.
 
     The formulas of :func:`scipy.stats.linregress` (centred sums, standard errors of
-    slope and intercept), each sum taken by :func:`math.fsum`.
+    slope and intercept), each sum taken by ``math.fsum``.
 
     Parameters
     ----------
