@@ -348,8 +348,8 @@ def export_markdown(path, command, report, reference, head=4):
             rows.append(f"| {label} | {a:.5g}{unit} | {b:.5g}{unit} | {100 * (a / b - 1):+.2f} % |")
     read = "\n".join(_read_lines(report["read"]))
     return (
-        f"The file's first {head} lines{bom}:\n\n```\n" + "\n".join(first) + "\n```\n\n"
-        f"```\n{command}\n```\n\nreads it as\n\n```\n{read}\n```\n\n"
+        f"The file's first {head} lines{bom}:\n\n```text\n" + "\n".join(first) + "\n```\n\n"
+        f"```text\n{command}\n```\n\nreads it as\n\n```text\n{read}\n```\n\n"
         "| answer | this export | the record it was written from | difference |\n"
         "|---|---|---|---|\n" + "\n".join(rows) + "\n"
     )
