@@ -28,7 +28,7 @@ one run, best of several repeats after a warm-up (numba compiles on first use):
   of 1 and of 2 workers, side by side, and whether the outputs are identical;
 * ``make test`` on a fresh ``git clone`` of HEAD, venv bootstrap included.
 
-``python benchmarks/bench.py NAME`` with NAME ``ensemble``, ``fresh-clone``,
+``python benchmarks/bench.py NAME`` with NAME ``reproduce``, ``ensemble``, ``fresh-clone``,
 ``calibration`` or ``accuracy`` runs only that benchmark and updates its rows in
 ``results/bench.json`` / ``bench.md``, keeping the others.
 """
@@ -159,8 +159,15 @@ def reproduce_profile(record, env):
 
     with tempfile.TemporaryDirectory() as tmp:
         before_tree = baseline_tree(tmp, REPRODUCE_BASELINE, "before")
+        if before_tree is None:
+            print(f"bench: no worktree of {REPRODUCE_BASELINE}: no [before] rows", file=sys.stderr)
         try:
-            before = reproduce_run(before_tree, env, Path(tmp) / "b") if before_tree else None
+            before = None
+            if before_tree:
+                # numba's on-disk cache is keyed by the source file's path: the worktree's first
+                # run compiles every kernel, so it warms the cache and the second is timed
+                reproduce_run(before_tree, env, Path(tmp) / "warm")
+                before = reproduce_run(before_tree, env, Path(tmp) / "b")
         finally:
             if before_tree:
                 subprocess.run(["git", "worktree", "remove", "--force", str(before_tree)], cwd=ROOT)
@@ -285,6 +292,7 @@ def accuracy_table(record):
 
 #: The benchmarks ``python benchmarks/bench.py NAME`` reruns alone.
 ALONE = {
+    "reproduce": lambda record: reproduce_profile(record, dict(os.environ, MPLBACKEND="Agg")),
     "ensemble": ensemble_speed,
     "fresh-clone": fresh_clone_test,
     "calibration": calibration_wall,

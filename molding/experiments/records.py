@@ -224,8 +224,8 @@ def read_record(path, columns=None, units=None, u_range=None, dt=DESIGN_DT):
     if dt_record > dt * (1 + 1e-9):
         raise ValueError(
             f"{path}: the record samples every {dt_record:g} s, slower than the design's {dt:g} s:"
-            f" it cannot give a model at the faster interval (design at its own with dt="
-            f"{dt_record:g}, --dt {dt_record:g})"
+            f" it cannot give a model at the faster interval; design at the record's own with "
+            f"dt={dt_record:g} (--dt {dt_record:g})"
         )
     if dt_record < dt * (1 - 1e-9):
         smooth = {k: values[k] for k in ("p", "p_n") if k in values}
