@@ -109,7 +109,7 @@ def parse_range(text):
 
 
 def parse_columns(text):
-    """The ``--columns`` option as a mapping.
+    """The ``--columns`` option as a mapping: :func:`parse_pairs` of ``NAME=HEADER`` pairs.
 
     Parameters
     ----------
@@ -120,11 +120,6 @@ def parse_columns(text):
     Returns
     -------
     dict
-
-    Raises
-    ------
-    ValueError
-        For an item that is not ``NAME=HEADER``.
 
     Examples
     --------
