@@ -5,7 +5,7 @@ The package is layered; a layer imports only the layers below it (``make lint`` 
 with import-linter, contract in ``pyproject.toml``):
 
 ========================  ==================================================================
-``molding.ensemble``      verdicts across an ensemble of presses, on Dask
+``molding.ensemble``      verdicts across an ensemble of presses, on Dask; the saved studies
 ``molding.reporting``     claims and verdicts, figures and result files, the explorer, README
 ``molding.calibration``   the press calibrated on the paper's static facts
 ``molding.studies``       tuning maps, Monte Carlo, faults and supervision, accuracy
