@@ -9,6 +9,7 @@ with import-linter, contract in ``pyproject.toml``):
 ``molding.reporting``     claims and verdicts, figures and result files, the explorer, README
 ``molding.calibration``   the press calibrated on the paper's static facts
 ``molding.studies``       tuning maps, Monte Carlo, faults and supervision, accuracy
+``molding.testbed``       any controller on the press: the contract, Gymnasium, python-control
 ``molding.experiments``   the paper's experiments; the closed loop and its compiled engines
 ``molding.algorithms``    models, RLS, STR, set-point, RST, filters, supervisor (no press)
 ``molding.press``         the virtual machine and its faults (no algorithm)
@@ -32,7 +33,7 @@ __version__ = "0.1.0"
 
 #: The subpackages, lowest layer first.
 SUBPACKAGES = (
-    "utils", "paper", "algorithms", "press", "experiments", "studies", "calibration",
+    "utils", "paper", "algorithms", "press", "experiments", "testbed", "studies", "calibration",
     "reporting", "ensemble",
 )  # fmt: skip
 

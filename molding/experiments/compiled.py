@@ -91,6 +91,60 @@ def _setpoint_channel(FK, FS, FST, t, r):
     return r
 
 
+# -- the press's side of a sample: one implementation for every compiled route ---------------
+# fault_cycle below runs them around its controller; the testbed's batch stepper
+# (molding.testbed.stepper) runs them around any controller's outputs.
+
+
+@njit
+def first_reading(s, FK, FS, FST, spikes, cursor, draws, sd, q):
+    """The cavity reading at injection start (MPa; :meth:`~molding.press.faults.FaultyMachine.measure`
+    before the first interval): the transducer's first draw ``draws[0]`` through the sensor
+    faults ``FK, FS`` (states ``FST``; ``spikes`` and ``cursor`` the spike faults' draws)."""
+    y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[0])
+    if FK.shape[0]:
+        y = _sensor_channel(FK, FS, FST, spikes, cursor, round(s[K.T], 9), y)
+    return y
+
+
+@njit
+def sample_setpoint(s, prm, FK, FS, FST, sched, t, y, dt, slope, p_pp, tau_p, start_fill):
+    """The set-point of the sample at ``t`` (s) with the reading ``y`` (MPa): the schedule
+    :func:`molding.algorithms.kernels.setpoint_schedule` on the press's fill and phase
+    (state ``s``, parameters ``prm``), then, from take-over on, the set-point faults.
+    Returns ``(r, manual)``: ``manual`` is true before take-over (``r`` is then ``y``)."""
+    fill = min(max((s[K.VF] - prm[K.V_RUNNER]) / (prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]),
+                   0.0), 1.0)  # fmt: skip
+    r = SK.setpoint_schedule(
+        sched, t, y, fill, s[K.PHASE] >= K.PACKING, dt, slope, p_pp, tau_p, start_fill
+    )
+    manual = math.isnan(sched[SK.SCHED_T_START])
+    if not manual and FK.shape[0]:
+        r = _setpoint_channel(FK, FS, FST, t, r)
+    return r, manual
+
+
+@njit
+def sample_advance(s, c, prm, prm_fault, FK, FS, FST, spikes, cursor, draws, k, u, dt, n_sub,
+                   method, sd, sd_n, q):  # fmt: skip
+    """Hold the opening ``u`` (%) over interval ``k`` (:meth:`~molding.press.faults.FaultyMachine.step`:
+    the valve faults, the press kernel on ``prm`` or, under a plant change, ``prm_fault``, the
+    sensor faults), then read the nozzle (``run_cycle``'s order of draws: ``draws[1 + 2 k]``
+    the cavity, ``draws[2 + 2 k]`` the nozzle). Returns ``(cavity reading, nozzle reading)``
+    in MPa; ``s`` is stepped in place."""
+    nf = FK.shape[0]  # no fault: the channels pass their values through
+    tn = round(s[K.T], 9)
+    if nf:
+        ua, plant = _valve_channel(FK, FS, FST, tn, u)
+    else:
+        ua, plant = u, False
+    K.step(s, c, prm_fault if plant else prm, ua, dt, n_sub, method)
+    y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[1 + 2 * k])
+    if nf:
+        y = _sensor_channel(FK, FS, FST, spikes, cursor, tn + dt, y)
+    return y, K.sensor(prm[K.RATIO] * s[K.PH], sd_n, q, draws[2 + 2 * k])
+
+
 #: What :func:`fault_cycle` takes, as named records: the press (its kernel state ``s, c``,
 #: parameter vectors healthy and under a plant change, transducer and spike draws, the
 #: integrator's substeps and method, the transducers' noise and quantisation); the loop's
@@ -156,8 +210,6 @@ def fault_cycle(press, loop, ctl, faults, supervisor, out, work_):
     T, Y, PHC, R, V, ACT, TH, COV, U, PT, REC, STATS, SUP, MODE, YU = out
     vr = prm[K.V_RUNNER]
     vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
-    ratio = prm[K.RATIO]
-    nf = FK.shape[0]  # no fault: the channels pass their values through
     # the caller's arrays outlive the call: passed on below without reference counts
     s, c, prm, prm_fault = borrowed(s), borrowed(c), borrowed(prm), borrowed(prm_fault)
     cfg, P0, rls_opts = borrowed(cfg), borrowed(P0), borrowed(rls_opts)
@@ -188,26 +240,18 @@ def fault_cycle(press, loop, ctl, faults, supervisor, out, work_):
     rmem[:] = 0.0
     rmem[SK.RST_V] = math.nan
     # the loop (closed_loop_cycle on run_cycle)
-    y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[0])
-    if nf:
-        y = _sensor_channel(FK, FS, FST, spikes, cursor, round(s[K.T], 9), y)
+    y = first_reading(s, FK, FS, FST, spikes, cursor, draws, sd, q)
     last_nozzle = math.nan
     sched[:] = math.nan
     for k in range(n):
         t = k * dt
-        fill = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
         T[k], Y[k] = t, y
         PHC[k] = np.int8(s[K.PHASE])
-        r = SK.setpoint_schedule(
-            sched, t, y, fill, s[K.PHASE] >= K.PACKING, dt, slope, p_pp, tau_p, start_fill
-        )
+        r, manual = sample_setpoint(s, prm, FK, FS, FST, sched, t, y, dt, slope, p_pp, tau_p,
+                                    start_fill)  # fmt: skip
         filling = s[K.PHASE] == K.FILLING
-        manual = math.isnan(sched[SK.SCHED_T_START])
-        if manual:
-            if not math.isfinite(r):
-                return BAD_SETPOINT, int(mem[SK.MEM_SKIPPED] + rmem[SK.RST_SKIPPED])
-        elif nf:
-            r = _setpoint_channel(FK, FS, FST, t, r)
+        if manual and not math.isfinite(r):
+            return BAD_SETPOINT, int(mem[SK.MEM_SKIPPED] + rmem[SK.RST_SKIPPED])
         R[k] = r
         y_used = y
         adapt = True
@@ -241,18 +285,9 @@ def fault_cycle(press, loop, ctl, faults, supervisor, out, work_):
             ck = COV[k]
             ck[0, 0], ck[0, 1], ck[1, 0], ck[1, 1] = P[0, 0], P[0, 1], P[1, 0], P[1, 1]
         U[k] = uk
-        # FaultyMachine.step, then the nozzle reading of run_cycle
-        if nf:
-            tn = round(s[K.T], 9)
-            ua, plant = _valve_channel(FK, FS, FST, tn, uk)
-        else:
-            ua, plant = uk, False
-        K.step(s, c, prm_fault if plant else prm, ua, dt, n_sub, method)
-        y = K.sensor(0.0 if s[K.PHASE] == K.RUNNER else s[K.P], sd, q, draws[1 + 2 * k])
-        if nf:
-            y = _sensor_channel(FK, FS, FST, spikes, cursor, tn + dt, y)
+        y, last_nozzle = sample_advance(s, c, prm, prm_fault, FK, FS, FST, spikes, cursor, draws,
+                                        k, uk, dt, n_sub, method, sd, sd_n, q)  # fmt: skip
         PT[k] = s[K.P]
-        last_nozzle = K.sensor(ratio * s[K.PH], sd_n, q, draws[2 + 2 * k])
         REC[0, k], REC[1, k], REC[2, k], REC[3, k] = s[K.T], y, last_nozzle, s[K.PH]
         REC[4, k] = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
         REC[5, k] = s[K.PHASE]

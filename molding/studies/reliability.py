@@ -29,33 +29,21 @@ from molding.experiments import (
     table3_settings,
 )
 from molding.experiments.batch import run_closed_loop_batch
-from molding.press.faults import (
-    ConstantSetpoint,
-    FaultyMachine,
-    PlantChange,
-    RateLimitedValve,
-    SensorDrift,
-    SensorDropout,
-    Spikes,
-    StuckSensor,
-    StuckValve,
-)
+from molding.press.faults import FaultyMachine
 from molding.press.machine import (
     InjectionMoldingMachine,
     admissible_presses,
     load_machine_params,
     saved_presses,
 )
+from molding.press.scenarios import SCENARIOS, fault_span, make_faults, scenario_span
 from molding.utils import exact
 from molding.utils import validation as v
 
 __all__ = [
-    "SCENARIOS",
     "SAFEGUARDS",
     "FORMS",
-    "make_faults",
     "fault_cycle",
-    "scenario_span",
     "fault_table",
     "synthetic_rls",
     "closed_loop_safeguards",
@@ -88,41 +76,6 @@ __all__ = [
     "false_alarm_verdict",
 ]
 
-#: Fault scenarios (name -> (description, factory of fresh fault objects)).
-#: Spans in s from injection start, inside the closed-loop fill of CP-2
-#: (after take-over, before switch-over: :func:`scenario_span`, checked by
-#: notebook 11 and ``tests/test_faults.py``).
-SCENARIOS = {
-    "none": ("fault-free reference", lambda dt: []),
-    "dropout": ("sensor returns NaN 1.0-1.4 s", lambda dt: [SensorDropout(1.0, 1.4)]),
-    "spikes": (
-        "outliers of 5 MPa, 5 % of samples, 1.0-2.0 s",
-        lambda dt: [Spikes(5.0, 0.05, 1.0, 2.0)],
-    ),
-    "stuck_sensor": ("sensor frozen 1.0-1.4 s", lambda dt: [StuckSensor(1.0, 1.4)]),
-    "drift": (
-        "sensor offset 1 MPa + 2 MPa/s drift, 1.0-1.5 s",
-        lambda dt: [SensorDrift(1.0, 2.0, 1.0, 1.5)],
-    ),
-    "stuck_valve": ("valve frozen 1.0-1.4 s", lambda dt: [StuckValve(1.0, 1.4)]),
-    "slow_valve": (
-        "valve slew limited to 20 %/s from 1.0 s",
-        lambda dt: [RateLimitedValve(20.0, dt, 1.0)],
-    ),
-    "viscosity_jump": (
-        "all melt resistances x2 from 1.2 s",
-        lambda dt: [PlantChange(2.0, "viscosity", 1.2)],
-    ),
-    "gate_jump": (
-        "delivery/gate resistance x3 from 1.2 s",
-        lambda dt: [PlantChange(3.0, "gate", 1.2)],
-    ),
-    "lost_excitation": (
-        "set-point frozen 1.0-2.0 s",
-        lambda dt: [ConstantSetpoint(1.0, 2.0)],
-    ),
-}
-
 #: First cycle of the fault-free cycles the supervision thresholds are learnt
 #: on (:func:`train_thresholds`): disjoint from the cycles the fault table and
 #: the false-alarm study evaluate (0, 1, ...).
@@ -148,59 +101,10 @@ SAFEGUARDS = {
 }
 
 
-def make_faults(scenario, dt=0.02):
-    """Fresh fault objects of a scenario of :data:`SCENARIOS`.
-
-    Parameters
-    ----------
-    scenario : str
-        A key of :data:`SCENARIOS` (``"none"`` for the fault-free run).
-    dt : float, default 0.02
-        Sampling interval (s), for the faults that need it.
-
-    Returns
-    -------
-    list of Fault
-        The scenario's faults, new objects each call.
-
-    Raises
-    ------
-    ValueError
-        If ``scenario`` is not a key of :data:`SCENARIOS`.
-    """
-    if scenario not in SCENARIOS:
-        raise ValueError(f"scenario must be one of {sorted(SCENARIOS)}, got {scenario!r}")
-    return SCENARIOS[scenario][1](dt)
-
-
-def scenario_span(scenario, dt=0.02):
-    """When a scenario's faults act.
-
-    Parameters
-    ----------
-    scenario : str
-        A key of :data:`SCENARIOS`.
-    dt : float, default 0.02
-        Sampling interval (s).
-
-    Returns
-    -------
-    tuple of float
-        ``(start, stop)`` in s from injection start (``stop`` is inf for a permanent fault, both
-        NaN for the fault-free scenario).
-    """
-    return _span(make_faults(scenario, dt))
-
-
-def _span(faults):
-    if not faults:
-        return math.nan, math.nan
-    return min(f.start for f in faults), max(f.stop for f in faults)
-
-
 def _fault_span(faults):
-    """:func:`_span` with a permanent fault ending where it starts (for recovery)."""
-    start, stop = _span(faults)
+    """:func:`~molding.press.scenarios.fault_span` with a permanent fault ending where it starts
+    (for recovery)."""
+    start, stop = fault_span(faults)
     return start, stop if math.isfinite(stop) else start
 
 
@@ -346,7 +250,7 @@ def fault_cycle(
     _, end = _fault_span(faults)
     out["recovery_time"] = _recovery(res.t, err, fill, end, tol)
     if ctl is not None:
-        start, stop = _span(faults)
+        start, stop = fault_span(faults)
         alarms = [{k: val for k, val in a.items() if k != "k"} for a in ctl.alarms]
         late = [a["t"] for a in alarms if start - 1e-9 <= a["t"] < stop - 1e-9]
         out["alarms"] = alarms

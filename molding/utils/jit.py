@@ -46,6 +46,8 @@ KERNEL_SOURCES = (
     "algorithms/supervision.py",
     "experiments/compiled.py",
     "experiments/kernels.py",
+    "testbed/contract.py",
+    "testbed/stepper.py",
 )
 _HERE = Path(__file__).resolve().parents[1]  # the package's folder
 _DIGEST = hashlib.sha256(b"".join((_HERE / name).read_bytes() for name in KERNEL_SOURCES))
