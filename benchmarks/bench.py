@@ -26,10 +26,12 @@ one run, best of several repeats after a warm-up (numba compiles on first use):
   calibrations of a small budget, then the claim evaluations of the reference
   and of the admissible presses at the quick cycle counts) on a LocalCluster
   of 1 and of 2 workers, side by side, and whether the outputs are identical;
+* the testbed's environments, press step and contract controllers against the batch engine
+  (``benchmarks/testbed_speed.py``);
 * ``make test`` on a fresh ``git clone`` of HEAD, venv bootstrap included.
 
 ``python benchmarks/bench.py NAME`` with NAME ``reproduce``, ``ensemble``, ``fresh-clone``,
-``calibration`` or ``accuracy`` runs only that benchmark and updates its rows in
+``calibration``, ``accuracy`` or ``testbed`` runs only that benchmark and updates its rows in
 ``results/bench.json`` / ``bench.md``, keeping the others.
 """
 
@@ -48,6 +50,7 @@ from pathlib import Path
 import numpy as np
 import peers
 from press_speed import best_of
+from testbed_speed import testbed_speed
 
 from molding.algorithms.estimation import identify_arx
 from molding.press.machine import load_machine_params
@@ -297,6 +300,7 @@ ALONE = {
     "fresh-clone": fresh_clone_test,
     "calibration": calibration_wall,
     "accuracy": accuracy_table,
+    "testbed": testbed_speed,
 }
 
 
@@ -389,6 +393,7 @@ def main():
     )  # fmt: skip
     out["identify_arx_theta_max_diff"] = diffs
     supervised_cycle(record)
+    testbed_speed(record)
 
     calibration_wall(record)
     reproduce_profile(record, dict(os.environ, MPLBACKEND="Agg"))

@@ -46,7 +46,7 @@ nitpicky = True
 #: Names of outside libraries that numpydoc or autodoc turn into references that cannot resolve
 #: (no intersphinx: nothing is downloaded at build time).
 nitpick_ignore_regex = [
-    (r"py:.*", r"(numpy|np|scipy|control|matplotlib|dask|distributed|numba|pathlib)\..*"),
+    (r"py:.*", r"(numpy|np|scipy|control|matplotlib|dask|distributed|numba|pathlib|gymnasium)\..*"),
 ]
 
 # the notebooks as make reproduce committed them

@@ -193,7 +193,9 @@ def test_a_batch_controller_of_the_wrong_shape_is_named():
         def step(self, obs):
             return super().step(obs)[:-1]
 
-    with pytest.raises(ValueError, match=r"'numpy PI' returned shape \(2,\) at sample 0, expected \(3,\)"):
+    with pytest.raises(
+        ValueError, match=r"'numpy PI' returned shape \(2,\) at sample 0, expected \(3,\)"
+    ):
         run_controller(Short(), cycles=[0, 1, 2])
 
 
@@ -207,7 +209,11 @@ def test_info_carries_the_task_and_the_press_identity_not_its_parameters():
 
     run_controller(Spy(), presses="s01", cycles=2)
     assert seen["press"] == "s01" and len(seen["press_sha256"]) == 64 and seen["cycle"] == 2
-    assert (seen["u_min"], seen["u_max"], seen["slope"]) == (CP2["u_min"], CP2["u_max"], CP2["slope"])
+    assert (seen["u_min"], seen["u_max"], seen["slope"]) == (
+        CP2["u_min"],
+        CP2["u_max"],
+        CP2["slope"],
+    )
     assert seen["dt"] == 0.02 and seen["n_samples"] == 250
     assert not any(isinstance(val, type(load_machine_params())) for val in seen.values())
     assert [name for name, _, _ in OBS_FIELDS][C.U_LAST] == "u_last"
@@ -286,7 +292,7 @@ def test_the_press_and_a_python_control_pi_equal_that_pi_through_the_contract():
 
         def step(self, obs):
             e = obs[C.R] - obs[C.P]
-            u = 0.4 * self.x + 2.4 * e
+            u = 10.0 + (0.4 * self.x + 2.4 * e)
             self.x = self.x + e
             return u
 
@@ -340,3 +346,20 @@ def test_bad_tasks_and_environments_are_refused():
         PressBatch("nope")
     with pytest.raises(ValueError, match="must have one length"):
         PressBatch(None, [0, 1], [0, 1, 2])
+
+
+def test_threads_and_prefetched_autoresets_change_no_number(monkeypatch):
+    from molding.testbed import stepper
+
+    def run(n_rows):
+        monkeypatch.setattr(stepper, "ROWS_PER_THREAD", n_rows)
+        env = CavityPressureVectorEnv(512, scenario="spikes")
+        obs = [env.reset(seed=3)[0]]
+        act = np.linspace(0.0, 100.0, 512)[:, None]
+        obs += [env.step(act)[0] for _ in range(2 * 251 + 2)]
+        return np.array(obs)
+
+    if stepper.threads() < 2:
+        pytest.skip("one core: the stepper runs no thread")
+    threaded, alone = run(256), run(10**6)  # two threads and the next cycles prepared ahead
+    assert np.array_equal(threaded, alone)

@@ -6,7 +6,7 @@ u``, a batch form) and three ways onto the press: the compiled batch stepper
 (:mod:`~molding.testbed.envs`, registered as ``molding/CavityPressure-v0``) and python-control
 systems (:mod:`~molding.testbed.iosys`). It composes the press (with its fault scenarios)
 and the experiments' compiled sample; the paper's controllers meet the contract through
-:class:`ControllerAdapter`.
+:class:`ControllerAdapter`, and their reference scores come from :mod:`~molding.testbed.reference`.
 
 Gymnasium is an optional dependency (the wheel's extra ``gym``): importing this subpackage
 registers the environment id when Gymnasium is installed; without it, asking for
@@ -17,15 +17,16 @@ from __future__ import annotations
 
 import importlib
 
-from molding.testbed import contract, iosys, stepper
+from molding.testbed import contract, iosys, reference, stepper
 from molding.testbed.contract import *  # noqa: F403
 from molding.testbed.iosys import *  # noqa: F403
+from molding.testbed.reference import *  # noqa: F403
 from molding.testbed.stepper import *  # noqa: F403
 
 #: The environments' names (in :mod:`molding.testbed.envs`, which imports Gymnasium).
 ENVS = ("CavityPressureEnv", "CavityPressureVectorEnv", "ENV_ID")
 
-__all__ = [*contract.__all__, *stepper.__all__, *iosys.__all__, *ENVS]
+__all__ = [*contract.__all__, *stepper.__all__, *iosys.__all__, *reference.__all__, *ENVS]
 
 try:  # register the id where Gymnasium is at hand
     importlib.import_module("molding.testbed.envs")

@@ -51,6 +51,7 @@ from molding.press.machine import (
     saved_presses,
 )
 from molding.utils import validation as v
+from molding.utils.jit import njit
 
 __all__ = [
     "OBS_FIELDS",
@@ -64,6 +65,7 @@ __all__ = [
     "resolve_press",
     "check_output",
     "PRESSURE_RANGE",
+    "fields_markdown",
 ]
 
 #: The observation's fields in order: ``(name, unit, meaning)``.
@@ -86,6 +88,20 @@ N_OBS = len(OBS_FIELDS)
 PRESSURE_RANGE = 1000.0
 T, P, P_VALID, P_N, P_N_VALID, R, PHASE, CLOSED, U_LAST = range(N_OBS)
 FILLING = PHASES.index("filling")
+
+
+def fields_markdown():
+    """The observation's fields as a Markdown table.
+
+    Returns
+    -------
+    str
+        Index, name, unit and meaning of every field of :data:`OBS_FIELDS`.
+    """
+    rows = [
+        f"| {i} | `{name}` | {unit} | {doc} |" for i, (name, unit, doc) in enumerate(OBS_FIELDS)
+    ]
+    return "\n".join(["| index | field | unit | meaning |", "|---|---|---|---|", *rows]) + "\n"
 
 
 @dataclass(frozen=True)
@@ -264,6 +280,30 @@ def observation_bounds(task):
     return low, high
 
 
+@njit
+def observe(i, k, dt, y, noz, r, manual, phase, LAST, ULAST, OBS):
+    """Write row ``i`` of ``OBS``: the observation of sample ``k`` in the contract's encoding
+    (the kernel of every route). ``y`` and ``noz`` are the raw cavity and nozzle readings (NaN
+    when missing), ``r`` the set-point, ``manual`` whether take-over is still to come, ``phase``
+    the press's phase code; ``LAST`` holds each row's last valid cavity reading, nozzle reading
+    and set-point, ``ULAST`` its last valve command."""
+    o = OBS[i]
+    o[T] = k * dt
+    lim = PRESSURE_RANGE
+    for j, val, slot in ((0, y, P), (1, noz, P_N)):
+        ok = math.isfinite(val)
+        if ok:
+            LAST[i, j] = val
+        o[slot] = min(max(LAST[i, j], -lim), lim)
+        o[slot + 1] = 1.0 if ok else 0.0
+    if math.isfinite(r):
+        LAST[i, 2] = r
+    o[R] = min(max(LAST[i, 2], -lim), lim)
+    o[PHASE] = phase
+    o[CLOSED] = 0.0 if manual else 1.0
+    o[U_LAST] = ULAST[i]
+
+
 def _name(controller):
     return getattr(controller, "name", None) or type(controller).__name__
 
@@ -313,8 +353,12 @@ class Controller(Protocol):
     """The contract (single form); see the module's description.
 
     A class meets it by having these two methods; a true ``batch`` attribute declares the
-    batch form (``obs`` of shape ``(N, N_OBS)``, ``u`` of shape ``(N,)``).
+    batch form (``obs`` of shape ``(N, N_OBS)``, ``u`` of shape ``(N,)``). ``isinstance(obj,
+    Controller)`` checks the two methods.
     """
+
+    def __init__(self):  # a protocol: a controller's own class defines its constructor
+        pass
 
     def reset(self, info):
         """Start a cycle.

@@ -265,6 +265,7 @@ class CavityPressureVectorEnv(_Episodes, VectorEnv):
         else:
             self._cycles += 1
         self._batch = PressBatch(self._press, self._seeds, self._cycles, self._scenario, self._task)
+        self._batch.prefetch(self._cycles + 1)  # the autoreset's cycles, prepared meanwhile
         self._peak = self._batch.p_true.copy()
         self._autoreset = False
         return self._batch.obs.copy(), self._batch.info()
@@ -290,6 +291,7 @@ class CavityPressureVectorEnv(_Episodes, VectorEnv):
         if self._autoreset:  # every episode has the task's length: all end together
             self._cycles += 1
             b.reset(cycles=self._cycles)
+            b.prefetch(self._cycles + 1)
             self._peak[:] = b.p_true
             self._autoreset = False
             zeros = np.zeros(n, bool)

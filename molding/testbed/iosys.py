@@ -156,9 +156,13 @@ def str_iosystem(controller=None, experiment="CP-2", observer_pole=None, name="s
     """
     if controller is None:
         s = table3_settings(experiment)
-        controller = str_controller(s["forgetting"], s["u_min"], s["u_max"], observer_pole=observer_pole)
+        controller = str_controller(
+            s["forgetting"], s["u_min"], s["u_max"], observer_pole=observer_pole
+        )
     if not isinstance(controller, SelfTuningRegulator):
-        raise ValueError(f"controller must be a SelfTuningRegulator, got {type(controller).__name__}")
+        raise ValueError(
+            f"controller must be a SelfTuningRegulator, got {type(controller).__name__}"
+        )
     ctl = controller
     ctl.reset()
     th, P, P0, opts, rstate = ctl.rls.kernel_arrays()
@@ -206,16 +210,22 @@ def str_iosystem(controller=None, experiment="CP-2", observer_pole=None, name="s
     return sys
 
 
-def press_feedback(controller, press=None, name="loop"):
+def press_feedback(controller, press=None, offset=None, name="loop"):
     """Close the loop of the press with a discrete-time controller on the error.
+
+    The valve command is ``offset + C e`` with ``e = r - p``: before take-over the set-point
+    is the reading itself, so ``e = 0`` and, with the controller at rest, the command is the
+    offset, ``u_start`` by default: the loop takes over without a bump.
 
     Parameters
     ----------
     controller : control.InputOutputSystem
-        A SISO system from the error ``e = r - p`` (MPa) to the valve command (%) with the
+        A SISO system from the error ``e`` (MPa) to the valve command's part (%) with the
         press's sampling time, e.g. a :class:`control.TransferFunction` PI with ``dt``.
     press : control.NonlinearIOSystem, optional
         The press system (default :func:`press_iosystem`'s).
+    offset : float, optional
+        Added to the controller's output (%; default the task's ``u_start``).
     name : str, default "loop"
         The closed loop's name.
 
@@ -235,7 +245,9 @@ def press_feedback(controller, press=None, name="loop"):
     ct = _control()
     press = press_iosystem() if press is None else press
     if not isinstance(controller, ct.InputOutputSystem):
-        raise ValueError(f"controller must be a python-control system, got {type(controller).__name__}")
+        raise ValueError(
+            f"controller must be a python-control system, got {type(controller).__name__}"
+        )
     if controller.dt == 0 or controller.dt is None or (
         controller.dt is not True and not math.isclose(controller.dt, press.dt)
     ):  # fmt: skip
@@ -246,14 +258,18 @@ def press_feedback(controller, press=None, name="loop"):
         )
     if controller.ninputs != 1 or controller.noutputs != 1:
         raise ValueError("controller must be SISO: the error r - p (MPa) in, the opening (%) out")
-    if isinstance(controller, ct.LTI):
-        controller = ct.ss(controller)
-    ctl = controller.copy(name="controller") if hasattr(controller, "copy") else controller
+    u0 = float(press.info["u_start"] if offset is None else offset)
+    ctl = ct.ss(controller) if isinstance(controller, ct.LTI) else controller.copy()
+    ctl.name = "controller"
     ctl.set_inputs(["e"])
-    ctl.set_outputs(["u"])
+    ctl.set_outputs(["v"])
     error = ct.summing_junction(inputs=["r", "-p"], output="e", dt=press.dt, name="error")
+    bias = ct.NonlinearIOSystem(None, lambda t, x, u, params: np.array([u0]), inputs=0,
+                                outputs=["u0"], dt=press.dt, name="offset")  # fmt: skip
+    valve = ct.summing_junction(inputs=["u0", "v"], output="u", dt=press.dt, name="valve")
     loop = ct.interconnect(
-        [press, error, ctl], inputs=[], outputs=[*OUTPUTS, "u"], name=name, dt=press.dt,
+        [press, error, ctl, bias, valve], inputs=[], outputs=[*OUTPUTS, "u"], name=name,
+        dt=press.dt,
     )  # fmt: skip
     loop.x0 = np.concatenate([press.x0, np.zeros(ctl.nstates)])
     return loop

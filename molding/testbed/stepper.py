@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import math
+import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
@@ -28,31 +29,18 @@ from molding.press.faults import SPIKES, PlantChange, fault_rows
 from molding.press.machine import InjectionMoldingMachine, initial_state, params_vector
 from molding.press.scenarios import make_faults
 from molding.testbed import contract as C
-from molding.testbed.contract import N_OBS, check_output, make_task, press_identity, resolve_press
+from molding.testbed.contract import (
+    N_OBS,
+    check_output,
+    make_task,
+    observe,
+    press_identity,
+    resolve_press,
+)
 from molding.utils import validation as v
 from molding.utils.jit import njit, threads
 
 __all__ = ["PressBatch", "Rollout", "run_controller"]
-
-
-@njit
-def _observe(i, k, dt, y, noz, r, manual, phase, LAST, ULAST, OBS):
-    """Write row ``i``'s observation of sample ``k`` (the contract's encoding)."""
-    o = OBS[i]
-    o[C.T] = k * dt
-    lim = C.PRESSURE_RANGE
-    for j, val, slot in ((0, y, C.P), (1, noz, C.P_N)):
-        ok = math.isfinite(val)
-        if ok:
-            LAST[i, j] = val
-        o[slot] = min(max(LAST[i, j], -lim), lim)
-        o[slot + 1] = 1.0 if ok else 0.0
-    if math.isfinite(r):
-        LAST[i, 2] = r
-    o[C.R] = min(max(LAST[i, 2], -lim), lim)
-    o[C.PHASE] = phase
-    o[C.CLOSED] = 0.0 if manual else 1.0
-    o[C.U_LAST] = ULAST[i]
 
 
 @njit
@@ -76,7 +64,7 @@ def begin_rows(rows, press, task, live, OBS):
         r, manual = sample_setpoint(S[i], PRM[i], FK[i, :nf], FS[i, :nf], FST[i, :nf], SCHED[i],
                                     0.0, y, dt, slope, p_pp, tau_p, start_fill)  # fmt: skip
         R[i], MANUAL[i] = r, manual
-        _observe(i, 0, dt, y, math.nan, r, manual, S[i, K.PHASE], LAST, ULAST, OBS)
+        observe(i, 0, dt, y, math.nan, r, manual, S[i, K.PHASE], LAST, ULAST, OBS)
 
 
 @njit(nogil=True)
@@ -104,7 +92,7 @@ def advance_rows(lo, hi, k, U, press, task, live, OBS):
         r, manual = sample_setpoint(S[i], PRM[i], FK[i, :nf], FS[i, :nf], FST[i, :nf], SCHED[i], t,
                                     y, dt, slope, p_pp, tau_p, start_fill)  # fmt: skip
         R[i], MANUAL[i] = r, manual
-        _observe(i, k + 1, dt, y, noz, r, manual, S[i, K.PHASE], LAST, ULAST, OBS)
+        observe(i, k + 1, dt, y, noz, r, manual, S[i, K.PHASE], LAST, ULAST, OBS)
 
 
 #: Rows a thread steps at least: below ``2 * ROWS_PER_THREAD`` rows one thread steps them all.
@@ -113,7 +101,7 @@ ROWS_PER_THREAD = 256
 
 @functools.cache
 def _pool():
-    return ThreadPoolExecutor(max(threads() - 1, 1), thread_name_prefix="molding-testbed")
+    return ThreadPoolExecutor(threads(), thread_name_prefix="molding-testbed")
 
 
 def _per_row(name, value, n):
@@ -127,11 +115,11 @@ def _per_row(name, value, n):
 
 
 def _length(*values):
-    lengths = {
-        len(x) for x in values if not isinstance(x, (str, tuple)) and hasattr(x, "__len__")
-    }
+    lengths = {len(x) for x in values if not isinstance(x, (str, tuple)) and hasattr(x, "__len__")}
     if len(lengths) > 1:
-        raise ValueError(f"presses, seeds, cycles and scenarios must have one length, got {lengths}")
+        raise ValueError(
+            f"presses, seeds, cycles and scenarios must have one length, got {lengths}"
+        )
     return lengths.pop() if lengths else 1
 
 
@@ -195,7 +183,9 @@ class PressBatch:
                 if rows is None:  # pragma: no cover - every scenario uses built-in faults
                     raise ValueError(f"scenario {sc!r} uses a fault the compiled sample lacks")
                 prm = params_vector(p)
-                changed = [params_vector(x.changed(p)) for x in faults if isinstance(x, PlantChange)]
+                changed = [
+                    params_vector(x.changed(p)) for x in faults if isinstance(x, PlantChange)
+                ]
                 kinds[id(p), sc] = (*rows, prm, changed[0] if changed else prm)
         per = [kinds[id(p), sc] for p, sc in zip(self.params, self.scenarios, strict=True)]
         width = max(len(fk) for fk, *_ in per)
@@ -230,6 +220,8 @@ class PressBatch:
         self._live = (self.r, self._manual, self._last, self.u_last, self.clipped, self.p_true)
         self.obs = np.zeros((n, N_OBS))
         self.k = 0
+        self._next = None  # the next cycles, prepared ahead (prefetch)
+        self._share = 0.35  # of the rows this thread steps while it prepares them
         self.reset()
 
     def _machine(self, i):
@@ -243,16 +235,38 @@ class PressBatch:
             )
         return self._machines[key]
 
-    def _load(self, i):
-        """Row ``i``'s press state and draws for its cycle index (those of
-        ``InjectionMoldingMachine.reset`` and of the compiled cycle)."""
-        machine, cycle, seed = self._machine(i), int(self.cycles[i]), self.seeds[i]
-        S, Cc, DRAWS, SPK = self.press[0], self.press[1], self.press[4], self.press[5]
+    def _load(self, i, cycle=None, into=None):
+        """Row ``i``'s press state and draws for ``cycle`` (default its current cycle index;
+        those of ``InjectionMoldingMachine.reset`` and of the compiled cycle) into ``into``
+        (``S, C, DRAWS, SPK``; default the batch's own)."""
+        S, Cc, DRAWS, SPK = into or (self.press[0], self.press[1], self.press[4], self.press[5])
+        machine, seed = self._machine(i), self.seeds[i]
+        cycle = int(self.cycles[i] if cycle is None else cycle)
         S[i], Cc[i] = initial_state(machine.params, machine.cycle_variation(cycle))
         DRAWS[i] = np.random.default_rng([seed, cycle, 1]).normal(size=DRAWS.shape[1])
         m = self._spike_len[i]
         if m:
             SPK[i, :m] = np.random.default_rng([seed, cycle, 2]).random(m)
+
+    def prefetch(self, cycles):
+        """Prepare the next cycles while these run: from now on each :meth:`step` loads a few
+        rows' press states and draws for ``cycles`` while the threads step the press (the
+        Python work overlaps the compiled work), and ``reset(cycles=cycles)`` swaps them in.
+        A vector environment's autoreset uses it; the numbers are those of a plain reset.
+
+        Parameters
+        ----------
+        cycles : array_like of int
+            The next cycle index of every row.
+        """
+        arrays = tuple(np.zeros_like(self.press[j]) for j in (0, 1, 4, 5))
+        self._next = [np.array(cycles, np.int64).reshape(self.n), arrays, 0]
+
+    def _prefetch_some(self, count):
+        cycles, arrays, done = self._next
+        for i in range(done, min(done + count, self.n)):
+            self._load(i, cycles[i], arrays)
+        self._next[2] = min(done + count, self.n)
 
     def reset(self, rows=None, cycles=None):
         """Start cycles again (all by default) at sample 0.
@@ -269,11 +283,19 @@ class PressBatch:
         numpy.ndarray
             :attr:`obs`.
         """
+        ahead, self._next = self._next, None
         rows = np.arange(self.n) if rows is None else np.asarray(rows, np.int64)
         if cycles is not None:
             self.cycles[rows] = cycles
-        for i in rows:
-            self._load(int(i))
+        if ahead is not None and len(rows) == self.n and np.array_equal(ahead[0], self.cycles):
+            self._next = ahead
+            self._prefetch_some(self.n)
+            for j, staged in zip((0, 1, 4, 5), ahead[1], strict=True):
+                np.copyto(self.press[j], staged)
+            self._next = None
+        else:
+            for i in rows:
+                self._load(int(i))
         begin_rows(rows, self.press, self._task, self._live, self.obs)
         if len(rows) == self.n:
             self.k = 0
@@ -343,15 +365,34 @@ class PressBatch:
         """
         if self.done:
             raise ValueError(f"the cycles are done ({self.k} samples): reset them first")
-        args = (self.k, np.ascontiguousarray(u, float), self.press, self._task, self._live, self.obs)
+        args = (
+            self.k,
+            np.ascontiguousarray(u, float),
+            self.press,
+            self._task,
+            self._live,
+            self.obs,
+        )
         parts = min(threads(), self.n // ROWS_PER_THREAD)
         if parts > 1:  # the kernel releases the GIL: rows split over threads (same numbers)
-            cut = [self.n * j // parts for j in range(parts + 1)]
+            ahead = self._next is not None and self._next[2] < self.n
+            # preparing the next cycles, this thread steps fewer rows: its share follows
+            # whether it waited for the others at the last step
+            share = self._share if ahead else 1.0 / parts
+            cut = [0, *(round(self.n * (1.0 - share) * j / (parts - 1)) for j in range(1, parts)),
+                   self.n]  # fmt: skip
             futures = [_pool().submit(advance_rows, cut[j], cut[j + 1], *args)
-                       for j in range(1, parts)]  # fmt: skip
-            advance_rows(0, cut[1], *args)
+                       for j in range(parts - 1)]  # fmt: skip
+            advance_rows(cut[-2], cut[-1], *args)
+            if ahead:
+                left = max(self.task.n_samples - self.k, 1)
+                self._prefetch_some(-(-(self.n - self._next[2]) // left))
+            t0 = time.perf_counter()
             for f in futures:
                 f.result()
+            if ahead:
+                waited = time.perf_counter() - t0 > 5e-5
+                self._share = min(max(self._share + (0.01 if waited else -0.01), 0.05), 0.5)
         else:
             advance_rows(0, self.n, *args)
         self.k += 1
@@ -378,7 +419,7 @@ class PressBatch:
 class Rollout:
     """Cycles of a controller on the press, as :func:`run_controller` returns them.
 
-    Attributes
+    Parameters
     ----------
     controller : str
         The controller's name.
@@ -401,6 +442,8 @@ class Rollout:
         The set-point per sample (MPa), ``(N, n)``.
     clipped : numpy.ndarray
         Closed-loop samples clipped to the bounds, per cycle.
+    metrics : dict, optional
+        The per-cycle :meth:`score` (:func:`run_controller` fills it).
     """
 
     controller: str
@@ -486,7 +529,9 @@ def run_controller(controller, presses=None, seeds=0, cycles=0, scenarios="none"
         If the controller breaks the contract (wrong shape, NaN or infinite output), naming
         it, the sample and the value.
     """
-    if not (callable(getattr(controller, "reset", None)) and callable(getattr(controller, "step", None))):
+    if not (
+        callable(getattr(controller, "reset", None)) and callable(getattr(controller, "step", None))
+    ):
         raise ValueError("controller must have reset(info) and step(obs) methods (the contract)")
     press = PressBatch(presses, seeds, cycles, scenarios, task)
     N, n = press.n, press.task.n_samples
