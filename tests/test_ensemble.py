@@ -15,6 +15,7 @@ import pytest
 
 from molding.calibration import search as calibration
 from molding.ensemble import robustness as ensemble
+from molding.ensemble import saved as saved_study
 from molding.press.machine import MachineParams, load_machine_params
 from molding.reporting import claims
 from molding.studies import summaries
@@ -148,13 +149,22 @@ def test_ensemble_is_bit_identical_on_one_worker(tmp_path, two_workers, capsys):
     assert _files(tmp_path) == _files(root2)
 
 
+def _stamps(folder):
+    return {p.name: p.stat().st_mtime_ns for p in sorted(folder.glob("*.json"))}
+
+
 def test_ensemble_resumes_and_skips_what_is_done(tmp_path, two_workers, cluster):
     root2, _, _ = two_workers
     shutil.copytree(root2, tmp_path, dirs_exist_ok=True)
     lines = []
+    committed = _stamps(saved_study.FOLDER)
     ensemble.run(**RUN, presses=tmp_path / "presses", results=tmp_path / "results",
                  budget=Q["budget"], client=cluster, log=lines.append)  # fmt: skip
     assert not [line for line in lines if line.startswith("[")]  # nothing recomputed
+    # a resumed run of other folders saves no study into the repository's results (a saved
+    # press read on the way once passed for the saved=True flag)
+    assert _stamps(saved_study.FOLDER) == committed
+    assert not any("supervision across presses" in line for line in lines)
     # a run killed after one press was saved: only the missing press is computed again
     (tmp_path / "presses" / "s02.json").unlink()
     (tmp_path / "results" / "reference.json").unlink()

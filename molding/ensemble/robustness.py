@@ -562,8 +562,8 @@ def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=None, results=
             if centre != REFERENCE_ID and centre not in texts:  # its centre is recalibrated
                 waiting.setdefault(centre, []).append(s)
                 continue
-            saved = _read(presses / f"{s['id']}.json")
-            pv = {} if saved is None else saved["provenance"]
+            on_disk = _read(presses / f"{s['id']}.json")
+            pv = {} if on_disk is None else on_disk["provenance"]
             valid = pv.get("ensemble") == s and pv.get("reference_sha256") == _digest(ref_text)
             if centre != REFERENCE_ID:
                 valid = valid and pv.get("centre_sha256") == _digest(texts[centre])
