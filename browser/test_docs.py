@@ -22,6 +22,7 @@ PAGES = {
     "index": "index.html",
     "api": "api/generated/molding.algorithms.estimation.RecursiveLeastSquares.html",
     "notebook": "notebooks/02-open-loop-identification.html",
+    "testbed": "testbed.html",
 }
 
 
@@ -91,6 +92,13 @@ def test_page_renders_offline(reader, site, shots, name):
     if name == "notebook":
         assert images.count() >= 3, "the notebook's figures are missing"
         assert reader.locator("mjx-container").count() > 10
+    if name == "testbed":  # the contract, the example, the generated reference scores
+        assert reader.locator("h1", has_text="Your controller on the press").count() == 1
+        assert reader.locator("div.highlight-python pre", has_text="run_controller").count() == 1
+        scores = reader.locator("article table", has_text="STR plain")
+        assert scores.count() == 1 and scores.locator("tbody tr").count() >= 4
+        link = reader.locator("a", has_text="notebook 15")
+        assert link.count() >= 1 and link.first.get_attribute("href").endswith(".html")
     if name == "api":
         assert reader.locator("dl.py.class > dt.sig").count() == 1
         assert reader.locator("dl.field-list dt", has_text="Parameters").count() >= 1

@@ -34,6 +34,14 @@ def readme_example():
     return m.group(1)
 
 
+def testbed_example():
+    """The Python block after ``<!-- testbed-example -->`` in ``docs/testbed.md``."""
+    text = (ROOT / "docs" / "testbed.md").read_text(encoding="utf-8")
+    m = re.search(r"<!-- testbed-example -->\n```python\n(.*?)```", text, re.S)
+    assert m, "docs/testbed.md: no example block"
+    return m.group(1)
+
+
 def _run(args, **kw):
     out = subprocess.run(args, capture_output=True, text=True, **kw)
     assert out.returncode == 0, f"{args}\n{out.stdout}\n{out.stderr}"
@@ -146,3 +154,21 @@ def test_installed_identify_command_on_the_example_record(env):
         here["design"]["g0_percent_per_MPa"], rel=5e-6
     )
     assert _snapshot(env["site"]) == env["before"], "identify wrote into site-packages"
+
+
+def test_installed_testbed_runs_its_example_and_every_route(env):
+    out = _python(env, testbed_example())
+    lines = [line for line in out.splitlines() if " RMS " in line]
+    assert len(lines) == 13 and lines[0].startswith("reference")
+    out = _python(env, (
+        "import gymnasium as gym, numpy as np, control as ct, molding\n"
+        "import molding.testbed  # registers the id\n"
+        "env = gym.make('molding/CavityPressure-v0', press='s01')\n"
+        "obs, info = env.reset(seed=1)\n"
+        "n = sum(1 for _ in iter(lambda: env.step(np.array([30.0]))[2], True)) + 1\n"
+        "loop = molding.press_feedback(ct.tf([2.4, -2.0], [1.0, -1.0], 0.02))\n"
+        "r = ct.input_output_response(loop, np.arange(250) * 0.02, U=np.zeros((0, 250)), X0=loop.x0)\n"
+        "print(info['press'], n, r.outputs.shape)\n"
+    ))  # fmt: skip
+    assert out.split() == ["s01", "250", "(10,", "250)"]
+    assert _snapshot(env["site"]) == env["before"], "the testbed wrote into site-packages"

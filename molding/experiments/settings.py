@@ -15,6 +15,7 @@ __all__ = [
     "CLOSED_LOOP_DURATION",
     "LoopSettings",
     "LOOP",
+    "OBSERVER_TIME_CONSTANT",
 ]
 
 
@@ -92,3 +93,7 @@ class LoopSettings:
 
 #: The default :class:`LoopSettings`.
 LOOP = LoopSettings()
+
+#: s, the observer time constant of the paper (alpha_o = exp(-0.02/0.04)): the observer form
+#: of the STR and the fixed PI's anti-windup as the notebooks and the testbed run them.
+OBSERVER_TIME_CONSTANT = 0.04

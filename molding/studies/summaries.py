@@ -19,13 +19,13 @@ import numpy as np
 from molding import experiments
 from molding.algorithms.controllers import pole_from_time_constant
 from molding.algorithms.estimation import n_over_N_from_ratio
+from molding.experiments.settings import OBSERVER_TIME_CONSTANT
 from molding.paper import tables as paper
 from molding.press.machine import load_machine_params
 from molding.utils import paths
 
 __all__ = [
     "SAMPLE",
-    "OBSERVER_TIME_CONSTANT",
     "N_IDENT",
     "CYCLES_PER_OPENING",
     "N_CLOSED",
@@ -46,8 +46,6 @@ __all__ = [
 
 #: s, the control sample of Table 3.
 SAMPLE = 0.02
-#: s, the observer time constant of the paper (alpha_o = exp(-0.02/0.04)).
-OBSERVER_TIME_CONSTANT = 0.04
 #: Cycles of the full runs (notebooks 02, 03 per opening, 04 per arm).
 N_IDENT, CYCLES_PER_OPENING, N_CLOSED = 10, 5, 20
 

@@ -14,16 +14,12 @@ import numpy as np
 from molding.algorithms.controllers import pole_from_time_constant
 from molding.algorithms.rst import RSTController, pi_design
 from molding.experiments.closedloop import default_theta0, str_controller
-from molding.experiments.settings import LOOP, table3_settings
+from molding.experiments.settings import LOOP, OBSERVER_TIME_CONSTANT, table3_settings
 from molding.press.machine import admissible_presses
 from molding.testbed.contract import ControllerAdapter
 from molding.testbed.stepper import run_controller
 
-__all__ = ["paper_controllers", "score_table", "scores_markdown", "OBSERVER_TIME_CONSTANT"]
-
-#: The observer's time constant (s) of the STR's observer form and of the PI's anti-windup,
-#: as notebooks 04 and 09 run them.
-OBSERVER_TIME_CONSTANT = 0.04
+__all__ = ["paper_controllers", "score_table", "scores_markdown"]
 
 
 def paper_controllers(experiment="CP-2", dt=0.02):
