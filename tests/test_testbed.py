@@ -363,3 +363,13 @@ def test_threads_and_prefetched_autoresets_change_no_number(monkeypatch):
         pytest.skip("one core: the stepper runs no thread")
     threaded, alone = run(256), run(10**6)  # two threads and the next cycles prepared ahead
     assert np.array_equal(threaded, alone)
+
+
+def test_the_ids_version_follows_what_an_episode_is():
+    from molding.testbed import envs
+
+    assert envs.episode_inputs_sha256() == envs.EPISODE_INPUTS, (
+        "the presses, tasks, scenarios or observation of an episode changed: move "
+        f"{ENV_ID}'s version on and set EPISODE_INPUTS to the new hash"
+    )
+    assert ENV_ID.endswith("-v0")

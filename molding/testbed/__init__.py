@@ -24,7 +24,13 @@ from molding.testbed.reference import *  # noqa: F403
 from molding.testbed.stepper import *  # noqa: F403
 
 #: The environments' names (in :mod:`molding.testbed.envs`, which imports Gymnasium).
-ENVS = ("CavityPressureEnv", "CavityPressureVectorEnv", "ENV_ID")
+ENVS = (
+    "CavityPressureEnv",
+    "CavityPressureVectorEnv",
+    "ENV_ID",
+    "REWARDS",
+    "episode_inputs_sha256",
+)
 
 __all__ = [*contract.__all__, *stepper.__all__, *iosys.__all__, *reference.__all__, *ENVS]
 

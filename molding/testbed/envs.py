@@ -34,10 +34,15 @@ testbed runs.
   reference press, CP-2's task and no fault. ``reset``'s ``info`` is the contract's.
 
 The id's version moves past ``-v0`` whenever the press data or the task definitions change
-what an episode is.
+what an episode is: :func:`episode_inputs_sha256` hashes them, and a test fails until the
+version and :data:`EPISODE_INPUTS` move on together.
 """
 
 from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
 
 import gymnasium as gym
 import numpy as np
@@ -45,14 +50,25 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from molding.press.machine import load_machine_params, saved_presses
+from molding.press.scenarios import SCENARIOS
 from molding.testbed import contract as C
-from molding.testbed.contract import make_task, observation_bounds, resolve_press
+from molding.testbed.contract import make_task, observation_bounds, press_identity, resolve_press
 from molding.testbed.stepper import PressBatch
 
-__all__ = ["CavityPressureEnv", "CavityPressureVectorEnv", "ENV_ID", "REWARDS"]
+__all__ = [
+    "CavityPressureEnv",
+    "CavityPressureVectorEnv",
+    "ENV_ID",
+    "REWARDS",
+    "episode_inputs_sha256",
+]
 
 #: The registered id.
 ENV_ID = "molding/CavityPressure-v0"
+#: :func:`episode_inputs_sha256` when :data:`ENV_ID`'s version was last set: a change of what
+#: an episode is fails ``tests/test_testbed.py`` until the version moves on and this with it.
+EPISODE_INPUTS = "f3b3931fec7f68f802a5855016867452a12ad87abbec5bd4d074c97463be7e19"
 #: The rewards on offer.
 REWARDS = ("tracking", "peak")
 _OPTIONS = ("press", "task", "scenario", "cycle")
@@ -63,6 +79,25 @@ def _check_options(options):
     if unknown:
         raise ValueError(f"options must be among {list(_OPTIONS)}, got {sorted(unknown)}")
     return dict(options or {})
+
+
+def episode_inputs_sha256():
+    """The content hash of what defines an episode of :data:`ENV_ID`.
+
+    Returns
+    -------
+    str
+        sha256 over the bundled presses' content hashes (the reference press and the saved
+        ensemble, :func:`~molding.testbed.contract.press_identity`), the four Table 3 tasks
+        (:func:`~molding.testbed.contract.make_task`), the fault scenarios' descriptions and
+        the observation's fields.
+    """
+    presses = {name: press_identity(p) for name, p in saved_presses()}
+    presses["reference"] = press_identity(load_machine_params())
+    tasks = {name: dataclasses.asdict(make_task(name)) for name in ("CP-1", "CP-2", "CP-3", "CP-4")}
+    text = json.dumps({"presses": presses, "tasks": tasks, "obs": C.OBS_FIELDS,
+                       "scenarios": {k: d for k, (d, _) in SCENARIOS.items()}}, sort_keys=True)  # fmt: skip
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 class _Episodes:
