@@ -23,7 +23,7 @@ from molding.experiments import CLOSED_LOOP_DURATION, LOOP, default_theta0, tabl
 from molding.experiments.batch import run_closed_loop_batch
 from molding.press.machine import InjectionMoldingMachine
 from molding.testbed import CavityPressureEnv, CavityPressureVectorEnv, run_controller
-from molding.testbed import contract as C
+from molding.testbed.reference import ExamplePI
 
 SIZES = (1, 64, 1024)
 #: Episodes each environment runs in a timing (the 1024 SyncVectorEnv: one).
@@ -50,29 +50,10 @@ def _step(env, act, n):
     return None
 
 
-class NumpyPI:
-    """A PI in numpy on the contract, batch form (the bench's user controller)."""
-
-    batch = True
-
-    def reset(self, info):
-        self.dt, self.u0, self.x = info["dt"], info["u_start"], None
-
-    def step(self, obs):
-        e = obs[:, C.R] - obs[:, C.P]
-        if self.x is None:
-            self.x = np.zeros(len(obs))
-        self.x = np.where(obs[:, C.CLOSED] == 1.0, self.x + 20.0 * self.dt * e, 0.0)
-        return self.u0 + 2.0 * e + self.x
-
-
-class OnePI(NumpyPI):
-    """The same PI, single form."""
+class OnePI(ExamplePI):
+    """The example PI, single form."""
 
     batch = False
-
-    def step(self, obs):
-        return float(super().step(obs[None, :])[0])
 
 
 def _press_rate(samples=20_000):
@@ -129,7 +110,7 @@ def testbed_speed(record):
         return best
 
     t_engine = timed(engine)
-    t_pi = timed(lambda: run_controller(NumpyPI(), cycles=cycles))
+    t_pi = timed(lambda: run_controller(ExamplePI(), cycles=cycles))
     t_one = timed(lambda: run_controller(OnePI(), cycles=cycles[:100]), repeat=1) * 10
     record("testbed_batch_engine_str [1000 cycles]", samples / t_engine, "cycle-samples/s",
            "reference", "run_closed_loop_batch, CP-2, 250 samples a cycle, threads of the engine")  # fmt: skip

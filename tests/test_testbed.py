@@ -34,6 +34,7 @@ from molding.testbed import (
     str_iosystem,
 )
 from molding.testbed import contract as C
+from molding.testbed.reference import ExamplePI
 
 CP2 = table3_settings("CP-2")
 THETA0 = default_theta0()
@@ -50,34 +51,16 @@ def _pi():
     return RSTController(d["f"], d["g"], d["h"], CP2["u_min"], CP2["u_max"])
 
 
-class NumpyPI:
-    """A PI written in numpy against the contract (batch form)."""
+class NumpyPI(ExamplePI):
+    """The package's example PI (batch form), named as the tests name it."""
 
-    batch = True
     name = "numpy PI"
 
-    def __init__(self, kp=2.0, ki=20.0):
-        self.kp, self.ki = kp, ki
 
-    def reset(self, info):
-        self.dt, self.u0, self.x = info["dt"], info["u_start"], None
-
-    def step(self, obs):
-        e = obs[:, C.R] - obs[:, C.P]
-        if self.x is None:
-            self.x = np.zeros(len(obs))
-        closed = obs[:, C.CLOSED] == 1.0
-        self.x = np.where(closed, self.x + self.ki * self.dt * e, 0.0)
-        return self.u0 + self.kp * e + self.x
-
-
-class OnePI(NumpyPI):
+class OnePI(ExamplePI):
     """The same PI in the single form."""
 
     batch = False
-
-    def step(self, obs):
-        return float(super().step(obs[None, :])[0])
 
 
 def _same(roll, res, i=0):

@@ -16,10 +16,64 @@ from molding.algorithms.rst import RSTController, pi_design
 from molding.experiments.closedloop import default_theta0, str_controller
 from molding.experiments.settings import LOOP, OBSERVER_TIME_CONSTANT, table3_settings
 from molding.press.machine import admissible_presses
+from molding.testbed import contract as C
 from molding.testbed.contract import ControllerAdapter
 from molding.testbed.stepper import run_controller
 
-__all__ = ["paper_controllers", "score_table", "scores_markdown"]
+__all__ = ["paper_controllers", "score_table", "scores_markdown", "ExamplePI"]
+
+
+class ExamplePI:
+    """A PI on the contract in a few lines of numpy: the shape a user's controller takes.
+
+    ``u = u_start + kp e + x`` with ``e = r - p`` and the integral ``x`` (``ki dt e`` summed
+    from take-over on; 0 before, where ``e`` is 0 anyway). Batch form; with ``batch = False``
+    on an instance (or a subclass) it takes single observations (as a batch of one).
+
+    Parameters
+    ----------
+    kp : float, default 2
+        Proportional gain (%/MPa).
+    ki : float, default 20
+        Integral gain (%/(MPa s)).
+    """
+
+    batch = True
+    name = "example PI"
+
+    def __init__(self, kp=2.0, ki=20.0):
+        self.kp, self.ki = kp, ki
+
+    def reset(self, info):
+        """Start a cycle.
+
+        Parameters
+        ----------
+        info : dict
+            The contract's ``info`` (its ``dt`` and ``u_start`` are read).
+        """
+        self.dt, self.u0, self.x = info["dt"], info["u_start"], None
+
+    def step(self, obs):
+        """One sample.
+
+        Parameters
+        ----------
+        obs : numpy.ndarray
+            Observations, ``(N, N_OBS)``, or one of ``N_OBS`` fields when not in the batch form.
+
+        Returns
+        -------
+        numpy.ndarray or float
+            The openings (%).
+        """
+        batch = np.atleast_2d(obs)
+        e = batch[:, C.R] - batch[:, C.P]
+        if self.x is None:
+            self.x = np.zeros(len(e))
+        self.x = np.where(batch[:, C.CLOSED] == 1.0, self.x + self.ki * self.dt * e, 0.0)
+        u = self.u0 + self.kp * e + self.x
+        return u if self.batch else float(u[0])
 
 
 def paper_controllers(experiment="CP-2", dt=0.02):
