@@ -329,6 +329,13 @@ def test_bad_tasks_and_environments_are_refused():
         PressBatch("nope")
     with pytest.raises(ValueError, match="must have one length"):
         PressBatch(None, [0, 1], [0, 1, 2])
+    batch = PressBatch(None, 0, [0, 1])
+    with pytest.raises(
+        ValueError, match=r"u must be 2 finite openings \(%\) at sample 0, got shape \(3,\)"
+    ):
+        batch.step([1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="at sample 0, got nan"):
+        batch.step([1.0, math.nan])
 
 
 def test_threads_and_prefetched_autoresets_change_no_number(monkeypatch):

@@ -361,13 +361,19 @@ class PressBatch:
         Raises
         ------
         ValueError
-            If the cycles are done.
+            If the cycles are done, or ``u`` is not ``n`` finite numbers.
         """
         if self.done:
             raise ValueError(f"the cycles are done ({self.k} samples): reset them first")
+        u = np.ascontiguousarray(u, float)
+        if u.shape != (self.n,) or not np.isfinite(u).all():
+            bad = "shape " + str(u.shape) if u.shape != (self.n,) else f"{u[~np.isfinite(u)][0]}"
+            raise ValueError(
+                f"u must be {self.n} finite openings (%) at sample {self.k}, got {bad}"
+            )
         args = (
             self.k,
-            np.ascontiguousarray(u, float),
+            u,
             self.press,
             self._task,
             self._live,
