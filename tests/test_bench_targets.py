@@ -22,9 +22,6 @@ ROWS = {k: r for k, r in BENCH.items() if isinstance(r, dict) and "value" in r}
 MISSED = {
     "batch_throughput speed-up": "against the pre-change press on one noisy 2-core day; side by "
     "side with the commit before the batch ran the compiled cycle it took 1.01-1.06x the time",
-    "make_reproduce_wall": "at the edge on this shared host, whose speed drifts between runs of the "
-    "same tree (it met the target in the full bench of this tree, missed it in the rerun that "
-    "warmed the [before] worktree); what remains is notebook 11 and each notebook's start-up",
     "fresh_clone_make_test": "the target predates the browser, docs and install tests and the "
     "kernel check's second quick run",
     "integrator_accuracy": "the second-order valve's p_true at the switch-over sample "
