@@ -159,3 +159,32 @@ def test_every_fault_span_sits_inside_the_closed_loop_fill_of_cp2():
         start, stop = rl.scenario_span(name)
         assert takeover <= start < switchover, name
         assert math.isinf(stop) or stop <= switchover, name
+
+
+def test_drawn_fault_spans_sit_inside_the_closed_loop_fill_of_every_task():
+    """A drawn scenario starts after take-over and ends before switch-over on CP-2, CP-3 and
+    CP-4 (the reference press, both controller forms, three cycles), for every draw."""
+    from molding.experiments import closed_loop_cycle, table3_settings
+    from molding.press.scenarios import DRAWN, draw_faults, fault_span
+
+    windows = [
+        closed_loop_cycle(**table3_settings(e), observer_pole=pole, seed=0, cycle=c).metrics
+        for e in ("CP-2", "CP-3", "CP-4")
+        for pole in rl.FORMS.values()
+        for c in range(3)
+    ]
+    takeover = max(m["takeover_s"] for m in windows)
+    switchover = min(m["switchover_s"] for m in windows)
+    rng = np.random.default_rng(0)
+    for name, (onsets, _sizes, _) in DRAWN.items():
+        if name == "none":
+            assert draw_faults(name, rng) == []
+            continue
+        assert takeover <= onsets[0] and onsets[1] < switchover, name
+        for _ in range(50):
+            start, stop = fault_span(draw_faults(name, rng))
+            assert onsets[0] <= start <= onsets[1], name
+            assert math.isinf(stop) or stop <= switchover, name
+    a = draw_faults("spikes", np.random.default_rng([1, 2, 3]))[0].spec
+    b = draw_faults("spikes", np.random.default_rng([1, 2, 3]))[0].spec
+    assert np.array_equal(a, b)

@@ -247,9 +247,9 @@ def test_the_peak_reward_comes_at_the_end():
 
 def test_the_native_vector_env_equals_single_envs_step_by_step_with_autoreset():
     n = 3
-    native = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point",
-                          scenario="spikes")  # fmt: skip
-    sync = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", scenario="spikes")
+    kw = {"scenario": "spikes", "drawn": True}  # each cycle its own spike onset and size
+    native = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", **kw)
+    sync = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="sync", **kw)
     assert isinstance(native.unwrapped, CavityPressureVectorEnv)
     assert native.metadata["autoreset_mode"] == sync.metadata["autoreset_mode"]
     a, b = native.reset(seed=7)[0], sync.reset(seed=7)[0]
@@ -343,7 +343,7 @@ def test_threads_and_prefetched_autoresets_change_no_number(monkeypatch):
 
     def run(n_rows):
         monkeypatch.setattr(stepper, "ROWS_PER_THREAD", n_rows)
-        env = CavityPressureVectorEnv(512, scenario="spikes")
+        env = CavityPressureVectorEnv(512, scenario="gate_jump", drawn=True)
         obs = [env.reset(seed=3)[0]]
         act = np.linspace(0.0, 100.0, 512)[:, None]
         obs += [env.step(act)[0] for _ in range(2 * 251 + 2)]
@@ -363,3 +363,15 @@ def test_the_ids_version_follows_what_an_episode_is():
         f"{ENV_ID}'s version on and set EPISODE_INPUTS to the new hash"
     )
     assert ENV_ID.endswith("-v0")
+
+
+@pytest.mark.parametrize("scenario", ["drift", "viscosity_jump"])
+def test_a_drawn_fault_through_the_contract_equals_the_compiled_cycle_of_those_faults(scenario):
+    from molding.press.scenarios import draw_faults
+
+    faults = draw_faults(scenario, np.random.default_rng([0, 5, 3]))
+    res = compiled.run(faults, CP2, None, 0, 5, THETA0, load_machine_params(), 5.0)
+    roll = run_controller(ControllerAdapter(_str()), cycles=5, scenarios=scenario, drawn=True)
+    _same(roll, res)
+    fixed = run_controller(ControllerAdapter(_str()), cycles=5, scenarios=scenario)
+    assert not np.array_equal(fixed.u, roll.u)  # the drawn onset and size are not the fixed ones

@@ -30,7 +30,9 @@ testbed runs.
   is the constructor's. The vector form's sub-environment ``i`` takes seed ``s + i`` from an
   integer seed (a list gives each its own), as ``SyncVectorEnv`` seeds its environments.
 * **Options** of ``reset`` (and the constructor): ``press``, ``task``, ``scenario`` (a fault
-  scenario of :data:`~molding.press.scenarios.SCENARIOS`), ``cycle``; by default the
+  scenario of :data:`~molding.press.scenarios.SCENARIOS`), ``drawn`` (each cycle's fault onset
+  and size drawn from its seed and cycle index within :data:`~molding.press.scenarios.DRAWN`'s
+  ranges, so that a learner cannot learn a fault's time by heart), ``cycle``; by default the
   reference press, CP-2's task and no fault. ``reset``'s ``info`` is the contract's.
 
 The id's version moves past ``-v0`` whenever the press data or the task definitions change
@@ -51,7 +53,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from molding.press.machine import load_machine_params, saved_presses
-from molding.press.scenarios import SCENARIOS
+from molding.press.scenarios import DRAWN, SCENARIOS
 from molding.testbed import contract as C
 from molding.testbed.contract import make_task, observation_bounds, press_identity, resolve_press
 from molding.testbed.stepper import PressBatch
@@ -68,10 +70,10 @@ __all__ = [
 ENV_ID = "molding/CavityPressure-v0"
 #: :func:`episode_inputs_sha256` when :data:`ENV_ID`'s version was last set: a change of what
 #: an episode is fails ``tests/test_testbed.py`` until the version moves on and this with it.
-EPISODE_INPUTS = "f3b3931fec7f68f802a5855016867452a12ad87abbec5bd4d074c97463be7e19"
+EPISODE_INPUTS = "8778dd621c73ffb4c89fbf9b6442798343fe736bc83624474d9ec44a52231013"
 #: The rewards on offer.
 REWARDS = ("tracking", "peak")
-_OPTIONS = ("press", "task", "scenario", "cycle")
+_OPTIONS = ("press", "task", "scenario", "cycle", "drawn")
 
 
 def _check_options(options):
@@ -89,14 +91,15 @@ def episode_inputs_sha256():
     str
         sha256 over the bundled presses' content hashes (the reference press and the saved
         ensemble, :func:`~molding.testbed.contract.press_identity`), the four Table 3 tasks
-        (:func:`~molding.testbed.contract.make_task`), the fault scenarios' descriptions and
-        the observation's fields.
+        (:func:`~molding.testbed.contract.make_task`), the fault scenarios' descriptions, the
+        drawn scenarios' ranges and the observation's fields.
     """
     presses = {name: press_identity(p) for name, p in saved_presses()}
     presses["reference"] = press_identity(load_machine_params())
     tasks = {name: dataclasses.asdict(make_task(name)) for name in ("CP-1", "CP-2", "CP-3", "CP-4")}
     text = json.dumps({"presses": presses, "tasks": tasks, "obs": C.OBS_FIELDS,
-                       "scenarios": {k: d for k, (d, _) in SCENARIOS.items()}}, sort_keys=True)  # fmt: skip
+                       "scenarios": {k: d for k, (d, _) in SCENARIOS.items()},
+                       "drawn": DRAWN}, sort_keys=True)  # fmt: skip
     return hashlib.sha256(text.encode()).hexdigest()
 
 
@@ -104,10 +107,11 @@ class _Episodes:
     """What both environments share: the configuration, the cycle counter, the spaces and the
     reward over a :class:`PressBatch`."""
 
-    def _configure(self, press, task, scenario, reward):
+    def _configure(self, press, task, scenario, reward, drawn):
         if reward not in REWARDS:
             raise ValueError(f"reward must be one of {list(REWARDS)}, got {reward!r}")
         self.reward_kind = reward
+        self._drawn = bool(drawn)
         self._press = resolve_press(press) if not isinstance(press, list) else press
         self._task = make_task(task)
         self._scenario = scenario
@@ -129,6 +133,8 @@ class _Episodes:
             self._task, rebuild = make_task(options["task"]), True
         if "scenario" in options:
             self._scenario, rebuild = options["scenario"], True
+        if "drawn" in options:
+            self._drawn, rebuild = bool(options["drawn"]), True
         return rebuild
 
     def _rewards(self, batch, peak):
@@ -157,6 +163,8 @@ class CavityPressureEnv(_Episodes, gym.Env):
         Press seed until ``reset`` is given one.
     reward : {"tracking", "peak"}, default "tracking"
         The reward.
+    drawn : bool, default False
+        Draw each cycle's fault onset and size (:func:`~molding.press.scenarios.draw_faults`).
     render_mode : None
         No rendering (plot a :class:`~molding.testbed.stepper.Rollout` instead).
     """
@@ -164,10 +172,10 @@ class CavityPressureEnv(_Episodes, gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, press=None, task="CP-2", scenario="none", seed=0, reward="tracking",
-                 render_mode=None):  # fmt: skip
+                 drawn=False, render_mode=None):  # fmt: skip
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (no rendering), got {render_mode!r}")
-        self._configure(press, task, scenario, reward)
+        self._configure(press, task, scenario, reward, drawn)
         self._seed = int(seed)
         self._cycle = -1
         self.observation_space, self.action_space = self._spaces()
@@ -180,7 +188,7 @@ class CavityPressureEnv(_Episodes, gym.Env):
         seed : int, optional
             The press seed (then the cycle index restarts at ``options["cycle"]``, default 0).
         options : dict, optional
-            ``press``, ``task``, ``scenario``, ``cycle``.
+            ``press``, ``task``, ``scenario``, ``drawn``, ``cycle``.
 
         Returns
         -------
@@ -198,7 +206,8 @@ class CavityPressureEnv(_Episodes, gym.Env):
             self._cycle = int(options["cycle"])
         else:
             self._cycle += 1
-        self._batch = PressBatch(self._press, self._seed, self._cycle, self._scenario, self._task)
+        self._batch = PressBatch(self._press, self._seed, self._cycle, self._scenario, self._task,
+                                 self._drawn)  # fmt: skip
         self._peak = self._batch.p_true.copy()
         return self._batch.obs[0].copy(), self._batch.info(0)
 
@@ -247,6 +256,8 @@ class CavityPressureVectorEnv(_Episodes, VectorEnv):
         Press seed ``seed + i`` of sub-environment ``i`` until ``reset`` is given seeds.
     reward : {"tracking", "peak"}, default "tracking"
         The reward.
+    drawn : bool, default False
+        Draw each cycle's fault onset and size (:func:`~molding.press.scenarios.draw_faults`).
     render_mode : None
         No rendering.
     """
@@ -254,14 +265,14 @@ class CavityPressureVectorEnv(_Episodes, VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
 
     def __init__(self, num_envs=1, press=None, task="CP-2", scenario="none", seed=0,
-                 reward="tracking", render_mode=None):  # fmt: skip
+                 reward="tracking", drawn=False, render_mode=None):  # fmt: skip
         if render_mode is not None:
             raise ValueError(f"render_mode must be None (no rendering), got {render_mode!r}")
         if int(num_envs) < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs!r}")
         self.num_envs = int(num_envs)
         presses = [resolve_press(p) for p in press] if isinstance(press, list) else press
-        self._configure(presses, task, scenario, reward)
+        self._configure(presses, task, scenario, reward, drawn)
         self._seeds = [int(seed) + i for i in range(self.num_envs)]
         self._cycles = np.full(self.num_envs, -1, np.int64)
         self._set_spaces()
@@ -279,7 +290,7 @@ class CavityPressureVectorEnv(_Episodes, VectorEnv):
         seed : int or list of int, optional
             Seeds: ``seed + i`` for sub-environment ``i``, or one each.
         options : dict, optional
-            ``press``, ``task``, ``scenario``, ``cycle`` (for all).
+            ``press``, ``task``, ``scenario``, ``drawn``, ``cycle`` (for all).
 
         Returns
         -------
@@ -299,7 +310,8 @@ class CavityPressureVectorEnv(_Episodes, VectorEnv):
             self._cycles[:] = int(options["cycle"])
         else:
             self._cycles += 1
-        self._batch = PressBatch(self._press, self._seeds, self._cycles, self._scenario, self._task)
+        self._batch = PressBatch(self._press, self._seeds, self._cycles, self._scenario,
+                                 self._task, self._drawn)  # fmt: skip
         self._batch.prefetch(self._cycles + 1)  # the autoreset's cycles, prepared meanwhile
         self._peak = self._batch.p_true.copy()
         self._autoreset = False

@@ -27,7 +27,7 @@ from molding.experiments.compiled import first_reading, sample_advance, sample_s
 from molding.press import kernel as K
 from molding.press.faults import SPIKES, PlantChange, fault_rows
 from molding.press.machine import InjectionMoldingMachine, initial_state, params_vector
-from molding.press.scenarios import make_faults
+from molding.press.scenarios import draw_faults, make_faults
 from molding.testbed import contract as C
 from molding.testbed.contract import (
     N_OBS,
@@ -95,6 +95,18 @@ def advance_rows(lo, hi, k, U, press, task, live, OBS):
         observe(i, k + 1, dt, y, noz, r, manual, S[i, K.PHASE], LAST, ULAST, OBS)
 
 
+#: The arrays of :attr:`PressBatch.press` a new cycle of a row rewrites (its state, constants,
+#: parameters under a plant change, transducer and spike draws, fault specifications).
+STAGED = (0, 1, 3, 4, 5, 7)
+
+
+def _changed(params, faults, prm):
+    """The parameter vector under the faults' plant change (``prm`` without one)."""
+    return next(
+        (params_vector(f.changed(params)) for f in faults if isinstance(f, PlantChange)), prm
+    )
+
+
 #: Rows a thread steps at least: below ``2 * ROWS_PER_THREAD`` rows one thread steps them all.
 ROWS_PER_THREAD = 256
 
@@ -138,6 +150,9 @@ class PressBatch:
         Fault scenarios (:data:`~molding.press.scenarios.SCENARIOS`), one or one per cycle.
     task : str or Task, default "CP-2"
         The task (:func:`~molding.testbed.contract.make_task`).
+    drawn : bool, default False
+        Draw each cycle's fault onset and size (:func:`~molding.press.scenarios.draw_faults`,
+        from ``numpy.random.default_rng([seed, cycle, 3])``) instead of the fixed scenario's.
 
     Attributes
     ----------
@@ -156,8 +171,10 @@ class PressBatch:
         Closed-loop samples whose output was clipped to the bounds, per cycle.
     """
 
-    def __init__(self, presses=None, seeds=0, cycles=0, scenarios="none", task="CP-2"):
+    def __init__(self, presses=None, seeds=0, cycles=0, scenarios="none", task="CP-2",
+                 drawn=False):  # fmt: skip
         self.task = make_task(task)
+        self.drawn = bool(drawn)
         n = _length(presses, seeds, cycles, scenarios)
         self.n = n
         resolved = {}  # one resolution (and parameter vector, machine, hash) per distinct press
@@ -183,10 +200,7 @@ class PressBatch:
                 if rows is None:  # pragma: no cover - every scenario uses built-in faults
                     raise ValueError(f"scenario {sc!r} uses a fault the compiled sample lacks")
                 prm = params_vector(p)
-                changed = [
-                    params_vector(x.changed(p)) for x in faults if isinstance(x, PlantChange)
-                ]
-                kinds[id(p), sc] = (*rows, prm, changed[0] if changed else prm)
+                kinds[id(p), sc] = (*rows, prm, _changed(p, faults, prm))
         per = [kinds[id(p), sc] for p, sc in zip(self.params, self.scenarios, strict=True)]
         width = max(len(fk) for fk, *_ in per)
         self._spike_len = [2 * int(np.sum(fk == SPIKES)) * (ns + 1) for fk, *_ in per]
@@ -237,11 +251,17 @@ class PressBatch:
 
     def _load(self, i, cycle=None, into=None):
         """Row ``i``'s press state and draws for ``cycle`` (default its current cycle index;
-        those of ``InjectionMoldingMachine.reset`` and of the compiled cycle) into ``into``
-        (``S, C, DRAWS, SPK``; default the batch's own)."""
-        S, Cc, DRAWS, SPK = into or (self.press[0], self.press[1], self.press[4], self.press[5])
+        those of ``InjectionMoldingMachine.reset`` and of the compiled cycle), and its drawn
+        faults, into ``into`` (the arrays :data:`STAGED` of :attr:`press`; default the batch's
+        own)."""
+        S, Cc, PRMF, DRAWS, SPK, FS = into or tuple(self.press[j] for j in STAGED)
         machine, seed = self._machine(i), self.seeds[i]
         cycle = int(self.cycles[i] if cycle is None else cycle)
+        if self.drawn:
+            faults = draw_faults(self.scenarios[i], np.random.default_rng([seed, cycle, 3]),
+                                 self.task.dt)  # fmt: skip
+            FS[i, : len(faults)] = fault_rows(faults)[1]
+            PRMF[i] = _changed(machine.params, faults, self.press[2][i])
         S[i], Cc[i] = initial_state(machine.params, machine.cycle_variation(cycle))
         DRAWS[i] = np.random.default_rng([seed, cycle, 1]).normal(size=DRAWS.shape[1])
         m = self._spike_len[i]
@@ -259,7 +279,7 @@ class PressBatch:
         cycles : array_like of int
             The next cycle index of every row.
         """
-        arrays = tuple(np.zeros_like(self.press[j]) for j in (0, 1, 4, 5))
+        arrays = tuple(self.press[j].copy() for j in STAGED)
         self._next = [np.array(cycles, np.int64).reshape(self.n), arrays, 0]
 
     def _prefetch_some(self, count):
@@ -290,7 +310,7 @@ class PressBatch:
         if ahead is not None and len(rows) == self.n and np.array_equal(ahead[0], self.cycles):
             self._next = ahead
             self._prefetch_some(self.n)
-            for j, staged in zip((0, 1, 4, 5), ahead[1], strict=True):
+            for j, staged in zip(STAGED, ahead[1], strict=True):
                 np.copyto(self.press[j], staged)
             self._next = None
         else:
@@ -418,7 +438,7 @@ class PressBatch:
         """
         name_params = (self.press_names[i], self.params[i])
         return PressBatch(name_params, self.seeds[i], int(self.cycles[i]), self.scenarios[i],
-                          self.task)  # fmt: skip
+                          self.task, self.drawn)  # fmt: skip
 
 
 @dataclass
@@ -510,7 +530,8 @@ class Rollout:
         }
 
 
-def run_controller(controller, presses=None, seeds=0, cycles=0, scenarios="none", task="CP-2"):
+def run_controller(controller, presses=None, seeds=0, cycles=0, scenarios="none", task="CP-2",
+                   drawn=False):  # fmt: skip
     """Run a controller of the contract on cycles of the press.
 
     A batch-form controller (``batch = True``) runs all cycles at once, one call per sample;
@@ -521,7 +542,7 @@ def run_controller(controller, presses=None, seeds=0, cycles=0, scenarios="none"
     ----------
     controller : object
         A controller of the contract (:mod:`molding.testbed.contract`).
-    presses, seeds, cycles, scenarios, task
+    presses, seeds, cycles, scenarios, task, drawn
         The cycles, as :class:`PressBatch` takes them.
 
     Returns
@@ -539,7 +560,7 @@ def run_controller(controller, presses=None, seeds=0, cycles=0, scenarios="none"
         callable(getattr(controller, "reset", None)) and callable(getattr(controller, "step", None))
     ):
         raise ValueError("controller must have reset(info) and step(obs) methods (the contract)")
-    press = PressBatch(presses, seeds, cycles, scenarios, task)
+    press = PressBatch(presses, seeds, cycles, scenarios, task, drawn)
     N, n = press.n, press.task.n_samples
     obs, u, out = np.empty((N, n, N_OBS)), np.empty((N, n)), np.empty((N, n))
     p_true, r = np.empty((N, n)), np.empty((N, n))
