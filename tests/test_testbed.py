@@ -375,3 +375,30 @@ def test_a_drawn_fault_through_the_contract_equals_the_compiled_cycle_of_those_f
     _same(roll, res)
     fixed = run_controller(ControllerAdapter(_str()), cycles=5, scenarios=scenario)
     assert not np.array_equal(fixed.u, roll.u)  # the drawn onset and size are not the fixed ones
+
+
+def test_switch_over_error_and_total_variation_are_scored():
+    class Constant:
+        def reset(self, info):
+            pass
+
+        def step(self, obs):
+            return 30.0
+
+    roll = run_controller(Constant(), cycles=[0, 1])
+    m = roll.metrics
+    assert (m["u_tv"] == 0.0).all()  # the jump from u_start at take-over is not counted
+    first = np.argmax(roll.obs[0, :, C.PHASE] >= C.PACKING)
+    assert m["switch_over_error"][0] == roll.p_true[0, first] - roll.r[0, first]
+    short = run_controller(Constant(), task=make_task(duration=1.0))
+    assert np.isnan(short.metrics["switch_over_error"][0])  # no switch-over within 1 s
+
+
+def test_cvar_averages_the_worst_tail():
+    from molding.testbed import cvar
+
+    values = np.arange(1.0, 11.0)
+    assert cvar(values, 0.9) == 10.0 and cvar(values, 0.8) == 9.5 and cvar(values, 0.0) == 5.5
+    assert cvar([np.nan, 2.0], 0.9) == 2.0 and np.isnan(cvar([np.nan]))
+    with pytest.raises(ValueError, match="level"):
+        cvar(values, 1.0)

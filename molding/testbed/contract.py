@@ -87,7 +87,7 @@ N_OBS = len(OBS_FIELDS)
 #: near it; a drift or spike fault may push a reading below 0).
 PRESSURE_RANGE = 1000.0
 T, P, P_VALID, P_N, P_N_VALID, R, PHASE, CLOSED, U_LAST = range(N_OBS)
-FILLING = PHASES.index("filling")
+FILLING, PACKING = PHASES.index("filling"), PHASES.index("packing")
 
 
 def fields_markdown():

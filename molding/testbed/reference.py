@@ -9,6 +9,8 @@ the true cavity pressure (:meth:`~molding.testbed.stepper.Rollout.score`). Press
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from molding.algorithms.controllers import pole_from_time_constant
@@ -19,8 +21,9 @@ from molding.press.machine import admissible_presses
 from molding.testbed import contract as C
 from molding.testbed.contract import ControllerAdapter
 from molding.testbed.stepper import run_controller
+from molding.utils import validation as v
 
-__all__ = ["paper_controllers", "score_table", "scores_markdown", "ExamplePI"]
+__all__ = ["paper_controllers", "score_table", "scores_markdown", "ExamplePI", "cvar"]
 
 
 class ExamplePI:
@@ -74,6 +77,36 @@ class ExamplePI:
         self.x = np.where(batch[:, C.CLOSED] == 1.0, self.x + self.ki * self.dt * e, 0.0)
         u = self.u0 + self.kp * e + self.x
         return u if self.batch else float(u[0])
+
+
+def cvar(values, level=0.9):
+    """Conditional value at risk: the mean of the worst ``1 - level`` of the values (the
+    highest: the values are errors), NaN left out.
+
+    Parameters
+    ----------
+    values : array_like
+        Errors over cycles (e.g. one per press x cycle).
+    level : float, default 0.9
+        In ``[0, 1)``: 0.9 averages the worst tenth (at least one value).
+
+    Returns
+    -------
+    float
+        NaN when no value is finite.
+
+    Raises
+    ------
+    ValueError
+        If ``level`` is outside ``[0, 1)``.
+    """
+    level = v.in_range("level", level, 0.0, 1.0, high_open=True)
+    x = np.sort(np.asarray(values, float).reshape(-1))
+    x = x[np.isfinite(x)]
+    if not x.size:
+        return math.nan
+    k = max(1, math.ceil(round((1.0 - level) * x.size, 9)))
+    return float(np.mean(x[-k:]))
 
 
 def paper_controllers(experiment="CP-2", dt=0.02):

@@ -510,8 +510,11 @@ class Rollout:
             Arrays over cycles: ``rms_error`` (MPa, true pressure against the set-point over
             the closed-loop fill, as the fault and supervision tables score it; NaN for a
             cycle without such a sample), ``peak`` (MPa, the highest true cavity pressure),
-            ``peak_error`` (``peak`` minus eq (34)'s ``p_pp``, MPa), ``clipped`` (samples)
-            and ``saturated`` (fraction of the closed-loop fill with the command at a bound).
+            ``peak_error`` (``peak`` minus eq (34)'s ``p_pp``, MPa), ``switch_over_error``
+            (MPa, true pressure minus set-point at the first packing sample; NaN for a cycle
+            that does not switch over), ``clipped`` (samples), ``saturated`` (fraction of the
+            closed-loop fill with the command at a bound) and ``u_tv`` (%, the total variation
+            of the valve command between consecutive closed-loop samples).
         """
         sel = self.scored
         n = sel.sum(axis=1)
@@ -521,12 +524,20 @@ class Rollout:
             at_bound = (self.u <= self.task.u_min) | (self.u >= self.task.u_max)
             saturated = (at_bound & sel).sum(axis=1) / n
         peak = self.p_true.max(axis=1)
+        packing = self.obs[:, :, C.PHASE] >= C.PACKING
+        first = packing.argmax(axis=1)
+        rows = np.arange(len(first))
+        switch = np.where(packing.any(axis=1), (self.p_true - self.r)[rows, first], np.nan)
+        closed = self.closed_loop
+        steps = np.abs(np.diff(self.u, axis=1)) * (closed[:, 1:] & closed[:, :-1])
         return {
             "rms_error": np.where(n > 0, rms, np.nan),
             "peak": peak,
             "peak_error": peak - self.task.p_pp,
+            "switch_over_error": switch,
             "clipped": self.clipped.copy(),
             "saturated": np.where(n > 0, saturated, np.nan),
+            "u_tv": steps.sum(axis=1),
         }
 
 
