@@ -382,6 +382,19 @@ class SelfTuningRegulator:
         """Last preliminary controller output before saturation (%; NaN before the first)."""
         return float(self.memory[SK.MEM_V_OUT])
 
+    def kernel_arrays(self):
+        """The live arrays :func:`molding.algorithms.kernels.str_step` updates in place besides
+        the estimator's (:meth:`~molding.algorithms.estimation.RecursiveLeastSquares.kernel_arrays`),
+        for a caller that runs this STR's kernel itself (the python-control system of
+        :mod:`molding.testbed.iosys`).
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(memory, design_vector, work, filter_states)``, valid until the next :meth:`reset`.
+        """
+        return self.memory, self.design_vector, self._work, self._fz
+
     @property
     def n_skipped(self):
         """Samples with a non-finite measurement (the last u was held)."""

@@ -166,7 +166,8 @@ def str_iosystem(controller=None, experiment="CP-2", observer_pole=None, name="s
     ctl = controller
     ctl.reset()
     th, P, P0, opts, rstate = ctl.rls.kernel_arrays()
-    arrays = [th, P, ctl.memory, ctl.design_vector, rstate, ctl._work, ctl._fz]
+    memory, design, work, fz = ctl.kernel_arrays()
+    arrays = [th, P, memory, design, rstate, work, fz]
     sizes = [a.size for a in arrays]
     u_start = C.Task().u_start
 
@@ -185,11 +186,11 @@ def str_iosystem(controller=None, experiment="CP-2", observer_pole=None, name="s
         y = p if valid else math.nan
         manual = not closed
         uk = SK.str_step(
-            ctl.settings, ctl.memory, ctl.design_vector, th, P, P0, opts, rstate, ctl._work,
-            *ctl.kernel_filter, ctl._fz, y if manual else r, y, u_start if manual else math.nan,
+            ctl.settings, memory, design, th, P, P0, opts, rstate, work,
+            *ctl.kernel_filter, fz, y if manual else r, y, u_start if manual else math.nan,
             True,
         )  # fmt: skip
-        if ctl.memory[SK.MEM_STATUS] == SK.STEP_BAD_OUTPUT:
+        if memory[SK.MEM_STATUS] == SK.STEP_BAD_OUTPUT:
             raise ValueError("the STR's output is not finite (v must be finite)")
         return uk
 
