@@ -97,6 +97,13 @@ def _setpoint_channel(FK, FS, FST, t, r):
 
 
 @njit
+def cavity_fill(s, prm):
+    """The cavity's filled fraction (0-1) of the press state ``s`` with parameters ``prm``."""
+    return min(max((s[K.VF] - prm[K.V_RUNNER]) / (prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]),
+                   0.0), 1.0)  # fmt: skip
+
+
+@njit
 def first_reading(s, FK, FS, FST, spikes, cursor, draws, sd, q):
     """The cavity reading at injection start (MPa; :meth:`~molding.press.faults.FaultyMachine.measure`
     before the first interval): the transducer's first draw ``draws[0]`` through the sensor
@@ -113,10 +120,17 @@ def sample_setpoint(s, prm, FK, FS, FST, sched, t, y, dt, slope, p_pp, tau_p, st
     :func:`molding.algorithms.kernels.setpoint_schedule` on the press's fill and phase
     (state ``s``, parameters ``prm``), then, from take-over on, the set-point faults.
     Returns ``(r, manual)``: ``manual`` is true before take-over (``r`` is then ``y``)."""
-    fill = min(max((s[K.VF] - prm[K.V_RUNNER]) / (prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]),
-                   0.0), 1.0)  # fmt: skip
     r = SK.setpoint_schedule(
-        sched, t, y, fill, s[K.PHASE] >= K.PACKING, dt, slope, p_pp, tau_p, start_fill
+        sched,
+        t,
+        y,
+        cavity_fill(s, prm),
+        s[K.PHASE] >= K.PACKING,
+        dt,
+        slope,
+        p_pp,
+        tau_p,
+        start_fill,
     )
     manual = math.isnan(sched[SK.SCHED_T_START])
     if not manual and FK.shape[0]:
@@ -208,8 +222,6 @@ def fault_cycle(press, loop, ctl, faults, supervisor, out, work_):
     FK, FS = faults
     supervised, scfg, smem, sbuf, sdet, ALARMS = supervisor
     T, Y, PHC, R, V, ACT, TH, COV, U, PT, REC, STATS, SUP, MODE, YU = out
-    vr = prm[K.V_RUNNER]
-    vcav = prm[K.LENGTH] * prm[K.WIDTH] * prm[K.THICK]
     # the caller's arrays outlive the call: passed on below without reference counts
     s, c, prm, prm_fault = borrowed(s), borrowed(c), borrowed(prm), borrowed(prm_fault)
     cfg, P0, rls_opts = borrowed(cfg), borrowed(P0), borrowed(rls_opts)
@@ -289,7 +301,7 @@ def fault_cycle(press, loop, ctl, faults, supervisor, out, work_):
                                         k, uk, dt, n_sub, method, sd, sd_n, q)  # fmt: skip
         PT[k] = s[K.P]
         REC[0, k], REC[1, k], REC[2, k], REC[3, k] = s[K.T], y, last_nozzle, s[K.PH]
-        REC[4, k] = min(max((s[K.VF] - vr) / vcav, 0.0), 1.0)
+        REC[4, k] = cavity_fill(s, prm)
         REC[5, k] = s[K.PHASE]
     return OK, int(mem[SK.MEM_SKIPPED] + rmem[SK.RST_SKIPPED])
 
