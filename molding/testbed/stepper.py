@@ -288,15 +288,13 @@ class PressBatch:
             self._load(i, cycles[i], arrays)
         self._next[2] = min(done + count, self.n)
 
-    def reset(self, rows=None, cycles=None):
-        """Start cycles again (all by default) at sample 0.
+    def reset(self, cycles=None):
+        """Start every cycle again at sample 0 (the rows run in step: one sample index).
 
         Parameters
         ----------
-        rows : array_like of int, optional
-            The rows to restart (default all; then :attr:`k` returns to 0).
         cycles : array_like of int, optional
-            Their new cycle indices (default the current ones).
+            New cycle indices, one per row (default the current ones).
 
         Returns
         -------
@@ -304,10 +302,10 @@ class PressBatch:
             :attr:`obs`.
         """
         ahead, self._next = self._next, None
-        rows = np.arange(self.n) if rows is None else np.asarray(rows, np.int64)
+        rows = np.arange(self.n)
         if cycles is not None:
-            self.cycles[rows] = cycles
-        if ahead is not None and len(rows) == self.n and np.array_equal(ahead[0], self.cycles):
+            self.cycles[:] = cycles
+        if ahead is not None and np.array_equal(ahead[0], self.cycles):
             self._next = ahead
             self._prefetch_some(self.n)
             for j, staged in zip(STAGED, ahead[1], strict=True):
@@ -317,8 +315,7 @@ class PressBatch:
             for i in rows:
                 self._load(int(i))
         begin_rows(rows, self.press, self._task, self._live, self.obs)
-        if len(rows) == self.n:
-            self.k = 0
+        self.k = 0
         return self.obs
 
     def info(self, row=None):
