@@ -7,6 +7,7 @@ with import-linter, contract in ``pyproject.toml``):
 ========================  ==================================================================
 ``molding.ensemble``      verdicts across an ensemble of presses, on Dask; the saved studies
 ``molding.reporting``     claims and verdicts, figures and result files, the explorer, README
+``molding.benchmark``     controllers compared on evaluation presses (in progress)
 ``molding.calibration``   the press calibrated on the paper's static facts
 ``molding.studies``       tuning maps, Monte Carlo, faults and supervision, accuracy
 ``molding.testbed``       any controller on the press: the contract, Gymnasium, python-control
@@ -34,7 +35,7 @@ __version__ = "0.1.0"
 #: The subpackages, lowest layer first.
 SUBPACKAGES = (
     "utils", "paper", "algorithms", "press", "experiments", "testbed", "studies", "calibration",
-    "reporting", "ensemble",
+    "benchmark", "reporting", "ensemble",
 )  # fmt: skip
 
 #: Top-level names that differ from their subpackage's: name -> (subpackage, name there).

@@ -3,6 +3,9 @@
 ``identify RECORD.csv``
     a recorded open-loop cycle of your press, answered as the paper answers for its own
     (:mod:`molding.reporting.own_press`).
+``benchmark --controller package.module:Factory``
+    your controller on the evaluation presses beside the paper's STR
+    (:mod:`molding.benchmark.runs`).
 
 The calibration and the ensemble have their own: ``python -m molding.calibration``,
 ``python -m molding.ensemble``.
@@ -12,7 +15,7 @@ from __future__ import annotations
 
 import sys
 
-COMMANDS = {"identify": "molding.reporting.own_press"}
+COMMANDS = {"identify": "molding.reporting.own_press", "benchmark": "molding.benchmark.runs"}
 
 
 def main(argv=None):
