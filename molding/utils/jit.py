@@ -48,6 +48,7 @@ KERNEL_SOURCES = (
     "experiments/kernels.py",
     "testbed/contract.py",
     "testbed/stepper.py",
+    "benchmark/controllers.py",
 )
 _HERE = Path(__file__).resolve().parents[1]  # the package's folder
 _DIGEST = hashlib.sha256(b"".join((_HERE / name).read_bytes() for name in KERNEL_SOURCES))
