@@ -28,10 +28,12 @@ one run, best of several repeats after a warm-up (numba compiles on first use):
   of 1 and of 2 workers, side by side, and whether the outputs are identical;
 * the testbed's environments, press step and contract controllers against the batch engine
   (``benchmarks/testbed_speed.py``);
+* the controller benchmark's seconds per cycle of every entry and the MPC's solves per cycle
+  (``benchmarks/controller_speed.py``);
 * ``make test`` on a fresh ``git clone`` of HEAD, venv bootstrap included.
 
 ``python benchmarks/bench.py NAME`` with NAME ``reproduce``, ``ensemble``, ``fresh-clone``,
-``calibration``, ``accuracy`` or ``testbed`` runs only that benchmark and updates its rows in
+``calibration``, ``accuracy``, ``testbed`` or ``controllers`` runs only that benchmark and updates its rows in
 ``results/bench.json`` / ``bench.md``, keeping the others.
 """
 
@@ -49,6 +51,7 @@ from pathlib import Path
 
 import numpy as np
 import peers
+from controller_speed import controller_speed
 from press_speed import best_of
 from testbed_speed import testbed_speed
 
@@ -301,6 +304,7 @@ ALONE = {
     "calibration": calibration_wall,
     "accuracy": accuracy_table,
     "testbed": testbed_speed,
+    "controllers": controller_speed,
 }
 
 
@@ -394,6 +398,7 @@ def main():
     out["identify_arx_theta_max_diff"] = diffs
     supervised_cycle(record)
     testbed_speed(record)
+    controller_speed(record)
 
     calibration_wall(record)
     reproduce_profile(record, dict(os.environ, MPLBACKEND="Agg"))

@@ -7,7 +7,7 @@ with import-linter, contract in ``pyproject.toml``):
 ========================  ==================================================================
 ``molding.ensemble``      verdicts across an ensemble of presses, on Dask; the saved studies
 ``molding.reporting``     claims and verdicts, figures and result files, the explorer, README
-``molding.benchmark``     controllers compared on evaluation presses (in progress)
+``molding.benchmark``     which controller holds a cavity pressure: a benchmark on evaluation presses
 ``molding.calibration``   the press calibrated on the paper's static facts
 ``molding.studies``       tuning maps, Monte Carlo, faults and supervision, accuracy
 ``molding.testbed``       any controller on the press: the contract, Gymnasium, python-control

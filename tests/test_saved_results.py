@@ -1,7 +1,8 @@
 """Results that ``make ensemble`` saves and ``make reproduce`` reads: current, or the test fails.
 
-``results/ensemble/supervision.json`` (:mod:`molding.ensemble.supervision`, notebook 13) and
-``results/ensemble/tuning_maps.json`` (:mod:`molding.ensemble.maps`, notebook 06) record the
+``results/ensemble/supervision.json`` (:mod:`molding.ensemble.supervision`, notebook 13),
+``results/ensemble/tuning_maps.json`` (:mod:`molding.ensemble.maps`, notebook 06) and
+``results/ensemble/benchmark.json`` (:mod:`molding.ensemble.leaderboard`, notebook 16) record the
 sha256 of every input (:mod:`molding.ensemble.saved`); the notebooks read them instead of
 rerunning them. When a press, a paper table or a module a study imports changes, the saved
 study is stale and this test names what changed (rerun ``make ensemble``).
@@ -113,4 +114,27 @@ def test_study_reads_the_saved_one_only_at_its_budget(saved, monkeypatch):
     full = study.study(**study.BUDGET, log=said.append)
     assert full["rows"] == saved["rows"] and "read from" in said[-1]
     assert study.study(20, 3, 20, log=said.append) == "computed"
+    assert "saved for budget" in said[-1]
+
+
+def test_saved_benchmark_inputs_are_todays():
+    from molding.benchmark import BENCHMARK_BUDGET
+    from molding.ensemble import leaderboard
+
+    why = saved_study.stale(saved_study.load(leaderboard.SAVED), BENCHMARK_BUDGET,
+                            leaderboard.benchmark_presses(), leaderboard.MODULE)  # fmt: skip
+    assert why == "", f"results/ensemble/benchmark.json is stale ({why}): run make ensemble"
+
+
+def test_the_benchmark_is_read_only_at_its_budget_and_for_every_cell(monkeypatch):
+    from molding.benchmark import study as bench_study
+    from molding.ensemble import leaderboard
+
+    monkeypatch.setattr(bench_study, "run_benchmark", lambda *a, **k: "computed")
+    said = []
+    assert leaderboard.benchmark_study(log=said.append)["tasks"] == ["CP-2", "CP-3", "CP-4"]
+    assert "read from" in said[-1]
+    assert leaderboard.benchmark_study(log=said.append, tasks=["CP-2"]) == "computed"
+    assert "a subset" in said[-1]
+    assert leaderboard.benchmark_study({"n_cycles": 3}, log=said.append) == "computed"
     assert "saved for budget" in said[-1]

@@ -25,10 +25,13 @@ from molding.testbed import cvar, make_task, paper_controllers, run_controller
 __all__ = [
     "BENCHMARK_TASKS",
     "BENCHMARK_METRICS",
+    "METRIC_NAMES",
+    "PEAK_SD",
     "SE_BOUND",
     "evaluate_controller",
     "paired_differences",
     "benchmark_summary",
+    "peak_sd",
     "load_factory",
 ]
 
@@ -43,6 +46,9 @@ BENCHMARK_METRICS = (
     ("saturated", "1", "share of the closed-loop fill with the valve at a bound"),
     ("u_tv", "%", "total variation of the valve command in closed loop"),
 )
+METRIC_NAMES = tuple(name for name, _, _ in BENCHMARK_METRICS)
+#: The per-press statistic beside them: the cycle-to-cycle SD of the peak pressure.
+PEAK_SD = ("peak_sd", "MPa", "SD over a press's cycles of the peak pressure (of p_peak - p_pp)")
 #: A paired difference counts when beyond this many standard errors.
 SE_BOUND = 2.0
 
@@ -72,19 +78,20 @@ def evaluate_controller(factory, task="CP-2", scenario="none", presses=None, n_c
     Returns
     -------
     dict
-        ``presses``, ``cycles``, ``task`` and, per name of :data:`BENCHMARK_METRICS`, an array
-        ``(presses, cycles)``.
+        ``presses``, ``cycles``, ``task`` and, per name of :data:`BENCHMARK_METRICS` and for
+        the signed ``peak_error``, an array ``(presses, cycles)``.
     """
     task = BENCHMARK_TASKS.get(task, task) if isinstance(task, str) else task
     presses = split()["evaluation"] if presses is None else list(presses)
     cycles = benchmark_cycles("evaluation", n_cycles)
-    rows = {name: [] for name, _, _ in BENCHMARK_METRICS}
+    rows = {name: [] for name in (*METRIC_NAMES, "peak_error")}
     for press in presses:
         roll = run_controller(factory(), presses=press, seeds=seed, cycles=cycles,
                               scenarios=scenario, task=make_task(task), drawn=drawn)  # fmt: skip
         m = roll.metrics
         for name, value in (
             ("rms_error", m["rms_error"]), ("abs_peak_error", np.abs(m["peak_error"])),
+            ("peak_error", m["peak_error"]),
             ("abs_switch_over_error", np.abs(m["switch_over_error"])),
             ("saturated", m["saturated"]), ("u_tv", m["u_tv"]),
         ):  # fmt: skip
@@ -104,19 +111,39 @@ def benchmark_summary(result):
     Returns
     -------
     dict
-        ``{metric: {"mean", "worst_press", "worst_press_mean", "cvar90"}}``, plus
-        ``peak_sd_MPa``: the cycle-to-cycle SD of the peak error, averaged over presses.
+        ``{metric: {"mean", "worst_press", "worst_press_mean", "cvar90", "per_press"}}``,
+        plus ``peak_sd`` (:func:`peak_sd`): ``{"mean", "per_press"}``.
     """
     out = {}
-    for name, _, _ in BENCHMARK_METRICS:
+    for name in METRIC_NAMES:
         x = result[name]
         per_press = np.nanmean(x, axis=1)
         worst = int(np.nanargmax(per_press))
         out[name] = {"mean": float(np.nanmean(x)), "worst_press": result["presses"][worst],
-                     "worst_press_mean": float(per_press[worst]), "cvar90": cvar(x, 0.9)}  # fmt: skip
-    sd = np.std(result["abs_peak_error"], axis=1, ddof=1) if result["cycles"].size > 1 else np.nan
-    out["peak_sd_MPa"] = float(np.nanmean(sd))
+                     "worst_press_mean": float(per_press[worst]), "cvar90": cvar(x, 0.9),
+                     "per_press": [float(m) for m in per_press]}  # fmt: skip
+    sd = peak_sd(result)
+    out["peak_sd"] = {"mean": float(np.nanmean(sd)), "per_press": [float(x) for x in sd]}
     return out
+
+
+def peak_sd(result):
+    """The cycle-to-cycle SD of the peak pressure on each press (MPa; NaN for one cycle).
+
+    Parameters
+    ----------
+    result : dict
+        From :func:`evaluate_controller`.
+
+    Returns
+    -------
+    numpy.ndarray
+        One per press.
+    """
+    x = np.asarray(result["peak_error"], float)
+    if x.shape[1] < 2:
+        return np.full(x.shape[0], np.nan)
+    return np.nanstd(x, axis=1, ddof=1)
 
 
 def paired_differences(mine, reference):
@@ -130,10 +157,10 @@ def paired_differences(mine, reference):
     Returns
     -------
     dict
-        ``{metric: {"difference", "se", "verdict"}}``: the mean of ``mine - reference`` over
-        the pairs where both are finite, its standard error, and ``"better"`` or ``"worse"``
-        when beyond :data:`SE_BOUND` standard errors (lower is better), else
-        ``"no difference"``.
+        ``{metric: {"difference", "se", "pairs", "verdict"}}``: the mean of ``mine -
+        reference`` over the pairs where both are finite (press x cycle; for ``peak_sd`` the
+        presses), its standard error, and ``"better"`` or ``"worse"`` when beyond
+        :data:`SE_BOUND` standard errors (lower is better), else ``"no difference"``.
 
     Raises
     ------
@@ -145,15 +172,17 @@ def paired_differences(mine, reference):
     ):
         raise ValueError("the two results must share their presses and cycles")
     out = {}
-    for name, _, _ in BENCHMARK_METRICS:
-        d = (mine[name] - reference[name]).reshape(-1)
+    pairs = {name: mine[name] - reference[name] for name in METRIC_NAMES}
+    pairs["peak_sd"] = peak_sd(mine) - peak_sd(reference)
+    for name, diff in pairs.items():
+        d = np.asarray(diff, float).reshape(-1)
         d = d[np.isfinite(d)]
         mean = float(d.mean()) if d.size else math.nan
         se = float(d.std(ddof=1) / math.sqrt(d.size)) if d.size > 1 else math.nan
         verdict = "no difference"
         if d.size > 1 and abs(mean) > SE_BOUND * se:
             verdict = "better" if mean < 0 else "worse"
-        out[name] = {"difference": mean, "se": se, "verdict": verdict}
+        out[name] = {"difference": mean, "se": se, "pairs": int(d.size), "verdict": verdict}
     return out
 
 
@@ -190,7 +219,7 @@ def load_factory(spec):
 def _table(name, mine, ref, diff):
     lines = [f"| metric | {name} | paper's STR (plain) | difference (+- s.e.) | verdict |",
              "|---|---|---|---|---|"]  # fmt: skip
-    for metric, unit, _ in BENCHMARK_METRICS:
+    for metric, unit, _ in (*BENCHMARK_METRICS, PEAK_SD):
         d = diff[metric]
         lines.append(
             f"| {metric} ({unit}) | {mine[metric]['mean']:.4g} | {ref[metric]['mean']:.4g} | "

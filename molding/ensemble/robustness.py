@@ -533,8 +533,8 @@ def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=None, results=
         of every search box and the yardstick of admissibility.
     saved : bool, default False
         Then also compute and save the studies the notebooks read (:mod:`molding.ensemble.saved`:
-        the supervision study across the bundled presses, the tuning maps) unless the saved
-        ones are current.
+        the supervision study across the bundled presses, the tuning maps, the controller
+        benchmark) unless the saved ones are current.
 
     Returns
     -------
@@ -604,9 +604,9 @@ def run(k=K, maxiter=MAXITER, popsize=POPSIZE, span=SPAN, presses=None, results=
                 paths.atomic_write_text(results / f"{out['id']}.json", paths.json_text(out))
                 bar.step(f"{out['id']}: claims evaluated")
         if saved:
-            from molding.ensemble import maps, supervision
+            from molding.ensemble import leaderboard, maps, supervision
 
-            for study in (supervision, maps):
+            for study in (supervision, maps, leaderboard):
                 study.update(client, log, key=lambda label: _key(label, "saved"))
         return status
     finally:

@@ -53,6 +53,8 @@ __all__ = [
     "plot_distributions",
     "plot_traces",
     "plot_verdict_robustness",
+    "plot_benchmark",
+    "plot_learning_curves",
 ]
 
 
@@ -880,5 +882,85 @@ def plot_verdict_robustness(table, lines, reference="reference"):
                 plt.Line2D([], [], ls="--", color="0.3", label="verdict threshold"),
                 plt.Line2D([], [], ls="", marker="o", mfc="none", mec="k", label="reference press")]  # fmt: skip
     axes[-1].legend(handles=handles, loc="center", fontsize=8, frameon=False)
+    fig.tight_layout()
+    return fig
+
+
+def plot_benchmark(points, title=None):
+    """Every entry's mean RMS error against its mean abs peak error, per task, fault-free
+    (filled) and averaged over the fault scenarios (open), both axes logarithmic.
+
+    Parameters
+    ----------
+    points : dict
+        ``{task: {entry: (rms fault-free, peak fault-free, rms faults, peak faults)}}`` (MPa).
+    title : str, optional
+        Title of the figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
+    tasks = list(points)
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.6 * len(tasks) + 2.6, 3.8), squeeze=False)
+    entries = list(points[tasks[0]])
+    markers = "osD^v<>pPX*h"
+    for ax, task in zip(axes[0], tasks, strict=True):
+        for i, e in enumerate(entries):
+            rms, peak, rms_f, peak_f = points[task][e]
+            colour = f"C{i % 10}"
+            m = markers[i % len(markers)]
+            ax.plot(rms, peak, m, color=colour, label=e if task == tasks[0] else None)
+            ax.plot(rms_f, peak_f, m, mfc="none", color=colour)
+            ax.plot([rms, rms_f], [peak, peak_f], "-", color=colour, lw=0.6, alpha=0.6)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("RMS tracking error (MPa)")
+        ax.set_title(task, fontsize=10)
+    axes[0][0].set_ylabel("abs peak error (MPa)")
+    fig.legend(loc="center right", fontsize=7, title="filled: fault-free\nopen: faults (mean)",
+               title_fontsize=7)  # fmt: skip
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1 - 2.5 / (3.6 * len(tasks) + 2.6), 1))
+    return fig
+
+
+def plot_learning_curves(ilc, policy, title=None):
+    """The ILC's RMS error per cycle (beside its feedback alone) and the learned policy's per
+    generation.
+
+    Parameters
+    ----------
+    ilc : dict
+        ``{task: {label: RMS per cycle}}`` (MPa).
+    policy : list of dict
+        Per generation: ``mean_rms_MPa`` (the search's mean) and ``best_rms_MPa``.
+    title : str, optional
+        Title of the figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (save it with :func:`save_figure`).
+    """
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9.5, 3.6))
+    for i, (task, curves) in enumerate(ilc.items()):
+        for style, (label, values) in zip(("-", ":"), curves.items(), strict=False):
+            a.plot(np.arange(len(values)), values, style, color=f"C{i}", label=f"{task}: {label}")
+    a.set_xlabel("cycle of a press")
+    a.set_ylabel("RMS error, mean over presses (MPa)")
+    a.set_title("ILC, fault-free evaluation cycles", fontsize=10)
+    a.legend(fontsize=6)
+    g = [row["generation"] for row in policy]
+    b.plot(g, [row["mean_rms_MPa"] for row in policy], label="the search's mean")
+    b.plot(g, [row["best_rms_MPa"] for row in policy], lw=0.8, label="best candidate")
+    b.set_xlabel("generation")
+    b.set_ylabel("RMS error on tuning cycles (MPa)")
+    b.set_title("learned linear policy (cross-entropy search)", fontsize=10)
+    b.legend(fontsize=7)
+    if title:
+        fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     return fig
