@@ -388,10 +388,13 @@ class PredictiveController:
         if not valid or y_prev is None:
             return u_last
         a1, b1 = self.theta
+        if not (math.isfinite(a1) and math.isfinite(b1)):  # a lost estimate: hold
+            return u_last
         dr = self.slope_step if r_prev is None else r - r_prev
         self.solves += 1
-        return mpc_move(float(a1), max(float(b1), B1_MIN), y, y - y_prev, u_last, r, dr,
-                        self.lo, self.hi, self.horizon, self.moves, self.rho)  # fmt: skip
+        u = mpc_move(float(a1), max(float(b1), B1_MIN), y, y - y_prev, u_last, r, dr,
+                     self.lo, self.hi, self.horizon, self.moves, self.rho)  # fmt: skip
+        return u if math.isfinite(u) else u_last
 
 
 def zero_phase_lowpass(x, pole):

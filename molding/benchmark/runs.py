@@ -111,24 +111,32 @@ def benchmark_summary(result):
     Returns
     -------
     dict
-        ``{metric: {"mean", "worst_press", "worst_press_mean", "cvar90", "per_press"}}``,
-        plus ``peak_sd`` (:func:`peak_sd`): ``{"mean", "per_press"}``.
+        ``{metric: {"mean", "worst_press", "worst_press_mean", "cvar90", "per_press"}}`` over
+        the finite values (a metric no cycle has, e.g. the switch-over error of cycles that
+        never switch over: NaN, worst press None), plus ``peak_sd`` (:func:`peak_sd`):
+        ``{"mean", "per_press"}``.
     """
     out = {}
     for name in METRIC_NAMES:
-        x = result[name]
-        per_press = np.nanmean(x, axis=1)
-        worst = int(np.nanargmax(per_press))
-        out[name] = {"mean": float(np.nanmean(x)), "worst_press": result["presses"][worst],
-                     "worst_press_mean": float(per_press[worst]), "cvar90": cvar(x, 0.9),
-                     "per_press": [float(m) for m in per_press]}  # fmt: skip
+        x = np.asarray(result[name], float)
+        seen = np.isfinite(x)
+        n = seen.sum(axis=1)
+        per_press = np.where(n > 0, np.where(seen, x, 0.0).sum(axis=1) / np.maximum(n, 1), np.nan)
+        has = np.isfinite(per_press)
+        worst = int(np.argmax(np.where(has, per_press, -np.inf))) if has.any() else None
+        out[name] = {"mean": float(x[seen].mean()) if seen.any() else math.nan,
+                     "worst_press": None if worst is None else result["presses"][worst],
+                     "worst_press_mean": math.nan if worst is None else float(per_press[worst]),
+                     "cvar90": cvar(x, 0.9), "per_press": [float(m) for m in per_press]}  # fmt: skip
     sd = peak_sd(result)
-    out["peak_sd"] = {"mean": float(np.nanmean(sd)), "per_press": [float(x) for x in sd]}
+    mean = float(sd[np.isfinite(sd)].mean()) if np.isfinite(sd).any() else math.nan
+    out["peak_sd"] = {"mean": mean, "per_press": [float(x) for x in sd]}
     return out
 
 
 def peak_sd(result):
-    """The cycle-to-cycle SD of the peak pressure on each press (MPa; NaN for one cycle).
+    """The cycle-to-cycle SD of the peak pressure on each press (MPa; NaN with fewer than two
+    cycles of a peak).
 
     Parameters
     ----------
@@ -141,9 +149,12 @@ def peak_sd(result):
         One per press.
     """
     x = np.asarray(result["peak_error"], float)
-    if x.shape[1] < 2:
-        return np.full(x.shape[0], np.nan)
-    return np.nanstd(x, axis=1, ddof=1)
+    out = np.full(x.shape[0], np.nan)
+    for i, row in enumerate(x):
+        row = row[np.isfinite(row)]
+        if row.size > 1:
+            out[i] = float(np.std(row, ddof=1))
+    return out
 
 
 def paired_differences(mine, reference):

@@ -11,6 +11,8 @@ the committed reading to the committed benchmark. :func:`write_benchmark` writes
 
 from __future__ import annotations
 
+import math
+
 from molding.benchmark.entries import ENTRIES, REFERENCE_ENTRY
 from molding.benchmark.runs import BENCHMARK_METRICS, BENCHMARK_TASKS, PEAK_SD, SE_BOUND
 from molding.reporting import plotting
@@ -58,8 +60,13 @@ def _entries(result):
     return [name for name, _ in ENTRIES if name in present]
 
 
+def _least(means):
+    """The key of the least finite value (NaN last)."""
+    return min(means, key=lambda e: (not math.isfinite(means[e]), means[e]))
+
+
 def _best(result, task, scenario, metric):
-    return min(_entries(result), key=lambda e: _mean(result, e, task, scenario, metric))
+    return _least({e: _mean(result, e, task, scenario, metric) for e in _entries(result)})
 
 
 def _faults(result):
@@ -130,7 +137,7 @@ def benchmark_reading(result):
                 f"{d['difference']:+.3f} +- {d['se']:.3f} over {d['pairs']} pairs: {d['verdict']}).",
             })  # fmt: skip
         means = _fault_means(result, task)
-        best = min(means, key=means.get)
+        best = _least(means)
         wins = _verdicts(result, best, task, "rms_error", scenarios=_faults(result))
         out.append({
             "id": f"{task}:faults:rms_error", "task": task, "entry": best, "mean": means[best],
@@ -289,7 +296,7 @@ def leaderboard_markdown(result):
             e = _best(result, task, "none", metric)
             cols.append(f"{e} ({_fmt(_mean(result, e, task, 'none', metric))})")
         means = _fault_means(result, task)
-        e = min(means, key=means.get)
+        e = _least(means)
         cols.append(f"{e} ({_fmt(means[e])})")
         order = sorted(_entries(result), key=lambda x: _mean(result, x, task, "none", "rms_error"))
         cols.append(f"{order.index(REFERENCE_ENTRY) + 1} of {len(order)}")

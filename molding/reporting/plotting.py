@@ -923,7 +923,7 @@ def plot_benchmark(points, title=None):
                title_fontsize=7)  # fmt: skip
     if title:
         fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0, 1 - 2.5 / (3.6 * len(tasks) + 2.6), 1))
+    fig.tight_layout(rect=(0, 0, 1 - 2.2 / (3.6 * len(tasks) + 2.6), 1))
     return fig
 
 
