@@ -23,6 +23,7 @@ PAGES = {
     "api": "api/generated/molding.algorithms.estimation.RecursiveLeastSquares.html",
     "notebook": "notebooks/02-open-loop-identification.html",
     "testbed": "testbed.html",
+    "benchmark": "benchmark.html",
 }
 
 
@@ -98,6 +99,16 @@ def test_page_renders_offline(reader, site, shots, name):
         scores = reader.locator("article table", has_text="STR plain")
         assert scores.count() == 1 and scores.locator("tbody tr").count() >= 4
         link = reader.locator("a", has_text="notebook 15")
+        assert link.count() >= 1 and link.first.get_attribute("href").endswith(".html")
+    if name == "benchmark":  # the entries, the generated tables and the reading
+        assert reader.locator("h1", has_text="Which controller should hold").count() == 1
+        tables = reader.locator("article table", has_text="STR plain, lambda 0.75")
+        assert tables.count() >= 6  # per task: fault-free and under the faults
+        assert (
+            reader.locator("article li", has_text="Notebook 09's peak-pressure finding").count()
+            == 1
+        )
+        link = reader.locator("a", has_text="notebook 16")
         assert link.count() >= 1 and link.first.get_attribute("href").endswith(".html")
     if name == "api":
         assert reader.locator("dl.py.class > dt.sig").count() == 1
