@@ -20,7 +20,7 @@ def _blocks(relpath):
 
 
 def test_the_generated_blocks_are_where_their_text_is():
-    assert _blocks("README.md") == {"results/claims.md"}
+    assert _blocks("README.md") == {"results/claims.md", "results/benchmark_leaderboard.md"}
     pages = {
         "docs/claims.md": {
             "results/claims.md", "results/claims_changes.md", "results/claims_why.md",
@@ -33,6 +33,7 @@ def test_the_generated_blocks_are_where_their_text_is():
                                 "results/supervision_setpoint_step.md"},
         "docs/performance.md": {"results/bench.md", "results/integrator_accuracy.md"},
         "docs/replication-notes.md": {"results/errata.md"},
+        "docs/benchmark.md": {"results/benchmark.md"},
     }  # fmt: skip
     for page, names in pages.items():
         assert _blocks(page) == names, page

@@ -15,6 +15,7 @@ import matplotlib
 if not os.environ.get("DISPLAY") and "MPLBACKEND" not in os.environ:
     matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker as mticker  # noqa: E402
 import numpy as np  # noqa: E402
 
 from molding.utils import paths
@@ -914,8 +915,11 @@ def plot_benchmark(points, title=None):
             ax.plot(rms, peak, m, color=colour, label=e if task == tasks[0] else None)
             ax.plot(rms_f, peak_f, m, mfc="none", color=colour)
             ax.plot([rms, rms_f], [peak, peak_f], "-", color=colour, lw=0.6, alpha=0.6)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
+        for axis, scale in ((ax.xaxis, ax.set_xscale), (ax.yaxis, ax.set_yscale)):
+            scale("log")
+            axis.set_major_locator(mticker.LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+            axis.set_major_formatter(mticker.FuncFormatter(lambda x, _: f"{x:g}"))
+            axis.set_minor_formatter(mticker.NullFormatter())
         ax.set_xlabel("RMS tracking error (MPa)")
         ax.set_title(task, fontsize=10)
     axes[0][0].set_ylabel("abs peak error (MPa)")
