@@ -302,3 +302,24 @@ def test_press_table_gives_each_press_its_structure_and_facts():
         t["cp4_saturated_fraction"][2]
     )
     assert t["table1_filling_samples"] == [78, 80, 69]  # the last from its calibration report
+
+
+def test_the_benchmarks_cache_resumes_finished_tasks(cluster, tmp_path, monkeypatch):
+    import itertools
+    import operator
+
+    from molding.ensemble import leaderboard
+
+    monkeypatch.setattr(leaderboard, "CACHE", tmp_path / "cache")
+    n = itertools.count()
+
+    def key(label):  # unique task keys, as make ensemble's
+        return f"cache-test-{label}-{next(n)}"
+
+    first = leaderboard._cached_map(cluster, key, {"inputs": 1})(operator.add, [(1, 0), (2, 3)])
+    assert first == [1, 5] and len(list((tmp_path / "cache").glob("*.json"))) == 2
+    # a finished task is read back, not run again (truediv would raise on (1, 0))
+    again = leaderboard._cached_map(cluster, key, {"inputs": 1})(operator.truediv, [(1, 0), (2, 3)])
+    assert again == first
+    with pytest.raises(ZeroDivisionError):  # other inputs: computed afresh
+        leaderboard._cached_map(cluster, key, {"inputs": 2})(operator.truediv, [(1, 0)])

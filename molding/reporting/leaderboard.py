@@ -245,7 +245,7 @@ def benchmark_markdown(result, reading=None):
     ]
     head = " | ".join(f"{_SHORT[m]} ({u})" for m, u, _ in _METRICS)
     for task in result["tasks"]:
-        lines += [f"#### {task} ({_task_line(task)}), fault-free", "",
+        lines += [f"### {task} ({_task_line(task)}), fault-free", "",
                   f"| entry | tuning budget | {head} | vs STR: RMS, peak |",
                   "|---|---|" + "---|" * len(_METRICS) + "---|"]  # fmt: skip
         for e in _entries(result):
@@ -254,7 +254,7 @@ def benchmark_markdown(result, reading=None):
             vs = c["vs_reference"]
             lines.append(f"| {e} | {result['budgets'][e]} | {vals} | "
                          f"{vs['rms_error']['verdict']}, {vs['abs_peak_error']['verdict']} |")  # fmt: skip
-        lines += ["", f"#### {task} under the faults", "",
+        lines += ["", f"### {task} under the faults", "",
                   "| entry | mean RMS error (MPa) | worst scenario (RMS) | RMS better / worse "
                   "than STR | abs peak error (MPa) | peak better / worse than STR |",
                   "|---|---|---|---|---|---|"]  # fmt: skip
@@ -270,7 +270,7 @@ def benchmark_markdown(result, reading=None):
                 f"{len(v2['better'])} / {len(v2['worse'])} |"
             )
         lines.append("")
-    lines += ["#### Reading", ""] + [f"- {s['text']}" for s in reading]
+    lines += ["### Reading", ""] + [f"- {s['text']}" for s in reading]
     return "\n".join(lines) + "\n"
 
 
