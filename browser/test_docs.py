@@ -104,10 +104,7 @@ def test_page_renders_offline(reader, site, shots, name):
         assert reader.locator("h1", has_text="Which controller should hold").count() == 1
         tables = reader.locator("article table", has_text="STR plain, lambda 0.75")
         assert tables.count() >= 6  # per task: fault-free and under the faults
-        assert (
-            reader.locator("article li", has_text="Notebook 09's peak-pressure finding").count()
-            == 1
-        )
+        assert reader.locator("article li", has_text="peak-pressure finding on").count() == 1
         link = reader.locator("a", has_text="notebook 16")
         assert link.count() >= 1 and link.first.get_attribute("href").endswith(".html")
     if name == "api":
