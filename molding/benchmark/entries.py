@@ -177,7 +177,7 @@ def entry_budgets(designs, budget=None, search=None):
     Parameters
     ----------
     designs : dict
-        :func:`design_entries`'s (of any task: the budgets are the same).
+        :func:`design_entries`'s for one task.
     budget : dict, optional
         :func:`design_entries`'s budget (default :data:`DESIGN_BUDGET`).
     search : dict, optional

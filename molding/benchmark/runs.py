@@ -46,6 +46,7 @@ BENCHMARK_METRICS = (
     ("saturated", "1", "share of the closed-loop fill with the valve at a bound"),
     ("u_tv", "%", "total variation of the valve command in closed loop"),
 )
+#: Their names, in order.
 METRIC_NAMES = tuple(name for name, _, _ in BENCHMARK_METRICS)
 #: The per-press statistic beside them: the cycle-to-cycle SD of the peak pressure.
 PEAK_SD = ("peak_sd", "MPa", "SD over a press's cycles of the peak pressure (of p_peak - p_pp)")

@@ -130,7 +130,8 @@ def run_benchmark(n_cycles=50, seed=0, design_budget=None, policy_search=None, p
     Returns
     -------
     dict
-        ``designs`` (per task), ``policy`` (weights and learning curve), ``budgets``,
+        ``designs`` (per task), ``policy`` (weights and learning curve), ``budgets`` (per
+        task: the bounds limit the constant openings' grid),
         ``tuning_touched`` (every press and the cycle range the tuning runs used),
         ``evaluation`` (presses, cycles per press), ``cells`` (entry, task, scenario,
         ``summary``, ``vs_reference``), ``comparisons`` (the paired differences of
@@ -175,7 +176,7 @@ def run_benchmark(n_cycles=50, seed=0, design_budget=None, policy_search=None, p
     return {
         "designs": designs,
         "policy": policy,
-        "budgets": entry_budgets(designs[tasks[0]], design_budget, search),
+        "budgets": {t: entry_budgets(designs[t], design_budget, search) for t in tasks},
         "tuning_touched": {**_touched(logs), "tuning_first_cycle": TUNING_FIRST_CYCLE},
         "evaluation": {"presses": split()["evaluation"], "cycles": n_cycles},
         "tasks": tasks,

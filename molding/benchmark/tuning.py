@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import minimize
 
 from molding.benchmark.controllers import BoundedPI, ConstantOpening, LinearPolicy
 from molding.benchmark.partition import benchmark_cycles, guard, split
@@ -127,6 +126,8 @@ def tune_pi(task, start=(2.0, 20.0), maxfev=40, n_cycles=TUNING_CYCLES, log=None
     dict
         ``kp``, ``ki``, ``score`` (MPa), ``evaluations``.
     """
+    from scipy.optimize import minimize
+
     seen = []
 
     def f(z):

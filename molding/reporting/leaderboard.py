@@ -252,7 +252,7 @@ def benchmark_markdown(result, reading=None):
             c = cell(result, e, task, "none")
             vals = " | ".join(_fmt(c["summary"][m]["mean"]) for m, _, _ in _METRICS)
             vs = c["vs_reference"]
-            lines.append(f"| {e} | {result['budgets'][e]} | {vals} | "
+            lines.append(f"| {e} | {result['budgets'][task][e]} | {vals} | "
                          f"{vs['rms_error']['verdict']}, {vs['abs_peak_error']['verdict']} |")  # fmt: skip
         lines += ["", f"### {task} under the faults", "",
                   "| entry | mean RMS error (MPa) | worst scenario (RMS) | RMS better / worse "

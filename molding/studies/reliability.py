@@ -15,7 +15,6 @@ import math
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
-from scipy import stats
 
 from molding.algorithms.estimation import RecursiveLeastSquares
 from molding.algorithms.supervision import MONITOR, Supervisor, thresholds_from_statistics
@@ -883,6 +882,8 @@ def upper_confidence(k, n, level=0.95):
     if k > n:
         raise ValueError(f"k must be in [0, n = {n}], got {k}")
     level = v.in_range("level", level, 0.0, 1.0, low_open=True, high_open=True)
+    from scipy import stats  # here: scipy.stats costs every importer of the studies a second
+
     return 1.0 if k == n else float(stats.beta.ppf(level, k + 1, n - k))
 
 
