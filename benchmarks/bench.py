@@ -64,9 +64,9 @@ from molding.utils import paths
 ROOT = Path(__file__).resolve().parent.parent
 #: The last commit whose press is the first-order Euler at 0.25 ms (before TR-BDF2).
 BASELINE = "3f2836311e007ddf7b464b073973fb14801f33db"
-#: The last commit before notebook 13 read its study across presses from ``make ensemble``
+#: The last commit before notebook 16 (the controller benchmark) joined ``make reproduce``
 #: (the ``[before]`` rows of ``make reproduce``).
-REPRODUCE_BASELINE = "5da8fc3e460b70cf273b15cc202312ce69aefb9e"
+REPRODUCE_BASELINE = "d44b2d7d924882bc3254c3c30eccbf08263768fc"
 
 
 #: Factors on the TR-BDF2 error tolerance for the tolerance rows of the bench.

@@ -26,6 +26,9 @@ MISSED = {
     "kernel check's second quick run",
     "integrator_accuracy": "the second-order valve's p_true at the switch-over sample "
     "(tests/test_structures.py holds it to its ratchet)",
+    "make_reproduce_wall": "16 notebooks: side by side in one run, the 15 of the commit before "
+    "notebook 16 took 61.8 s on this machine that day (55.0 s when the target was last met) and "
+    "notebook 16 adds 3.4 s; each notebook pays about 4 s of papermill, kernel start and imports",
 }
 
 
