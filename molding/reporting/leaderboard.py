@@ -219,7 +219,8 @@ def _task_line(task):
 
 
 def benchmark_markdown(result, reading=None):
-    """The benchmark's tables (per task: fault-free, and across the faults) and its reading.
+    """The benchmark's tables (per task: fault-free, with the RMS error's worst press and CVaR at
+    90 % over press x cycle, and across the faults) and its reading.
 
     Parameters
     ----------
@@ -246,13 +247,15 @@ def benchmark_markdown(result, reading=None):
     head = " | ".join(f"{_SHORT[m]} ({u})" for m, u, _ in _METRICS)
     for task in result["tasks"]:
         lines += [f"### {task} ({_task_line(task)}), fault-free", "",
-                  f"| entry | tuning budget | {head} | vs STR: RMS, peak |",
-                  "|---|---|" + "---|" * len(_METRICS) + "---|"]  # fmt: skip
+                  f"| entry | tuning budget | {head} | RMS: worst press, CVaR90 (MPa) | "
+                  "vs STR: RMS, peak |",
+                  "|---|---|" + "---|" * len(_METRICS) + "---|---|"]  # fmt: skip
         for e in _entries(result):
             c = cell(result, e, task, "none")
             vals = " | ".join(_fmt(c["summary"][m]["mean"]) for m, _, _ in _METRICS)
-            vs = c["vs_reference"]
-            lines.append(f"| {e} | {result['budgets'][task][e]} | {vals} | "
+            rms, vs = c["summary"]["rms_error"], c["vs_reference"]
+            tail = f"{rms['worst_press']} ({_fmt(rms['worst_press_mean'])}), {_fmt(rms['cvar90'])}"
+            lines.append(f"| {e} | {result['budgets'][task][e]} | {vals} | {tail} | "
                          f"{vs['rms_error']['verdict']}, {vs['abs_peak_error']['verdict']} |")  # fmt: skip
         lines += ["", f"### {task} under the faults", "",
                   "| entry | mean RMS error (MPa) | worst scenario (RMS) | RMS better / worse "
