@@ -80,16 +80,23 @@ def _fault_means(result, task, metric="rms_error"):
             for e in _entries(result)}  # fmt: skip
 
 
+def _paired(result, entry, against, task, scenario):
+    """An entry's paired differences against the reference (``against`` None) or against the
+    other entry of one of the benchmark's comparisons."""
+    if against is None:
+        return cell(result, entry, task, scenario)["vs_reference"]
+    for c in result["comparisons"]:
+        if (c["entry"], c["other"], c["task"], c["scenario"]) == (entry, against, task, scenario):
+            return c["difference"]
+    raise ValueError(f"no comparison of {entry!r} against {against!r} in the benchmark")
+
+
 def _verdicts(result, entry, task, metric, against=None, scenarios=None):
     """``{"better": [...], "worse": [...]}`` scenarios (default all) of an entry against the
     reference (or one of the comparisons' ``against``)."""
     out = {"better": [], "worse": []}
     for sc in result["scenarios"] if scenarios is None else scenarios:
-        if against is None:
-            d = cell(result, entry, task, sc)["vs_reference"][metric]
-        else:
-            d = next(c["difference"][metric] for c in result["comparisons"]
-                     if (c["entry"], c["other"], c["task"], c["scenario"]) == (entry, against, task, sc))  # fmt: skip
+        d = _paired(result, entry, against, task, sc)[metric]
         if d["verdict"] in out:
             out[d["verdict"]].append(sc)
     return out
@@ -191,13 +198,11 @@ def benchmark_reading(result):
         for other in (ref, "STR observer, lambda 0.75"):
             hits = 0
             for t, sc in cells:
-                if other == ref:
-                    d = cell(result, "PI (fixed gains)", t, sc)["vs_reference"][metric]
-                else:
-                    d = next(c["difference"][metric] for c in result["comparisons"]
-                             if (c["entry"], c["other"], c["task"], c["scenario"])
-                             == ("PI (fixed gains)", other, t, sc))  # fmt: skip
-                hits += d["verdict"] == "better"
+                against = None if other == ref else other
+                hits += (
+                    _paired(result, "PI (fixed gains)", against, t, sc)[metric]["verdict"]
+                    == "better"
+                )
             tally[metric, other] = hits
     out.append({
         "id": "notebook09:peak", "cells": len(cells),
